@@ -1,0 +1,4 @@
+# Benchmarks: Google Benchmark kernels with JSON output (docs/benchmarks.md has the commands).
+add_executable(geometry_bench geometry_bench.cpp)
+target_link_libraries(geometry_bench PRIVATE crush::geometry benchmark::benchmark)
+crush_target_warnings(geometry_bench)

@@ -1,0 +1,5 @@
+# crushd: the composition root. Today it offers the geometry demo; the job service, its RPC layer
+# (rpc/, the only grpcpp includes) and its storage (storage/, the only sqlite3 includes) join it.
+add_executable(crushd main.cpp demo.cpp)
+target_link_libraries(crushd PRIVATE crush::geometry CLI11::CLI11)
+crush_target_warnings(crushd)

@@ -1,0 +1,9 @@
+crush_module(common
+  SOURCES common/result.cpp common/random.cpp)
+
+# CGAL is a private dependency: no public geometry header includes it.
+crush_module(geometry
+  SOURCES geometry/convex_polyhedron.cpp geometry/mass_properties.cpp
+          geometry/enclosing_sphere.cpp geometry/plane_split.cpp geometry/grain_generator.cpp
+  PUBLIC_DEPS crush::common Eigen3::Eigen
+  PRIVATE_DEPS CGAL::CGAL)

@@ -1,0 +1,16 @@
+include(GoogleTest)
+
+# One test executable per module suite; ctest sees every GoogleTest case.
+function(crush_test name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gtest_main)
+  crush_target_warnings(${name})
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+endfunction()
+
+crush_test(geometry_tests
+  SOURCES unit/geometry/convex_polyhedron_test.cpp unit/geometry/mass_properties_test.cpp
+          unit/geometry/plane_split_test.cpp unit/geometry/grain_generator_test.cpp
+          unit/common/random_test.cpp
+  DEPS crush::geometry)
