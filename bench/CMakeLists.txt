@@ -2,3 +2,7 @@
 add_executable(geometry_bench geometry_bench.cpp)
 target_link_libraries(geometry_bench PRIVATE crush::geometry benchmark::benchmark)
 crush_target_warnings(geometry_bench)
+
+add_executable(collision_bench collision_bench.cpp)
+target_link_libraries(collision_bench PRIVATE crush::collision benchmark::benchmark)
+crush_target_warnings(collision_bench)

@@ -7,7 +7,7 @@ set -euo pipefail
 
 packages=(
   # toolchain (a minimal Debian has none of it)
-  g++ cmake ninja-build pkg-config
+  g++ libc6-dev cmake ninja-build pkg-config
   # engine
   libeigen3-dev libcgal-dev
   # service
@@ -36,4 +36,4 @@ if [ "$(id -u)" -ne 0 ]; then sudo="sudo"; fi
 echo "bootstrap: installing ${missing[*]}"
 export DEBIAN_FRONTEND=noninteractive
 $sudo apt-get update -qq
-$sudo apt-get install -y -qq --no-install-recommends "${missing[@]}"
+$sudo apt-get install -y -qq "${missing[@]}"

@@ -7,3 +7,8 @@ crush_module(geometry
           geometry/enclosing_sphere.cpp geometry/plane_split.cpp geometry/grain_generator.cpp
   PUBLIC_DEPS crush::common Eigen3::Eigen
   PRIVATE_DEPS CGAL::CGAL)
+
+crush_module(collision
+  SOURCES collision/posed_polyhedron.cpp collision/wall_contact.cpp
+          collision/polyhedron_contact.cpp collision/broad_phase.cpp
+  PUBLIC_DEPS crush::geometry)

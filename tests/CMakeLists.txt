@@ -14,3 +14,8 @@ crush_test(geometry_tests
           unit/geometry/plane_split_test.cpp unit/geometry/grain_generator_test.cpp
           unit/common/random_test.cpp
   DEPS crush::geometry)
+
+crush_test(collision_tests
+  SOURCES unit/collision/wall_contact_test.cpp unit/collision/polyhedron_contact_test.cpp
+          unit/collision/broad_phase_test.cpp
+  DEPS crush::collision)
