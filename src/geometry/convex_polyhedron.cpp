@@ -243,10 +243,42 @@ Result<ConvexPolyhedron> ConvexPolyhedron::hull(std::span<const Vec3> points,
       return Error::degenerate("a merged face has fewer than 3 corners");
     result.faces_.push_back(std::move(face));
   }
+  result.make_canonical();
   result.rebuild_derived();
   if (Status valid = result.validate(tolerance); !valid)
     return valid.error();
   return result;
+}
+
+// CGAL's hull may list vertices and faces in an order that depends on its internal state, so
+// the same points could give bitwise-different sums (volume, inertia) in a long-running
+// process. Sorting vertices lexicographically and faces by their smallest vertex makes the
+// polyhedron a function of its point set alone.
+void ConvexPolyhedron::make_canonical() {
+  std::vector<int> order(vertices_.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::sort(order.begin(), order.end(), [&](int i, int j) {
+    const Vec3& p = vertices_[i];
+    const Vec3& q = vertices_[j];
+    if (p.x() != q.x())
+      return p.x() < q.x();
+    if (p.y() != q.y())
+      return p.y() < q.y();
+    return p.z() < q.z();
+  });
+  std::vector<int> new_index(vertices_.size());
+  std::vector<Vec3> sorted(vertices_.size());
+  for (std::size_t k = 0; k < order.size(); ++k) {
+    new_index[order[k]] = static_cast<int>(k);
+    sorted[k] = vertices_[order[k]];
+  }
+  vertices_ = std::move(sorted);
+  for (auto& face : faces_) {
+    for (int& v : face)
+      v = new_index[v];
+    std::rotate(face.begin(), std::min_element(face.begin(), face.end()), face.end());
+  }
+  std::sort(faces_.begin(), faces_.end());
 }
 
 Result<ConvexPolyhedron> ConvexPolyhedron::box(double lx, double ly, double lz) {

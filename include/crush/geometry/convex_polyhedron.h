@@ -98,6 +98,7 @@ class ConvexPolyhedron {
  private:
   ConvexPolyhedron() = default;
   void rebuild_derived();  // face planes, edges and length scale from vertices_ and faces_
+  void make_canonical();   // vertex and face order independent of how the hull was built
 
   std::vector<Vec3> vertices_;
   std::vector<std::vector<int>> faces_;
