@@ -12,3 +12,7 @@ crush_module(collision
   SOURCES collision/posed_polyhedron.cpp collision/wall_contact.cpp
           collision/polyhedron_contact.cpp collision/broad_phase.cpp
   PUBLIC_DEPS crush::geometry)
+
+crush_module(dynamics
+  SOURCES dynamics/body.cpp dynamics/contact_problem.cpp dynamics/nsgs.cpp dynamics/world.cpp
+  PUBLIC_DEPS crush::collision)

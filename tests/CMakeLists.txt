@@ -19,3 +19,7 @@ crush_test(collision_tests
   SOURCES unit/collision/wall_contact_test.cpp unit/collision/polyhedron_contact_test.cpp
           unit/collision/broad_phase_test.cpp
   DEPS crush::collision)
+
+crush_test(dynamics_tests
+  SOURCES unit/dynamics/nsgs_test.cpp physics/contact_dynamics_test.cpp physics/packing_test.cpp
+  DEPS crush::dynamics)

@@ -1,0 +1,177 @@
+// The world: grains in an oedometer (bottom plate, optional top plate and side cylinder) and the
+// Moreau-Jean time step that moves them.
+//
+// One step (World::step) reads as a table of contents:
+//   pose_shapes          world vertices and face planes of every grain, from its pose
+//   detect_contacts      broad phase, grain-grain common planes, plate and cylinder contacts
+//   free_velocities      v_free = v + h M^-1 F_ext; gyroscopic term by the implicit midpoint rule
+//   assemble_problem     local frames, Delassus blocks, gap anticipation, warm start
+//   solve_contacts       NSGS (nsgs.h) for the contact impulses
+//   integrate_positions  x += h ((1 - theta) v_m + theta v_m+1); R = R_m cay(h w_theta)
+//   report               wall forces, kinetic energy, timings
+//
+// The gyroscopic term. Torque-free rotation is integrated in the body frame by the implicit
+// midpoint rule, I (w1 - w0) = -h w_mid x I w_mid (solved by Newton), and the orientation by the
+// Cayley transform of h w_mid. That pair conserves kinetic energy and the world angular momentum
+// exactly (up to round-off): (1 + h/2 [w]x) I w1 = (1 - h/2 [w]x) I w0 is the midpoint equation,
+// so R1 I w1 = R0 I w0 with R1 = R0 cay(h w). With theta = 0.5 (default) positions follow the
+// same midpoint velocities; theta > 0.5 adds numerical dissipation.
+//
+// Only what the settings call for is run: no cylinder tests without a side wall, no cone
+// projection when every friction coefficient is zero, no gravity term when gravity is zero.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <unordered_map>
+#include <vector>
+
+#include "crush/collision/broad_phase.h"
+#include "crush/collision/contact.h"
+#include "crush/collision/wall_contact.h"
+#include "crush/common/result.h"
+#include "crush/dynamics/body.h"
+#include "crush/dynamics/contact_problem.h"
+#include "crush/dynamics/nsgs.h"
+
+namespace crush::dynamics {
+
+enum class TopPlateMode {
+  kKinematic,  // moves at a prescribed velocity (displacement control)
+  kForce,      // a body of its own mass moving along z, pushed down by F(t) (force control)
+};
+
+struct TopPlate {
+  TopPlateMode mode = TopPlateMode::kKinematic;
+  double height = 1.0;          // initial z of the plate (length), above the bottom plate
+  double velocity = 0.0;        // kinematic: prescribed dz/dt (length/time; < 0 descends)
+  double mass = 1.0;            // force: plate mass (> 0)
+  double force_at_start = 0.0;  // force: F(t) = force_at_start + force_rate t, pushing down
+  double force_rate = 0.0;      // force: (force/time)
+};
+
+struct Container {
+  double bottom_height = 0.0;                        // z of the bottom plate
+  std::optional<TopPlate> top_plate;                 // none: open top
+  std::optional<collision::CylinderWall> side_wall;  // none: no side wall
+};
+
+struct WorldSettings {
+  Vec3 gravity = Vec3(0.0, 0.0, -1.0);  // acceleration (the paper's unit a_c = 9.8 m/s^2)
+  double time_step = 1e-3;              // h (time; paper 5e-5 s = 9.9e-4 t_c)
+  double theta = 0.5;                   // Moreau-Jean theta, [0.5, 1]
+  double grain_friction = 0.3;          // mu_p, >= 0
+  double wall_friction = 0.0;           // mu_w, >= 0
+  SolverSettings solver;
+  collision::NarrowPhaseSettings narrow_phase;
+};
+
+Status validate(const WorldSettings& settings);
+
+enum Wall : int { kBottomPlate = 0, kTopPlate = 1, kSideWall = 2 };
+
+// A solved contact point, for the stages that read a step (fracture, analysis).
+struct ContactRecord {
+  int body_a = 0;  // grain index, or -1 - Wall for a wall
+  int body_b = 0;  // grain index
+  Vec3 point = Vec3::Zero();
+  Vec3 normal = Vec3::UnitZ();  // from A to B
+  double gap = 0.0;
+  Vec3 impulse = Vec3::Zero();  // world impulse on B (force = impulse / h)
+};
+
+struct StageTimes {  // seconds of wall time per stage of the last step
+  double pose_shapes = 0, detect_contacts = 0, free_velocities = 0, assemble_problem = 0,
+         solve_contacts = 0, integrate_positions = 0;
+};
+
+struct StepReport {
+  std::int64_t step = 0;
+  double time = 0.0;  // after the step
+  int contact_count = 0;
+  int pair_candidates = 0;
+  SolverStats solver;
+  double kinetic_energy = 0.0;
+  std::array<Vec3, 3> wall_force;  // force each wall exerts on the grains (Wall index)
+  double top_plate_height = 0.0;
+  double top_plate_velocity = 0.0;
+  StageTimes times;
+};
+
+class World {
+ public:
+  World(WorldSettings settings, Container container);
+
+  int add_body(Body body);
+  const std::vector<Body>& bodies() const { return bodies_; }
+  std::vector<Body>& bodies() { return bodies_; }
+  const Container& container() const { return container_; }
+  const WorldSettings& settings() const { return settings_; }
+
+  // One Moreau-Jean step. Error (kInternal) if the solver produced a non-finite impulse; the
+  // message names the contact, and the state is left as it was before the step.
+  Result<StepReport> step();
+
+  double time() const { return time_; }
+  std::int64_t step_count() const { return step_count_; }
+  double top_plate_height() const { return top_height_; }
+  double top_plate_velocity() const { return top_velocity_; }
+  // Contacts of the last step with their impulses.
+  const std::vector<ContactRecord>& contacts() const { return records_; }
+  // FNV-1a hash of every body's position, orientation and velocities, the plate state and time.
+  std::uint64_t state_hash() const;
+
+ private:
+  struct ContactKey {
+    int a, b;
+    std::uint64_t feature;
+    bool operator==(const ContactKey&) const = default;
+  };
+  struct ContactKeyHash {
+    std::size_t operator()(const ContactKey& k) const;
+  };
+  struct DetectedContact {
+    int a, b;  // solver body indices (walls after the grains)
+    Vec3 normal;
+    collision::ContactPoint point;
+  };
+
+  void pose_shapes();
+  void detect_contacts();
+  void free_velocities();
+  void assemble_problem();
+  SolverStats solve_contacts();
+  void integrate_positions();
+
+  int wall_body(Wall wall) const { return static_cast<int>(bodies_.size()) + wall; }
+  double alert_distance(double radius) const;
+  double top_plate_force(double t) const;
+
+  WorldSettings settings_;
+  Container container_;
+  bool frictionless_ = false;
+  bool has_gravity_ = false;
+  std::vector<Body> bodies_;
+  double time_ = 0.0;
+  std::int64_t step_count_ = 0;
+  double top_height_ = 0.0;
+  double top_velocity_ = 0.0;
+
+  // Per-step scratch, kept to avoid reallocation.
+  std::vector<collision::PosedPolyhedron> posed_;
+  std::vector<collision::Aabb> boxes_;
+  std::vector<double> margins_;
+  std::vector<std::pair<int, int>> pairs_;
+  std::vector<collision::ContactManifold> cylinder_manifolds_;
+  std::vector<DetectedContact> detected_;
+  std::vector<ContactKey> keys_;
+  ContactProblem problem_;
+  std::vector<ContactRecord> records_;
+  collision::BroadPhase broad_phase_;
+  std::unordered_map<ContactKey, Vec3, ContactKeyHash> warm_start_;  // world impulses
+  std::unordered_map<std::uint64_t, Vec3> previous_normals_;         // by grain pair
+};
+
+}  // namespace crush::dynamics

@@ -1,0 +1,47 @@
+#include "crush/dynamics/contact_problem.h"
+
+namespace crush::dynamics {
+namespace {
+
+Mat3 skew(const Vec3& v) {
+  Mat3 m;
+  m << 0.0, -v.z(), v.y(), v.z(), 0.0, -v.x(), -v.y(), v.x(), 0.0;
+  return m;
+}
+
+Mat3 point_compliance(const SolverBody& body, const Vec3& lever) {
+  const Mat3 arm = skew(lever);
+  Mat3 k = -arm * body.inverse_inertia * arm;
+  k.diagonal() += body.inverse_mass;
+  return k;
+}
+
+}  // namespace
+
+Vec3 local_velocity(const ContactProblem& problem, const SolverContact& contact) {
+  const SolverBody& a = problem.bodies[contact.body_a];
+  const SolverBody& b = problem.bodies[contact.body_b];
+  const Vec3 relative = (b.velocity + b.angular_velocity.cross(contact.lever_b)) -
+                        (a.velocity + a.angular_velocity.cross(contact.lever_a));
+  return contact.frame * relative;
+}
+
+void compute_delassus(const ContactProblem& problem, SolverContact& contact) {
+  const Mat3 k = point_compliance(problem.bodies[contact.body_a], contact.lever_a) +
+                 point_compliance(problem.bodies[contact.body_b], contact.lever_b);
+  contact.delassus = contact.frame * k * contact.frame.transpose();
+  contact.delassus = 0.5 * (contact.delassus + contact.delassus.transpose()).eval();
+}
+
+void apply_impulse(ContactProblem& problem, const SolverContact& contact,
+                   const Vec3& local_change) {
+  const Vec3 world = contact.frame.transpose() * local_change;
+  SolverBody& a = problem.bodies[contact.body_a];
+  SolverBody& b = problem.bodies[contact.body_b];
+  b.velocity += b.inverse_mass.cwiseProduct(world);
+  b.angular_velocity += b.inverse_inertia * contact.lever_b.cross(world);
+  a.velocity -= a.inverse_mass.cwiseProduct(world);
+  a.angular_velocity -= a.inverse_inertia * contact.lever_a.cross(world);
+}
+
+}  // namespace crush::dynamics

@@ -1,0 +1,411 @@
+#include "crush/dynamics/world.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <string>
+
+#include <Eigen/LU>
+
+#include "crush/collision/polyhedron_contact.h"
+
+namespace crush::dynamics {
+namespace {
+
+class StageTimer {
+ public:
+  explicit StageTimer(double& sink) : sink_(sink), start_(std::chrono::steady_clock::now()) {}
+  ~StageTimer() {
+    sink_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+  }
+  StageTimer(const StageTimer&) = delete;
+  StageTimer& operator=(const StageTimer&) = delete;
+
+ private:
+  double& sink_;
+  std::chrono::steady_clock::time_point start_;
+};
+
+Mat3 skew(const Vec3& v) {
+  Mat3 m;
+  m << 0.0, -v.z(), v.y(), v.z(), 0.0, -v.x(), -v.y(), v.x(), 0.0;
+  return m;
+}
+
+// Implicit midpoint rule for torque-free Euler equations in the body frame:
+// I (w1 - w0) + h w_mid x (I w_mid) = 0, by Newton's method.
+Vec3 gyroscopic_midpoint(const Vec3& inertia, const Vec3& w0, double h) {
+  Vec3 w1 = w0;
+  const double scale = inertia.cwiseProduct(w0).norm();
+  if (scale == 0.0)
+    return w0;
+  for (int iteration = 0; iteration < 20; ++iteration) {
+    const Vec3 mid = 0.5 * (w0 + w1);
+    const Vec3 momentum = inertia.cwiseProduct(mid);
+    const Vec3 residual = inertia.cwiseProduct(w1 - w0) + h * mid.cross(momentum);
+    if (residual.norm() <= 1e-15 * scale)
+      break;
+    Mat3 jacobian = 0.5 * h * (skew(mid) * inertia.asDiagonal().toDenseMatrix() - skew(momentum));
+    jacobian.diagonal() += inertia;
+    w1 -= jacobian.partialPivLu().solve(residual);
+  }
+  return w1;
+}
+
+void hash_bytes(std::uint64_t& hash, const void* data, std::size_t size) {
+  const auto* bytes = static_cast<const unsigned char*>(data);
+  for (std::size_t i = 0; i < size; ++i) {
+    hash ^= bytes[i];
+    hash *= 0x100000001b3ULL;
+  }
+}
+
+}  // namespace
+
+Status validate(const WorldSettings& s) {
+  if (!s.gravity.allFinite())
+    return Error::invalid_argument("gravity: must be finite");
+  if (!(s.time_step > 0.0) || !std::isfinite(s.time_step)) {
+    return Error::invalid_argument("time_step: must be finite and > 0");
+  }
+  if (!(s.theta >= 0.5 && s.theta <= 1.0)) {
+    return Error::invalid_argument("theta: must be in [0.5, 1]");
+  }
+  if (!(s.grain_friction >= 0.0) || !std::isfinite(s.grain_friction)) {
+    return Error::invalid_argument("grain_friction: must be finite and >= 0");
+  }
+  if (!(s.wall_friction >= 0.0) || !std::isfinite(s.wall_friction)) {
+    return Error::invalid_argument("wall_friction: must be finite and >= 0");
+  }
+  if (!(s.solver.tolerance > 0.0 && s.solver.tolerance < 1.0)) {
+    return Error::invalid_argument("solver.tolerance: must be in (0, 1)");
+  }
+  if (s.solver.max_sweeps < 1)
+    return Error::invalid_argument("solver.max_sweeps: must be >= 1");
+  if (s.solver.check_interval < 1) {
+    return Error::invalid_argument("solver.check_interval: must be >= 1");
+  }
+  if (!(s.narrow_phase.alert_fraction > 0.0 && s.narrow_phase.alert_fraction <= 1.0)) {
+    return Error::invalid_argument("narrow_phase.alert_fraction: must be in (0, 1]");
+  }
+  return Status::Ok();
+}
+
+std::size_t World::ContactKeyHash::operator()(const ContactKey& k) const {
+  std::uint64_t h = 0xcbf29ce484222325ULL;
+  hash_bytes(h, &k.a, sizeof k.a);
+  hash_bytes(h, &k.b, sizeof k.b);
+  hash_bytes(h, &k.feature, sizeof k.feature);
+  return static_cast<std::size_t>(h);
+}
+
+World::World(WorldSettings settings, Container container)
+    : settings_(std::move(settings)), container_(std::move(container)) {
+  assert(validate(settings_).ok());
+  frictionless_ = settings_.grain_friction == 0.0 && settings_.wall_friction == 0.0;
+  has_gravity_ = settings_.gravity != Vec3::Zero();
+  if (container_.top_plate) {
+    top_height_ = container_.top_plate->height;
+    top_velocity_ = container_.top_plate->mode == TopPlateMode::kKinematic
+                        ? container_.top_plate->velocity
+                        : 0.0;
+  }
+}
+
+int World::add_body(Body body) {
+  bodies_.push_back(std::move(body));
+  return static_cast<int>(bodies_.size()) - 1;
+}
+
+double World::alert_distance(double radius) const {
+  return settings_.narrow_phase.alert_fraction * radius;
+}
+
+double World::top_plate_force(double t) const {
+  const TopPlate& plate = *container_.top_plate;
+  return plate.force_at_start + plate.force_rate * t;
+}
+
+Result<StepReport> World::step() {
+  StepReport report;
+  {
+    StageTimer timer(report.times.pose_shapes);
+    pose_shapes();
+  }
+  {
+    StageTimer timer(report.times.detect_contacts);
+    detect_contacts();
+  }
+  {
+    StageTimer timer(report.times.free_velocities);
+    free_velocities();
+  }
+  {
+    StageTimer timer(report.times.assemble_problem);
+    assemble_problem();
+  }
+  {
+    StageTimer timer(report.times.solve_contacts);
+    report.solver = solve_contacts();
+  }
+  if (report.solver.failed_contact >= 0) {
+    const SolverContact& bad = problem_.contacts[report.solver.failed_contact];
+    return Error::internal("solver produced a non-finite impulse at contact " +
+                           std::to_string(report.solver.failed_contact) + " between bodies " +
+                           std::to_string(bad.body_a) + " and " + std::to_string(bad.body_b) +
+                           " at step " + std::to_string(step_count_));
+  }
+  {
+    StageTimer timer(report.times.integrate_positions);
+    integrate_positions();
+  }
+  report.step = step_count_;
+  report.time = time_;
+  report.contact_count = static_cast<int>(problem_.contacts.size());
+  report.pair_candidates = static_cast<int>(pairs_.size());
+  for (const Body& body : bodies_)
+    report.kinetic_energy += body.kinetic_energy();
+  for (Vec3& force : report.wall_force)
+    force.setZero();
+  for (const ContactRecord& record : records_) {
+    if (record.body_a < 0)
+      report.wall_force[-1 - record.body_a] += record.impulse;
+  }
+  for (Vec3& force : report.wall_force)
+    force /= settings_.time_step;
+  report.top_plate_height = top_height_;
+  report.top_plate_velocity = top_velocity_;
+  return report;
+}
+
+void World::pose_shapes() {
+  posed_.resize(bodies_.size());
+  for (std::size_t i = 0; i < bodies_.size(); ++i) {
+    posed_[i].update(bodies_[i].shape->polyhedron, bodies_[i].pose());
+  }
+}
+
+void World::detect_contacts() {
+  detected_.clear();
+  keys_.clear();
+  const int grain_count = static_cast<int>(bodies_.size());
+  auto add_manifold = [&](int a, int b, const collision::ContactManifold& manifold) {
+    for (const collision::ContactPoint& point : manifold.active_points()) {
+      detected_.push_back({a, b, manifold.normal, point});
+      keys_.push_back({a, b, point.feature_id});
+    }
+  };
+  // Walls first, grain by grain.
+  const geometry::Plane bottom{Vec3::UnitZ(), container_.bottom_height};
+  const geometry::Plane top{-Vec3::UnitZ(), -top_height_};
+  for (int i = 0; i < grain_count; ++i) {
+    const collision::PosedPolyhedron& grain = posed_[i];
+    const double alert = alert_distance(grain.bounding_radius);
+    if (auto m = collision::collide_with_plane(bottom, grain, alert)) {
+      add_manifold(wall_body(kBottomPlate), i, *m);
+    }
+    if (container_.top_plate) {
+      if (auto m = collision::collide_with_plane(top, grain, alert)) {
+        add_manifold(wall_body(kTopPlate), i, *m);
+      }
+    }
+    if (container_.side_wall) {
+      cylinder_manifolds_.clear();
+      collision::collide_with_cylinder(*container_.side_wall, grain, alert, cylinder_manifolds_);
+      for (const auto& m : cylinder_manifolds_)
+        add_manifold(wall_body(kSideWall), i, m);
+    }
+  }
+  // Grain pairs.
+  boxes_.resize(grain_count);
+  margins_.resize(grain_count);
+  for (int i = 0; i < grain_count; ++i) {
+    boxes_[i] = posed_[i].box;
+    margins_[i] = 0.5 * alert_distance(posed_[i].bounding_radius);
+  }
+  broad_phase_.find_pairs(boxes_, margins_, pairs_);
+  std::unordered_map<std::uint64_t, Vec3> normals;
+  for (const auto& [i, j] : pairs_) {
+    const std::uint64_t pair_key =
+        (static_cast<std::uint64_t>(i) << 32) | static_cast<std::uint32_t>(j);
+    const auto previous = previous_normals_.find(pair_key);
+    const Vec3* seed = previous == previous_normals_.end() ? nullptr : &previous->second;
+    if (auto m = collision::collide_polyhedra(posed_[i], posed_[j], settings_.narrow_phase, seed)) {
+      add_manifold(i, j, *m);
+      normals.emplace(pair_key, m->normal);
+    }
+  }
+  previous_normals_ = std::move(normals);
+}
+
+void World::free_velocities() {
+  const double h = settings_.time_step;
+  const int grain_count = static_cast<int>(bodies_.size());
+  problem_.bodies.resize(grain_count + 3);
+  for (int i = 0; i < grain_count; ++i) {
+    const Body& body = bodies_[i];
+    SolverBody& solver_body = problem_.bodies[i];
+    solver_body.velocity = body.velocity;
+    solver_body.angular_velocity = body.angular_velocity;
+    if (body.kind != BodyKind::kDynamic) {
+      solver_body.inverse_mass.setZero();
+      solver_body.inverse_inertia.setZero();
+      continue;
+    }
+    if (has_gravity_)
+      solver_body.velocity += h * settings_.gravity;
+    if (body.applied_force != Vec3::Zero())
+      solver_body.velocity += h / body.mass * body.applied_force;
+    if (body.angular_velocity != Vec3::Zero()) {
+      const Vec3 body_omega = body.orientation.conjugate() * body.angular_velocity;
+      solver_body.angular_velocity =
+          body.orientation * gyroscopic_midpoint(body.principal_inertia, body_omega, h);
+    }
+    solver_body.inverse_mass = Vec3::Constant(1.0 / body.mass);
+    solver_body.inverse_inertia = body.inverse_world_inertia();
+  }
+  for (int wall = 0; wall < 3; ++wall)
+    problem_.bodies[grain_count + wall] = SolverBody{};
+  if (container_.top_plate) {
+    const TopPlate& plate = *container_.top_plate;
+    SolverBody& top = problem_.bodies[wall_body(kTopPlate)];
+    if (plate.mode == TopPlateMode::kKinematic) {
+      top.velocity = Vec3(0.0, 0.0, plate.velocity);
+    } else {
+      const double force = top_plate_force(time_ + settings_.theta * h);
+      const double acceleration = settings_.gravity.z() - force / plate.mass;
+      top.velocity = Vec3(0.0, 0.0, top_velocity_ + h * acceleration);
+      top.inverse_mass = Vec3(0.0, 0.0, 1.0 / plate.mass);
+    }
+  }
+}
+
+void World::assemble_problem() {
+  const double h = settings_.time_step;
+  const double theta = settings_.theta;
+  const int grain_count = static_cast<int>(bodies_.size());
+  auto start_velocity = [&](int body, const Vec3& lever) -> Vec3 {
+    if (body < grain_count) {
+      return bodies_[body].velocity + bodies_[body].angular_velocity.cross(lever);
+    }
+    if (body == wall_body(kTopPlate))
+      return Vec3(0.0, 0.0, top_velocity_);
+    return Vec3::Zero();
+  };
+  // Centripetal acceleration of the material point: over a step the rigid motion moves it by
+  // h u + (h^2 / 2) w x (w x l) (the Cayley rotation to second order).
+  auto centripetal = [&](int body, const Vec3& lever) -> Vec3 {
+    if (body >= grain_count)
+      return Vec3::Zero();
+    const Vec3& omega = bodies_[body].angular_velocity;
+    return omega.cross(omega.cross(lever));
+  };
+  auto& contacts = problem_.contacts;
+  contacts.resize(detected_.size());
+  for (std::size_t c = 0; c < detected_.size(); ++c) {
+    const DetectedContact& d = detected_[c];
+    SolverContact& contact = contacts[c];
+    contact.body_a = d.a;
+    contact.body_b = d.b;
+    const Vec3 t1 = d.normal.unitOrthogonal();
+    contact.frame.row(0) = d.normal;
+    contact.frame.row(1) = t1;
+    contact.frame.row(2) = d.normal.cross(t1);
+    contact.lever_a =
+        d.a < grain_count ? Vec3(d.point.point - bodies_[d.a].position) : Vec3::Zero();
+    contact.lever_b = d.point.point - bodies_[d.b].position;
+    contact.friction = d.a < grain_count ? settings_.grain_friction : settings_.wall_friction;
+    const double start_normal_velocity =
+        d.normal.dot(start_velocity(d.b, contact.lever_b) - start_velocity(d.a, contact.lever_a));
+    const double anticipated_gap = d.point.gap + (1.0 - theta) * h * start_normal_velocity;
+    // The second-order gap change of the rotation, so that a grain rolling or pivoting on a
+    // contact keeps its gap instead of sinking by h^2 w^2 l / 2 a step (which would also lift
+    // its centre of mass and create potential energy). A penetrated contact keeps its
+    // penetration: only that drift is compensated, never the penetration itself.
+    const double rotation_drift =
+        0.5 * h * h *
+        d.normal.dot(centripetal(d.b, contact.lever_b) - centripetal(d.a, contact.lever_a));
+    contact.gap_bias = (std::max(anticipated_gap, 0.0) + rotation_drift) / (theta * h);
+    compute_delassus(problem_, contact);
+    const auto warm = warm_start_.find(keys_[c]);
+    contact.impulse = warm == warm_start_.end() ? Vec3::Zero() : Vec3(contact.frame * warm->second);
+    if (frictionless_ || contact.friction == 0.0)
+      contact.impulse.tail<2>().setZero();
+    contact.impulse.x() = std::max(contact.impulse.x(), 0.0);
+  }
+  for (const SolverContact& contact : contacts)
+    apply_impulse(problem_, contact, contact.impulse);
+}
+
+SolverStats World::solve_contacts() {
+  return solve_nsgs(problem_, settings_.solver, frictionless_);
+}
+
+void World::integrate_positions() {
+  const double h = settings_.time_step;
+  const double theta = settings_.theta;
+  const int grain_count = static_cast<int>(bodies_.size());
+  for (int i = 0; i < grain_count; ++i) {
+    Body& body = bodies_[i];
+    if (body.kind == BodyKind::kFixed)
+      continue;
+    if (body.kind == BodyKind::kKinematic) {
+      body.position += h * body.velocity;
+      continue;
+    }
+    const SolverBody& solved = problem_.bodies[i];
+    body.position += h * ((1.0 - theta) * body.velocity + theta * solved.velocity);
+    const Vec3 omega_theta =
+        (1.0 - theta) * body.angular_velocity + theta * solved.angular_velocity;
+    const Vec3 half_step = 0.5 * h * (body.orientation.conjugate() * omega_theta);
+    const Eigen::Quaterniond cayley =
+        Eigen::Quaterniond(1.0, half_step.x(), half_step.y(), half_step.z()).normalized();
+    // The solved angular velocity is R_m w_m+1 (body components in the frame of step m); at
+    // the end of the step the body frame has turned to R_m+1.
+    const Vec3 body_omega = body.orientation.conjugate() * solved.angular_velocity;
+    body.orientation = (body.orientation * cayley).normalized();
+    body.velocity = solved.velocity;
+    body.angular_velocity = body.orientation * body_omega;
+  }
+  if (container_.top_plate) {
+    const double next_velocity = problem_.bodies[wall_body(kTopPlate)].velocity.z();
+    top_height_ += h * ((1.0 - theta) * top_velocity_ + theta * next_velocity);
+    top_velocity_ = next_velocity;
+  }
+  // Records and warm start for the next step.
+  records_.resize(problem_.contacts.size());
+  std::unordered_map<ContactKey, Vec3, ContactKeyHash> warm;
+  warm.reserve(problem_.contacts.size());
+  for (std::size_t c = 0; c < problem_.contacts.size(); ++c) {
+    const SolverContact& contact = problem_.contacts[c];
+    const DetectedContact& d = detected_[c];
+    const Vec3 world_impulse = contact.frame.transpose() * contact.impulse;
+    records_[c] = {d.a < grain_count ? d.a : -1 - (d.a - grain_count),
+                   d.b,
+                   d.point.point,
+                   d.normal,
+                   d.point.gap,
+                   world_impulse};
+    warm.emplace(keys_[c], world_impulse);
+  }
+  warm_start_ = std::move(warm);
+  time_ += h;
+  ++step_count_;
+}
+
+std::uint64_t World::state_hash() const {
+  std::uint64_t hash = 0xcbf29ce484222325ULL;
+  for (const Body& body : bodies_) {
+    hash_bytes(hash, body.position.data(), 3 * sizeof(double));
+    hash_bytes(hash, body.orientation.coeffs().data(), 4 * sizeof(double));
+    hash_bytes(hash, body.velocity.data(), 3 * sizeof(double));
+    hash_bytes(hash, body.angular_velocity.data(), 3 * sizeof(double));
+  }
+  hash_bytes(hash, &top_height_, sizeof top_height_);
+  hash_bytes(hash, &top_velocity_, sizeof top_velocity_);
+  hash_bytes(hash, &time_, sizeof time_);
+  return hash;
+}
+
+}  // namespace crush::dynamics

@@ -1,0 +1,190 @@
+// Physical invariants of the contact dynamics (issue: NSCD for convex polyhedra).
+// Units: the paper's non-dimensional ones (length l_c, density rho_c, acceleration a_c), so
+// g = 1 and the paper's time step 5e-5 s is 9.9e-4 t_c.
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "crush/common/random.h"
+#include "crush/dynamics/world.h"
+#include "crush/geometry/grain_generator.h"
+
+namespace crush::dynamics {
+namespace {
+
+constexpr double kPaperTimeStep = 5e-5 / 0.050508;  // 5e-5 s in units of t_c = sqrt(l_c / a_c)
+
+Body box_body(double lx, double ly, double lz, const Vec3& center, double density = 1.0) {
+  auto box = geometry::ConvexPolyhedron::box(lx, ly, lz).value();
+  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+  pose.translation() = center;
+  return make_grain(box.transformed(pose), density).value();
+}
+
+WorldSettings settings_with(double wall_friction, double grain_friction) {
+  WorldSettings settings;
+  settings.time_step = kPaperTimeStep;
+  settings.wall_friction = wall_friction;
+  settings.grain_friction = grain_friction;
+  return settings;
+}
+
+double lowest_gap(const World& world) {
+  double lowest = INFINITY;
+  for (const ContactRecord& c : world.contacts())
+    lowest = std::min(lowest, c.gap);
+  return lowest;
+}
+
+TEST(ContactDynamics, BoxRestingOnThePlateCarriesItsWeightWithoutDrift) {
+  World world(settings_with(0.3, 0.3), Container{});
+  world.add_body(box_body(1.0, 0.8, 0.6, Vec3(0.1, -0.2, 0.3 + 1e-4)));
+  const double weight = world.bodies()[0].mass;  // g = 1
+  Vec3 settled_position = Vec3::Zero();
+  for (int step = 0; step < 10000; ++step) {
+    Result<StepReport> report = world.step();
+    ASSERT_TRUE(report.ok()) << report.error().message;
+    if (step == 200)
+      settled_position = world.bodies()[0].position;
+    if (step >= 200) {
+      ASSERT_NEAR(report->wall_force[kBottomPlate].z() / weight, 1.0, 1e-6) << "step " << step;
+      ASSERT_GT(lowest_gap(world), -1e-3 * 0.6);
+    }
+  }
+  EXPECT_LT((world.bodies()[0].position - settled_position).norm(), 1e-6 * 0.6);
+  EXPECT_LT(world.bodies()[0].velocity.norm(), 1e-9);
+}
+
+TEST(ContactDynamics, ColumnOfFiveBoxesCarriesTheWeightAboveEachInterface) {
+  World world(settings_with(0.3, 0.3), Container{});
+  const double edge = 1.0;
+  for (int k = 0; k < 5; ++k) {
+    world.add_body(box_body(edge, edge, edge, Vec3(0, 0, 0.5 * edge + k * (edge + 1e-4) + 1e-4)));
+  }
+  const double weight = world.bodies()[0].mass;
+  for (int step = 0; step < 3000; ++step)
+    ASSERT_TRUE(world.step().ok());
+  // Sum the normal impulses at each interface (contacts whose B is box k, from below).
+  std::vector<double> carried(5, 0.0);
+  for (const ContactRecord& c : world.contacts()) {
+    if (c.normal.z() > 0.5)
+      carried[c.body_b] += c.impulse.z() / world.settings().time_step;
+  }
+  for (int k = 0; k < 5; ++k) {
+    EXPECT_NEAR(carried[k] / (weight * (5 - k)), 1.0, 1e-4) << "interface below box " << k;
+  }
+}
+
+TEST(ContactDynamics, FrictionHoldsBelowMuMgAndSlidesAboveIt) {
+  const double mu = 0.3;
+  for (const double load : {0.2, 0.5}) {
+    World world(settings_with(mu, mu), Container{});
+    world.add_body(box_body(1.0, 1.0, 0.5, Vec3(0, 0, 0.25)));
+    Body& box = world.bodies()[0];
+    const double weight = box.mass;
+    for (int step = 0; step < 100; ++step)
+      ASSERT_TRUE(world.step().ok());  // settle
+    world.bodies()[0].applied_force = Vec3(load * weight, 0, 0);
+    const double x0 = world.bodies()[0].position.x();
+    const double v0 = world.bodies()[0].velocity.x();
+    const int steps = 2000;
+    for (int step = 0; step < steps; ++step)
+      ASSERT_TRUE(world.step().ok());
+    const double elapsed = steps * world.settings().time_step;
+    if (load < mu) {
+      EXPECT_LT(std::abs(world.bodies()[0].position.x() - x0), 1e-9);
+    } else {
+      const double acceleration = (world.bodies()[0].velocity.x() - v0) / elapsed;
+      EXPECT_NEAR(acceleration / (load - mu), 1.0, 0.01);  // (F - mu m g) / m with g = 1
+    }
+  }
+}
+
+TEST(ContactDynamics, FreeFlightConservesMomentumAngularMomentumAndEnergy) {
+  WorldSettings settings = settings_with(0.3, 0.3);
+  settings.gravity = Vec3::Zero();
+  World world(settings, Container{-1e6, std::nullopt, std::nullopt});
+  Rng rng(12);
+  auto grain = geometry::random_ellipsoid_grain({1.0, 0.7, 0.4, 20}, rng).value();
+  Body body = make_grain(grain, 1.0).value();
+  body.velocity = Vec3(0.3, -0.1, 0.2);
+  // Spin close to the intermediate principal axis: the unstable one, so the grain tumbles.
+  body.angular_velocity = body.orientation * Vec3(0.05, 3.0, 0.05);
+  world.add_body(body);
+  const Vec3 momentum0 = body.mass * body.velocity;
+  const Vec3 angular_momentum0 = body.angular_momentum();
+  const double energy0 = body.kinetic_energy();
+  double worst_angular = 0.0, worst_energy = 0.0, least_alignment = 1.0;
+  for (int step = 0; step < 10000; ++step) {
+    ASSERT_TRUE(world.step().ok());
+    const Body& b = world.bodies()[0];
+    ASSERT_LT((b.mass * b.velocity - momentum0).norm(), 1e-12 * momentum0.norm());
+    worst_angular = std::max(worst_angular, (b.angular_momentum() - angular_momentum0).norm() /
+                                                angular_momentum0.norm());
+    worst_energy = std::max(worst_energy, std::abs(b.kinetic_energy() / energy0 - 1.0));
+    const Vec3 spin = b.orientation.conjugate() * b.angular_velocity;  // body frame
+    least_alignment =
+        std::min(least_alignment, spin.normalized().dot(Vec3(0.05, 3.0, 0.05).normalized()));
+  }
+  EXPECT_LT(worst_angular, 1e-4);
+  EXPECT_LT(worst_energy, 1e-4);
+  // The body really tumbled: its spin in the body frame flipped (Dzhanibekov).
+  EXPECT_LT(least_alignment, 0.0);
+}
+
+TEST(ContactDynamics, DroppedGrainComesToRestWithoutGainingEnergy) {
+  World world(settings_with(0.3, 0.3), Container{});
+  Rng rng(21);
+  auto grain = geometry::random_ellipsoid_grain({1.0, 0.9, 0.85, 20}, rng).value();
+  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+  pose.linear() = geometry::random_rotation(rng).toRotationMatrix();
+  pose.translation() = Vec3(0, 0, 1.5);
+  world.add_body(make_grain(grain.transformed(pose), 1.0).value());
+  auto total_energy = [&] {
+    const Body& b = world.bodies()[0];
+    return b.kinetic_energy() + b.mass * b.position.z();  // g = 1, potential zero at the plate
+  };
+  const double initial_potential = total_energy();
+  double previous = initial_potential;
+  for (int step = 0; step < 8000; ++step) {
+    ASSERT_TRUE(world.step().ok());
+    const double energy = total_energy();
+    ASSERT_LE(energy - previous, 1e-9 * initial_potential) << "step " << step;
+    previous = energy;
+  }
+  EXPECT_LT(world.bodies()[0].kinetic_energy(), 1e-8 * initial_potential);
+}
+
+TEST(ContactDynamics, SameSetupAndSeedGiveTheSameStateHash) {
+  auto run = [] {
+    World world(settings_with(0.3, 0.3), Container{});
+    Rng rng(77);
+    auto grain = geometry::random_ellipsoid_grain({1.0, 0.9, 0.85, 20}, rng).value();
+    Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+    pose.linear() = geometry::random_rotation(rng).toRotationMatrix();
+    pose.translation() = Vec3(0, 0, 1.2);
+    world.add_body(make_grain(grain.transformed(pose), 1.0).value());
+    for (int step = 0; step < 1500; ++step)
+      EXPECT_TRUE(world.step().ok());
+    return world.state_hash();
+  };
+  EXPECT_EQ(run(), run());
+}
+
+TEST(ContactDynamics, InvalidSettingsNameTheField) {
+  WorldSettings settings;
+  settings.theta = 0.3;
+  EXPECT_NE(validate(settings).error().message.find("theta"), std::string::npos);
+  settings = WorldSettings{};
+  settings.time_step = -1.0;
+  EXPECT_NE(validate(settings).error().message.find("time_step"), std::string::npos);
+  settings = WorldSettings{};
+  settings.grain_friction = -0.1;
+  EXPECT_NE(validate(settings).error().message.find("grain_friction"), std::string::npos);
+  EXPECT_TRUE(validate(WorldSettings{}).ok());
+}
+
+}  // namespace
+}  // namespace crush::dynamics
