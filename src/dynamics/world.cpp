@@ -124,7 +124,21 @@ double World::alert_distance(double radius) const {
 
 double World::top_plate_force(double t) const {
   const TopPlate& plate = *container_.top_plate;
-  return plate.force_at_start + plate.force_rate * t;
+  return plate.force_at_start + plate.force_rate * (t - top_placed_time_);
+}
+
+Status World::place_top_plate(const TopPlate& plate) {
+  if (!std::isfinite(plate.height) || plate.height <= container_.bottom_height) {
+    return Error::invalid_argument("top_plate.height: must be finite and above the bottom plate");
+  }
+  if (plate.mode == TopPlateMode::kForce && !(plate.mass > 0.0 && std::isfinite(plate.mass))) {
+    return Error::invalid_argument("top_plate.mass: must be finite and > 0");
+  }
+  container_.top_plate = plate;
+  top_height_ = plate.height;
+  top_velocity_ = plate.mode == TopPlateMode::kKinematic ? plate.velocity : 0.0;
+  top_placed_time_ = time_;
+  return Status::Ok();
 }
 
 Result<StepReport> World::step() {

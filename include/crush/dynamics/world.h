@@ -45,11 +45,13 @@ enum class TopPlateMode {
 
 struct TopPlate {
   TopPlateMode mode = TopPlateMode::kKinematic;
-  double height = 1.0;          // initial z of the plate (length), above the bottom plate
-  double velocity = 0.0;        // kinematic: prescribed dz/dt (length/time; < 0 descends)
-  double mass = 1.0;            // force: plate mass (> 0)
-  double force_at_start = 0.0;  // force: F(t) = force_at_start + force_rate t, pushing down
-  double force_rate = 0.0;      // force: (force/time)
+  double height = 1.0;    // initial z of the plate (length), above the bottom plate
+  double velocity = 0.0;  // kinematic: prescribed dz/dt (length/time; < 0 descends)
+  double mass = 1.0;      // force: plate mass (> 0)
+  // force: F(t) = force_at_start + force_rate (t - t_placed), pushing down; t_placed is when
+  // the plate was placed (construction or place_top_plate).
+  double force_at_start = 0.0;  // force
+  double force_rate = 0.0;      // force/time
 };
 
 struct Container {
@@ -114,6 +116,10 @@ class World {
   // message names the contact, and the state is left as it was before the step.
   Result<StepReport> step();
 
+  // Puts (or replaces) the top plate, at rest at plate.height, its load ramp starting now:
+  // loading after a deposition with an open top. Error if the height is not above the bottom.
+  Status place_top_plate(const TopPlate& plate);
+
   double time() const { return time_; }
   std::int64_t step_count() const { return step_count_; }
   double top_plate_height() const { return top_height_; }
@@ -158,6 +164,7 @@ class World {
   std::int64_t step_count_ = 0;
   double top_height_ = 0.0;
   double top_velocity_ = 0.0;
+  double top_placed_time_ = 0.0;
 
   // Per-step scratch, kept to avoid reallocation.
   std::vector<collision::PosedPolyhedron> posed_;
