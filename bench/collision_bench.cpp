@@ -44,8 +44,8 @@ std::pair<PosedPolyhedron, PosedPolyhedron> cube_pair(const ConvexPolyhedron& cu
       upper.update(cube, pose_at(Vec3(0.3, 0.2, 1.0 + gap), about(Vec3::UnitZ(), 0.3)));
       break;
     case CubeContact::kEdgeFace:
-      upper.update(cube, pose_at(Vec3(0.3, 0.1, 0.5 + gap + std::sqrt(0.5)),
-                                 about(Vec3::UnitX(), pi / 4)));
+      upper.update(
+          cube, pose_at(Vec3(0.3, 0.1, 0.5 + gap + std::sqrt(0.5)), about(Vec3::UnitX(), pi / 4)));
       break;
     case CubeContact::kVertexFace:
       upper.update(cube, pose_at(Vec3(0.1, -0.2, 0.5 + gap + std::sqrt(3.0) / 2),
@@ -54,8 +54,8 @@ std::pair<PosedPolyhedron, PosedPolyhedron> cube_pair(const ConvexPolyhedron& cu
       break;
     case CubeContact::kEdgeEdge:
       lower.update(cube, pose_at(Vec3::Zero(), about(Vec3::UnitX(), pi / 4)));
-      upper.update(cube, pose_at(Vec3(0.1, 0.2, 2.0 * std::sqrt(0.5) + gap),
-                                 about(Vec3::UnitY(), pi / 4)));
+      upper.update(
+          cube, pose_at(Vec3(0.1, 0.2, 2.0 * std::sqrt(0.5) + gap), about(Vec3::UnitY(), pi / 4)));
       break;
     case CubeContact::kSeparated:
       upper.update(cube, pose_at(Vec3(0.3, 0.2, 1.2), about(Vec3::UnitZ(), 0.3)));
@@ -134,16 +134,17 @@ void BM_NarrowPhaseRandomGrains(benchmark::State& state) {
 }
 BENCHMARK(BM_NarrowPhaseRandomGrains);
 
-// Fragments: diameters log-uniform over [0.01, 1] (two decades), centres uniform in a cylinder
-// (height = diameter) whose volume makes the solid fraction of the bodies' spheres 0.3; boxes are
-// the spheres' boxes, margins 5% of the diameter. Each body then overlaps about 10 others' boxes.
+// Fragments: diameters log-uniform over [0.01, 1] (two decades), centres uniform (overlaps
+// allowed) in a cylinder of height = diameter whose volume equals the bodies' sphere volume
+// (nominal solid fraction 1, which gives about 9 box neighbours per body, as in a dense packing);
+// boxes are the spheres' boxes, margins 5% of the diameter.
 struct Packing {
   std::vector<Aabb> boxes;
   std::vector<double> margins;
 };
 
 Packing cylinder_packing(int count) {
-  constexpr double kSolidFraction = 0.3;
+  constexpr double kSolidFraction = 1.0;
   const double pi = std::numbers::pi;
   Rng rng(3);
   std::vector<double> diameters(static_cast<std::size_t>(count));
@@ -181,8 +182,8 @@ void BM_BroadPhase(benchmark::State& state) {
   state.counters["pairs"] = static_cast<double>(pairs.size());
   state.counters["neighbours_per_body"] =
       2.0 * static_cast<double>(pairs.size()) / static_cast<double>(state.range(0));
-  state.counters["bodies_per_second"] =
-      benchmark::Counter(static_cast<double>(state.range(0)), benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["bodies_per_second"] = benchmark::Counter(
+      static_cast<double>(state.range(0)), benchmark::Counter::kIsIterationInvariantRate);
 }
 BENCHMARK(BM_BroadPhase)->Arg(1000)->Arg(10000)->Arg(30000)->Unit(benchmark::kMillisecond);
 

@@ -7,9 +7,41 @@
 namespace crush::collision {
 namespace {
 
-Aabb merged(const Aabb& a, const Aabb& b) { return {a.lo.cwiseMin(b.lo), a.hi.cwiseMax(b.hi)}; }
+bool overlaps(const Aabb& a, const Aabb& b) {
+  return (a.lo.x() <= b.hi.x()) & (b.lo.x() <= a.hi.x()) & (a.lo.y() <= b.hi.y()) &
+         (b.lo.y() <= a.hi.y()) & (a.lo.z() <= b.hi.z()) & (b.lo.z() <= a.hi.z());
+}
 
-double half_perimeter(const Aabb& box) { return (box.hi - box.lo).sum(); }
+template <typename NodeBox>
+bool node_overlaps(const NodeBox& a, const NodeBox& b) {
+  return (a.lo.x() <= b.hi.x()) & (b.lo.x() <= a.hi.x()) & (a.lo.y() <= b.hi.y()) &
+         (b.lo.y() <= a.hi.y()) & (a.lo.z() <= b.hi.z()) & (b.lo.z() <= a.hi.z());
+}
+
+template <typename NodeBox>
+float half_perimeter(const NodeBox& box) {
+  return (box.hi - box.lo).sum();
+}
+
+float round_down(double x) {
+  const float f = static_cast<float>(x);
+  return static_cast<double>(f) > x ? std::nextafter(f, -INFINITY) : f;
+}
+float round_up(double x) {
+  const float f = static_cast<float>(x);
+  return static_cast<double>(f) < x ? std::nextafter(f, INFINITY) : f;
+}
+
+// Spreads the low 21 bits of x to every third bit (bit i goes to bit 3 i).
+std::uint64_t spread_bits(std::uint64_t x) {
+  x &= 0x1fffff;
+  x = (x | x << 32) & 0x1f00000000ffffULL;
+  x = (x | x << 16) & 0x1f0000ff0000ffULL;
+  x = (x | x << 8) & 0x100f00f00f00f00fULL;
+  x = (x | x << 4) & 0x10c30c30c30c30c3ULL;
+  x = (x | x << 2) & 0x1249249249249249ULL;
+  return x;
+}
 
 }  // namespace
 
@@ -23,19 +55,38 @@ void BroadPhase::find_pairs(std::span<const Aabb> boxes, std::span<const double>
     return;
 
   inflated_boxes_.resize(boxes.size());
-  centers_.resize(boxes.size());
-  order_.resize(boxes.size());
+  Vec3 center_lo = Vec3::Constant(INFINITY);
+  Vec3 center_hi = Vec3::Constant(-INFINITY);
   for (int i = 0; i < count; ++i) {
     inflated_boxes_[i] = boxes[i].inflated(margins[i]);
-    centers_[i] = 0.5 * (inflated_boxes_[i].lo + inflated_boxes_[i].hi);
-    order_[i] = i;
+    const Vec3 center = 0.5 * (inflated_boxes_[i].lo + inflated_boxes_[i].hi);
+    center_lo = center_lo.cwiseMin(center);
+    center_hi = center_hi.cwiseMax(center);
+  }
+  // Morton codes on a 2^21 grid over the centres' bounds.
+  const double cells = double((1 << 21) - 1);
+  const Vec3 extent = (center_hi - center_lo).cwiseMax(Vec3::Constant(1e-300));
+  morton_order_.resize(boxes.size());
+  for (int i = 0; i < count; ++i) {
+    const Vec3 unit =
+        (0.5 * (inflated_boxes_[i].lo + inflated_boxes_[i].hi) - center_lo).cwiseQuotient(extent);
+    std::uint64_t code = 0;
+    for (int axis = 0; axis < 3; ++axis) {
+      const auto cell = static_cast<std::uint64_t>(std::clamp(unit[axis], 0.0, 1.0) * cells);
+      code |= spread_bits(cell) << axis;
+    }
+    morton_order_[i] = {code, i};
+  }
+  std::sort(morton_order_.begin(), morton_order_.end());
+  order_.resize(boxes.size());
+  slot_boxes_.resize(boxes.size());
+  for (int slot = 0; slot < count; ++slot) {
+    order_[slot] = morton_order_[slot].second;
+    slot_boxes_[slot] = inflated_boxes_[order_[slot]];
   }
   nodes_.clear();
-  nodes_.reserve(boxes.size());  // a median split has at most N - 1 inner nodes and N / 2 leaves
+  nodes_.reserve(boxes.size());  // a middle split has at most N - 1 inner nodes and N / 2 leaves
   build(0, count);
-  slot_boxes_.resize(boxes.size());
-  for (int slot = 0; slot < count; ++slot)
-    slot_boxes_[slot] = inflated_boxes_[order_[slot]];
 
   self_pairs(0);
 
@@ -60,33 +111,29 @@ void BroadPhase::find_pairs(std::span<const Aabb> boxes, std::span<const double>
 int BroadPhase::build(int first, int count) {
   const int index = static_cast<int>(nodes_.size());
   nodes_.emplace_back();
-  Aabb box = inflated_boxes_[order_[first]];
-  Aabb center_bounds{centers_[order_[first]], centers_[order_[first]]};
-  for (int slot = first + 1; slot < first + count; ++slot) {
-    const int body = order_[slot];
-    box = merged(box, inflated_boxes_[body]);
-    center_bounds.lo = center_bounds.lo.cwiseMin(centers_[body]);
-    center_bounds.hi = center_bounds.hi.cwiseMax(centers_[body]);
-  }
-  nodes_[index].box = box;
   if (count <= kLeafSize) {
-    nodes_[index].first = first;
-    nodes_[index].count = count;
+    Aabb box = slot_boxes_[first];
+    for (int slot = first + 1; slot < first + count; ++slot) {
+      box.lo = box.lo.cwiseMin(slot_boxes_[slot].lo);
+      box.hi = box.hi.cwiseMax(slot_boxes_[slot].hi);
+    }
+    Node& leaf = nodes_[index];
+    for (int axis = 0; axis < 3; ++axis) {
+      leaf.lo[axis] = round_down(box.lo[axis]);
+      leaf.hi[axis] = round_up(box.hi[axis]);
+    }
+    leaf.first = first;
+    leaf.count = count;
     return index;
   }
-  int axis = 0;
-  (center_bounds.hi - center_bounds.lo).maxCoeff(&axis);
   const int half = count / 2;
-  const auto begin = order_.begin() + first;
-  std::nth_element(begin, begin + half, begin + count, [&](int p, int q) {
-    const double cp = centers_[p][axis];
-    const double cq = centers_[q][axis];
-    return cp < cq || (cp == cq && p < q);
-  });
-  build(first, half);  // the left child is index + 1
+  const int left = build(first, half);  // == index + 1
   const int right = build(first + half, count - half);
-  nodes_[index].first = right;
-  nodes_[index].count = 0;
+  Node& node = nodes_[index];
+  node.lo = nodes_[left].lo.cwiseMin(nodes_[right].lo);
+  node.hi = nodes_[left].hi.cwiseMax(nodes_[right].hi);
+  node.first = right;
+  node.count = 0;
   return index;
 }
 
@@ -95,7 +142,7 @@ void BroadPhase::self_pairs(int node) {
   if (n.count > 0) {
     for (int a = n.first; a < n.first + n.count; ++a) {
       for (int b = a + 1; b < n.first + n.count; ++b) {
-        if (slot_boxes_[a].overlaps(slot_boxes_[b]))
+        if (overlaps(slot_boxes_[a], slot_boxes_[b]))
           add_pair(a, b);
       }
     }
@@ -111,7 +158,7 @@ void BroadPhase::self_pairs(int node) {
 void BroadPhase::cross_pairs(int node_a, int node_b) {
   const Node& a = nodes_[node_a];
   const Node& b = nodes_[node_b];
-  if (!a.box.overlaps(b.box))
+  if (!node_overlaps(a, b))
     return;
   const bool a_leaf = a.count > 0;
   const bool b_leaf = b.count > 0;
@@ -119,7 +166,7 @@ void BroadPhase::cross_pairs(int node_a, int node_b) {
     leaf_pairs(a, b);
     return;
   }
-  if (a_leaf || (!b_leaf && half_perimeter(b.box) > half_perimeter(a.box))) {
+  if (a_leaf || (!b_leaf && half_perimeter(b) > half_perimeter(a))) {
     cross_pairs(node_a, node_b + 1);
     cross_pairs(node_a, b.first);
   } else {
@@ -132,7 +179,7 @@ void BroadPhase::leaf_pairs(const Node& leaf_a, const Node& leaf_b) {
   for (int a = leaf_a.first; a < leaf_a.first + leaf_a.count; ++a) {
     const Aabb& box = slot_boxes_[a];
     for (int b = leaf_b.first; b < leaf_b.first + leaf_b.count; ++b) {
-      if (box.overlaps(slot_boxes_[b]))
+      if (overlaps(box, slot_boxes_[b]))
         add_pair(a, b);
     }
   }

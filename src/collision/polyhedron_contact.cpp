@@ -28,8 +28,8 @@ enum class AxisKind { kFaceOfA, kFaceOfB, kEdgePair };
 
 struct Axis {
   AxisKind kind = AxisKind::kFaceOfA;
-  int index_a = -1;  // face of A, or edge of A
-  int index_b = -1;  // face of B, or edge of B
+  int index_a = -1;             // face of A, or edge of A
+  int index_b = -1;             // face of B, or edge of B
   Vec3 normal = Vec3::UnitZ();  // unit, from A to B
   double separation = -kInfinity;
   double score = -kInfinity;  // separation plus the preference bonuses
@@ -124,19 +124,21 @@ int support_vertex(const std::vector<Vec3>& vertices, const Vec3& direction) {
   return best;
 }
 
-// Largest value of x . g over the arc of unit vectors from u to v (shorter than a half circle):
-// the norm of g's projection on the plane of u and v if that projection points into the arc,
-// else the larger end. With gu = g.u, gv = g.v, c = u.v the projection is alpha u + beta v with
-// alpha ~ gu - c gv, beta ~ gv - c gu, and its squared norm is (gu^2 - 2 c gu gv + gv^2)/(1-c^2).
-double max_over_arc(const Vec3& u, const Vec3& v, const Vec3& g) {
+// Whether x . g exceeds `threshold` somewhere on the arc of unit vectors from u to v (shorter
+// than a half circle). The largest value is the norm of g's projection on the plane of u and v
+// if that projection points into the arc, else the larger end. With gu = g.u, gv = g.v, c = u.v
+// the projection is alpha u + beta v with alpha ~ gu - c gv, beta ~ gv - c gu, and its squared
+// norm is (gu^2 - 2 c gu gv + gv^2) / (1 - c^2).
+bool arc_exceeds(const Vec3& u, const Vec3& v, const Vec3& g, double threshold) {
   const double gu = g.dot(u);
   const double gv = g.dot(v);
-  const double ends = std::max(gu, gv);
   const double c = u.dot(v);
-  const double sine_squared = 1.0 - c * c;
-  if (sine_squared < 1e-12 || gu - c * gv < 0.0 || gv - c * gu < 0.0)
-    return ends;
-  return std::sqrt(std::max(0.0, (gu * gu - 2.0 * c * gu * gv + gv * gv) / sine_squared));
+  // Evaluated without branches: the outcome is data-dependent and mispredicts often.
+  const bool at_ends = (gu > threshold) | (gv > threshold);
+  const bool projection_on_arc = (gu - c * gv >= 0.0) & (gv - c * gu >= 0.0);
+  const bool projection_exceeds = (threshold < 0.0) | (gu * gu - 2.0 * c * gu * gv + gv * gv >
+                                                       threshold * threshold * (1.0 - c * c));
+  return at_ends | (projection_on_arc & projection_exceeds);
 }
 
 // Frames of the edges that can carry a winning edge axis. An edge axis x lies in the Gauss-map
@@ -144,8 +146,8 @@ double max_over_arc(const Vec3& u, const Vec3& v, const Vec3& g) {
 // its edge of B (where min_B x.v = x.p_b); with witnesses w_B in B and w_A in A its separation
 // is at most x.(w_B - p_a) and at most x.(p_b - w_A). Edges whose arc keeps that bound at or
 // below `threshold` (the best score so far) cannot win and are dropped.
-void fill_edge_frames(const PosedPolyhedron& body, bool of_b, const Vec3& witness,
-                      double threshold, std::vector<EdgeFrame>& frames) {
+void fill_edge_frames(const PosedPolyhedron& body, bool of_b, const Vec3& witness, double threshold,
+                      std::vector<EdgeFrame>& frames) {
   const auto& edges = body.shape->edges();
   frames.clear();
   const double sign = of_b ? -1.0 : 1.0;
@@ -155,7 +157,7 @@ void fill_edge_frames(const PosedPolyhedron& body, bool of_b, const Vec3& witnes
     const Vec3 normal_left = sign * body.face_planes[edge.left_face].normal;
     const Vec3 normal_right = sign * body.face_planes[edge.right_face].normal;
     const Vec3 reach = of_b ? Vec3(start - witness) : Vec3(witness - start);
-    if (max_over_arc(normal_left, normal_right, reach) <= threshold)
+    if (!arc_exceeds(normal_left, normal_right, reach, threshold))
       continue;
     frames.push_back({start, body.vertices[edge.to] - start, normal_left, normal_right,
                       normal_right.cross(normal_left), static_cast<int>(e)});
@@ -200,9 +202,8 @@ class AxisSearch {
 // vertex records which lines it lies on, so its id does not depend on the pose: a polygon edge's
 // out_tag is the incident edge it lies on (>= 0, local index in the incident face) or a reference
 // side it was cut along (-1 - side).
-void clip_polygon(const std::vector<ClipVertex>& input, const Vec3& side_normal,
-                  double side_offset, int side, std::span<const int> incident_face,
-                  std::vector<ClipVertex>& output) {
+void clip_polygon(const std::vector<ClipVertex>& input, const Vec3& side_normal, double side_offset,
+                  int side, std::span<const int> incident_face, std::vector<ClipVertex>& output) {
   output.clear();
   const std::size_t count = input.size();
   if (count == 0)
@@ -247,8 +248,7 @@ std::size_t stable_argmax(const std::vector<ClipVertex>& points, Value&& value, 
     best_value = std::max(best_value, value(i));
   if (!(best_value > floor))
     return count;
-  const double threshold =
-      best_value - std::max(relative_tie * std::abs(best_value), absolute_tie);
+  const double threshold = best_value - std::max(relative_tie * std::abs(best_value), absolute_tie);
   std::size_t best = count;
   for (std::size_t i = 0; i < count; ++i) {
     if (value(i) >= threshold && (best == count || points[i].id < points[best].id))
@@ -269,7 +269,8 @@ void reduce_to_four(std::vector<ClipVertex>& points, std::vector<double>& gaps, 
   kept[0] = stable_argmax(
       points, [&](std::size_t i) { return -gaps[i]; }, 0.0, depth_tie, -kInfinity);
   kept[1] = stable_argmax(
-      points, [&](std::size_t i) { return (points[i].point - points[kept[0]].point).squaredNorm(); },
+      points,
+      [&](std::size_t i) { return (points[i].point - points[kept[0]].point).squaredNorm(); },
       kRelativeTie, 0.0, 0.0);
   std::size_t kept_count = 1;
   if (kept[1] == count)
@@ -348,8 +349,8 @@ void face_contact(const PosedPolyhedron& reference, int reference_face,
     const Vec3& from = reference.vertices[reference_polygon[k]];
     const Vec3& to = reference.vertices[reference_polygon[(k + 1) % sides]];
     const Vec3 side_normal = (to - from).cross(normal);
-    clip_polygon(polygon, side_normal, side_normal.dot(from), static_cast<int>(k),
-                 incident_polygon, clipped);
+    clip_polygon(polygon, side_normal, side_normal.dot(from), static_cast<int>(k), incident_polygon,
+                 clipped);
     std::swap(polygon, clipped);
   }
 
@@ -422,8 +423,8 @@ void edge_contact(const Axis& axis, const PosedPolyhedron& a, const PosedPolyhed
   ContactPoint& point = manifold.points[0];
   point.point = 0.5 * (on_a + on_b);
   point.gap = axis.separation;
-  point.feature_id = feature_id(ReferenceKind::kEdgePair, axis.index_a,
-                                std::uint64_t(axis.index_b));
+  point.feature_id =
+      feature_id(ReferenceKind::kEdgePair, axis.index_a, std::uint64_t(axis.index_b));
 }
 
 }  // namespace
@@ -460,12 +461,8 @@ std::optional<ContactManifold> collide_polyhedra(const PosedPolyhedron& a, const
   const Vec3& witness_b = b.vertices[std::size_t(support_vertex(b.vertices, -between))];
   const std::size_t faces_a = a.face_planes.size();
   const std::size_t faces_b = b.face_planes.size();
-  auto bound_a = [&](std::size_t f) {
-    return a.face_planes[f].signed_distance(witness_b);
-  };
-  auto bound_b = [&](std::size_t f) {
-    return b.face_planes[f].signed_distance(witness_a);
-  };
+  auto bound_a = [&](std::size_t f) { return a.face_planes[f].signed_distance(witness_b); };
+  auto bound_b = [&](std::size_t f) { return b.face_planes[f].signed_distance(witness_a); };
   // Returns false when the face separates the bodies by more than the alert distance.
   auto try_face_a = [&](std::size_t f) {
     const Plane& plane = a.face_planes[f];
@@ -517,8 +514,7 @@ std::optional<ContactManifold> collide_polyhedra(const PosedPolyhedron& a, const
         continue;
       Vec3 axis = edge_a.direction.cross(edge_b.direction);
       const double axis_squared = axis.squaredNorm();
-      if (axis_squared <
-          parallel_sine_squared * length_a_squared * edge_b.direction.squaredNorm())
+      if (axis_squared < parallel_sine_squared * length_a_squared * edge_b.direction.squaredNorm())
         continue;
       axis /= std::sqrt(axis_squared);
       // Outward from A: inside the arc of A's two face normals.

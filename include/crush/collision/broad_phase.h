@@ -4,19 +4,22 @@
 // coarse for the fragments or too fine for the grains; a bounding volume hierarchy adapts to any
 // size distribution. Each call rebuilds the tree over the boxes inflated by their margins (the
 // bodies move every step, and a rebuild costs about as much as a refit of a tree that degrades):
-//  - top-down median split on the longest axis of the bounds of the box centres
-//    (std::nth_element), leaves of at most kLeafSize bodies; nodes in flat arrays in depth-first
-//    order (left child next to its parent), leaf boxes stored contiguously in leaf order;
+//  - bodies sorted once along a Morton (Z-order) curve of their box centres (63-bit codes), then
+//    the sorted range split at its middle recursively (a linear BVH, Lauterbach et al. 2009),
+//    leaves of at most kLeafSize bodies, node boxes merged bottom-up; nodes in flat arrays in
+//    depth-first order (left child next to its parent), leaf boxes stored contiguously;
 //  - pairs by a dual traversal of the tree against itself (self(n) = self(left) + self(right) +
 //    cross(left, right); cross descends the larger node while the two boxes overlap), which
 //    visits each unordered pair once, so no duplicate removal is needed;
 //  - pairs then ordered by (i, j) with a counting sort on i, so the output does not depend on
 //    the traversal and a step is reproducible.
-// Complexity: O(N log N) to build; O(N log N + P) to query for P pairs when each box overlaps a
-// bounded number of others (dense granular packings). All buffers are members and keep their
-// capacity, so repeated calls do not allocate once they have seen the largest input.
+// Complexity: O(N log N) to build (one sort of integer keys, then O(N)); O(N log N + P) to query
+// for P pairs when each box overlaps a bounded number of others (dense granular packings). All
+// buffers are members and keep their capacity, so repeated calls do not allocate once they have
+// seen the largest input.
 #pragma once
 
+#include <cstdint>
 #include <span>
 #include <utility>
 #include <vector>
@@ -35,10 +38,12 @@ class BroadPhase {
  private:
   static constexpr int kLeafSize = 4;
 
+  // Node boxes in single precision, rounded outwards (conservative); the leaf test is exact.
   struct Node {
-    Aabb box;
-    int first = 0;   // leaf: first slot in order_; inner: index of the right child
-    int count = 0;   // leaf: number of bodies (> 0); inner: 0
+    Eigen::Vector3f lo;
+    Eigen::Vector3f hi;
+    int first = 0;  // leaf: first slot in order_; inner: index of the right child
+    int count = 0;  // leaf: number of bodies (> 0); inner: 0
   };
 
   int build(int first, int count);
@@ -48,10 +53,10 @@ class BroadPhase {
   void add_pair(int slot_a, int slot_b);
 
   std::vector<Node> nodes_;
-  std::vector<int> order_;            // body index of each leaf slot
-  std::vector<Aabb> slot_boxes_;      // inflated box of each leaf slot
-  std::vector<Aabb> inflated_boxes_;  // inflated box of each body
-  std::vector<Vec3> centers_;         // centre of each inflated box, by body
+  std::vector<int> order_;                                   // body index of each leaf slot
+  std::vector<Aabb> slot_boxes_;                             // inflated box of each leaf slot
+  std::vector<Aabb> inflated_boxes_;                         // inflated box of each body
+  std::vector<std::pair<std::uint64_t, int>> morton_order_;  // (code, body), sorted
   std::vector<std::pair<int, int>> unsorted_;
   std::vector<int> bucket_starts_;
 };

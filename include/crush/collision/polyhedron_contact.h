@@ -16,7 +16,8 @@
 // normal to any other, each by a small tolerance relative to the shapes' size, so that a resting
 // contact keeps its reference face and its feature ids from step to step.
 //
-// Contact points (Ericson 8.x / Box2D's b2ClipPolygons / Jolt's ManifoldBetweenTwoFaces):
+// Contact points (Sutherland & Hodgman 1974 polygon clipping; as Box2D and Jolt's
+// ManifoldBetweenTwoFaces do):
 //  - face axis: the face is the reference face; the incident face is the face of the other body,
 //    among those around its support vertex along -n, most anti-parallel to n. The incident
 //    polygon is clipped against the side planes of the reference face (Sutherland-Hodgman);

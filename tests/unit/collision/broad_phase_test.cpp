@@ -84,7 +84,8 @@ TEST(BroadPhase, AllOverlappingBoxesGiveEveryPair) {
   const int count = 57;
   std::vector<Aabb> boxes(count, Aabb{Vec3::Zero(), Vec3::Ones()});
   for (int i = 0; i < count; i += 3)
-    boxes[std::size_t(i)] = {Vec3::Constant(0.1 * i / count), Vec3::Constant(1.0 + 0.1 * i / count)};
+    boxes[std::size_t(i)] = {Vec3::Constant(0.1 * i / count),
+                             Vec3::Constant(1.0 + 0.1 * i / count)};
   BroadPhase broad_phase;
   Pairs pairs;
   broad_phase.find_pairs(boxes, std::vector<double>(count, 0.0), pairs);

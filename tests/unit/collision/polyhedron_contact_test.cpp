@@ -181,9 +181,8 @@ TEST_P(PolyhedronContact, CrossingEdgesGiveOnePointBetweenTheClosestPoints) {
   ASSERT_EQ(manifold->point_count, 1);
   EXPECT_EQ(reference_kind(manifold->points[0].feature_id), ReferenceKind::kEdgePair);
   EXPECT_NEAR(manifold->points[0].gap, height * s(), 1e-11 * s());
-  EXPECT_NEAR(
-      (manifold->points[0].point - s() * Vec3(0.1, 0.0, half_diagonal + height / 2)).norm(), 0.0,
-      1e-11 * s());
+  EXPECT_NEAR((manifold->points[0].point - s() * Vec3(0.1, 0.0, half_diagonal + height / 2)).norm(),
+              0.0, 1e-11 * s());
 }
 
 TEST_P(PolyhedronContact, GapBeyondTheAlertDistanceGivesNoContact) {
@@ -225,8 +224,8 @@ void expect_same_contact_with_flipped_normal(const PosedPolyhedron& a, const Pos
 
 TEST_P(PolyhedronContact, SwappingTheBodiesFlipsTheNormalAndKeepsThePoints) {
   const double half_diagonal = std::sqrt(0.5);
-  expect_same_contact_with_flipped_normal(cube_at(Vec3::Zero()),
-                                          cube_at(Vec3(0.3, -0.2, 1.01)), 1e-11 * s());
+  expect_same_contact_with_flipped_normal(cube_at(Vec3::Zero()), cube_at(Vec3(0.3, -0.2, 1.01)),
+                                          1e-11 * s());
   const Eigen::Quaterniond vertex_down =
       Eigen::Quaterniond::FromTwoVectors(Vec3(-1.0, -1.0, -1.0).normalized(), -Vec3::UnitZ());
   expect_same_contact_with_flipped_normal(
@@ -327,8 +326,8 @@ TEST(PolyhedronContactRandomGrains, AgreesWithBruteForceSeparatingAxes) {
     const Vec3 direction = geometry::random_rotation(rng) * Vec3::UnitX();
     PosedPolyhedron b = posed(shape_b, pose_at(Vec3::Zero(), geometry::random_rotation(rng)));
     const double reach = a.bounding_radius + b.bounding_radius;
-    b = posed(shape_b, pose_at(rng.uniform(0.3, 1.0) * reach * direction,
-                               geometry::random_rotation(rng)));
+    b = posed(shape_b,
+              pose_at(rng.uniform(0.3, 1.0) * reach * direction, geometry::random_rotation(rng)));
 
     const double alert = settings.alert_fraction * std::min(a.bounding_radius, b.bounding_radius);
     const double separation = brute_force_separation(a, b);
