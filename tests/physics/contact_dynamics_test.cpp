@@ -157,6 +157,44 @@ TEST(ContactDynamics, DroppedGrainComesToRestWithoutGainingEnergy) {
   EXPECT_LT(world.bodies()[0].kinetic_energy(), 1e-8 * initial_potential);
 }
 
+TEST(ContactDynamics, GrainUnderDisplacementControlTransmitsThePlateForceQuasiStatically) {
+  WorldSettings settings = settings_with(0.0, 0.3);  // the paper's frictionless plates
+  World world(settings, Container{});
+  Rng rng(21);
+  auto grain = geometry::random_ellipsoid_grain({1.0, 0.9, 0.85, 20}, rng).value();
+  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+  pose.linear() = geometry::random_rotation(rng).toRotationMatrix();
+  pose.translation() = Vec3(0, 0, 1.0);
+  world.add_body(make_grain(grain.transformed(pose), 1.0).value());
+  for (int step = 0; step < 3000; ++step)
+    ASSERT_TRUE(world.step().ok());  // settle
+  const Body& body = world.bodies()[0];
+  double top = -INFINITY;
+  for (const Vec3& v : body.shape->polyhedron.vertices())
+    top = std::max(top, (body.pose() * v).z());
+  TopPlate plate;
+  plate.mode = TopPlateMode::kKinematic;
+  plate.velocity = -2.5e-4 / 0.025 * 0.050508;  // the paper's 2.5e-4 m/s in l_c / t_c
+  plate.height = top + 1e-5;
+  ASSERT_TRUE(world.place_top_plate(plate).ok());
+  const double weight = body.mass;  // g = 1
+  int loaded_steps = 0;
+  for (int step = 0; step < 400; ++step) {
+    Result<StepReport> report = world.step();
+    ASSERT_TRUE(report.ok()) << report.error().message;
+    const double top_force = -report->wall_force[kTopPlate].z();
+    const double bottom_force = report->wall_force[kBottomPlate].z();
+    // Past the impact transient the squeezed grain turns slowly (kinetic energy ~1e-5 of its
+    // weight times its size): the bottom plate carries the top plate's force plus the weight.
+    if (step >= 40 && report->solver.converged) {
+      ASSERT_GT(top_force, weight);
+      ASSERT_NEAR((bottom_force - weight) / top_force, 1.0, 0.01) << "step " << step;
+      ++loaded_steps;
+    }
+  }
+  EXPECT_GT(loaded_steps, 300);
+}
+
 TEST(ContactDynamics, SameSetupAndSeedGiveTheSameStateHash) {
   auto run = [] {
     World world(settings_with(0.3, 0.3), Container{});

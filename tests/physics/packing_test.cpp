@@ -90,3 +90,62 @@ TEST(Packing, PouringIsBitwiseReproducible) {
 
 }  // namespace
 }  // namespace crush::dynamics
+
+namespace crush::dynamics {
+namespace {
+
+double highest_vertex(const World& world) {
+  double highest = -INFINITY;
+  for (const Body& body : world.bodies()) {
+    const Eigen::Isometry3d pose = body.pose();
+    for (const Vec3& v : body.shape->polyhedron.vertices()) {
+      highest = std::max(highest, (pose * v).z());
+    }
+  }
+  return highest;
+}
+
+TEST(Packing, ForceControlledPlateCarriesTheAppliedLoadAndNeverPassesThroughAGrain) {
+  const double radius = 4.5;
+  WorldSettings settings;
+  settings.time_step = kPaperTimeStep;
+  settings.grain_friction = 0.4;
+  World world(settings, Container{0.0, std::nullopt, collision::CylinderWall{0.0, 0.0, radius}});
+  add_lattice_of_grains(world, 50, radius, 5);
+  double bed_weight = 0.0;  // g = 1
+  for (const Body& b : world.bodies())
+    bed_weight += b.mass;
+  for (int step = 0; step < 5000; ++step)
+    ASSERT_TRUE(world.step().ok());  // deposition
+
+  // The paper's ramp, 1.2 kN/s = 158 F_c / t_c, on a 0.2 kg plate (5 m_c), starting at rest
+  // just above the bed; 6000 steps reach about 940 F_c, ten bed weights.
+  const int loading_steps = 6000;
+  TopPlate plate;
+  plate.mode = TopPlateMode::kForce;
+  plate.mass = 5.0;
+  plate.height = highest_vertex(world) + 0.01;
+  plate.force_rate = 1200.0 / 0.38281 * 0.050508;
+  ASSERT_TRUE(world.place_top_plate(plate).ok());
+  double carried_impulse = 0.0;
+  double applied_impulse = 0.0;
+  for (int step = 0; step < loading_steps; ++step) {
+    Result<StepReport> report = world.step();
+    ASSERT_TRUE(report.ok()) << report.error().message;
+    ASSERT_LE(highest_vertex(world), world.top_plate_height() + 1e-3 * 2.0) << "step " << step;
+    if (step > 2 * loading_steps / 3) {
+      // Applied: the ramp at the step's theta point plus the plate's weight.
+      const double t = (step + settings.theta) * settings.time_step;
+      applied_impulse += (plate.force_rate * t + plate.mass) * settings.time_step;
+      carried_impulse += -report->wall_force[kTopPlate].z() * settings.time_step;
+    }
+  }
+  // Over the last third the plate creeps: the bed carried the applied load and the plate's
+  // weight (the plate's momentum change over the window is negligible).
+  EXPECT_GT(applied_impulse / (loading_steps / 3 * settings.time_step), 5.0 * bed_weight);
+  EXPECT_LT(std::abs(world.top_plate_velocity()), 1e-2);
+  EXPECT_NEAR(carried_impulse / applied_impulse, 1.0, 1e-4);
+}
+
+}  // namespace
+}  // namespace crush::dynamics
