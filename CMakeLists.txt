@@ -29,6 +29,10 @@ add_subdirectory(proto)
 add_subdirectory(src)
 add_subdirectory(server)
 
+if(CRUSH_BUILD_TESTS OR CRUSH_BUILD_BENCH)
+  add_subdirectory(tests/support)
+endif()
+
 if(CRUSH_BUILD_TESTS)
   find_package(GTest REQUIRED)
   enable_testing()

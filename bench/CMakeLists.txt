@@ -6,3 +6,7 @@ crush_target_warnings(geometry_bench)
 add_executable(collision_bench collision_bench.cpp)
 target_link_libraries(collision_bench PRIVATE crush::collision benchmark::benchmark)
 crush_target_warnings(collision_bench)
+
+add_executable(dynamics_bench dynamics_bench.cpp)
+target_link_libraries(dynamics_bench PRIVATE crush::dynamics crush_test_support benchmark::benchmark)
+crush_target_warnings(dynamics_bench)

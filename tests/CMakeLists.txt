@@ -22,4 +22,4 @@ crush_test(collision_tests
 
 crush_test(dynamics_tests
   SOURCES unit/dynamics/nsgs_test.cpp physics/contact_dynamics_test.cpp physics/packing_test.cpp
-  DEPS crush::dynamics)
+  DEPS crush::dynamics crush_test_support)

@@ -8,37 +8,14 @@
 #include "crush/common/random.h"
 #include "crush/dynamics/world.h"
 #include "crush/geometry/grain_generator.h"
+#include "support/grain_lattice.h"
 
 namespace crush::dynamics {
 namespace {
 
-constexpr double kPaperTimeStep = 5e-5 / 0.050508;  // 5e-5 s in units of t_c
-
-// Grains of the paper's shape (a = 1, b = 0.9, c = 0.85 in units of l_c) on a loose lattice
-// inside a cylinder of radius `radius`, randomly oriented, starting at rest.
-void add_lattice_of_grains(World& world, int count, double radius, std::uint64_t seed) {
-  Rng rng(seed);
-  const double spacing = 2.3;
-  std::vector<Vec3> sites;
-  for (int layer = 0; static_cast<int>(sites.size()) < count; ++layer) {
-    for (double x = -radius; x <= radius; x += spacing) {
-      for (double y = -radius; y <= radius; y += spacing) {
-        if (std::hypot(x, y) + 1.2 < radius)
-          sites.emplace_back(x, y, 1.2 + layer * spacing);
-      }
-    }
-  }
-  for (int i = 0; i < count; ++i) {
-    auto grain = geometry::random_ellipsoid_grain({1.0, 0.9, 0.85, 20}, rng).value();
-    Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
-    pose.linear() = geometry::random_rotation(rng).toRotationMatrix();
-    const Eigen::Isometry3d body_to_world = pose;
-    const auto placed = grain.transformed(body_to_world);
-    Body body = make_grain(placed, 1.0).value();
-    body.position += sites[i] - body.position;
-    world.add_body(std::move(body));
-  }
-}
+using testing::add_lattice_of_grains;
+using testing::highest_vertex;
+using testing::kPaperTimeStep;
 
 double farthest_vertex_radius(const World& world) {
   double farthest = 0.0;
@@ -93,17 +70,6 @@ TEST(Packing, PouringIsBitwiseReproducible) {
 
 namespace crush::dynamics {
 namespace {
-
-double highest_vertex(const World& world) {
-  double highest = -INFINITY;
-  for (const Body& body : world.bodies()) {
-    const Eigen::Isometry3d pose = body.pose();
-    for (const Vec3& v : body.shape->polyhedron.vertices()) {
-      highest = std::max(highest, (pose * v).z());
-    }
-  }
-  return highest;
-}
 
 TEST(Packing, ForceControlledPlateCarriesTheAppliedLoadAndNeverPassesThroughAGrain) {
   const double radius = 4.5;
