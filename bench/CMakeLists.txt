@@ -10,3 +10,8 @@ crush_target_warnings(collision_bench)
 add_executable(dynamics_bench dynamics_bench.cpp)
 target_link_libraries(dynamics_bench PRIVATE crush::dynamics crush_test_support benchmark::benchmark)
 crush_target_warnings(dynamics_bench)
+
+# Studies: longer programs that reproduce the paper's figures (docs/validation.md).
+add_executable(critical_strength_study critical_strength_study.cpp)
+target_link_libraries(critical_strength_study PRIVATE crush_test_support)
+crush_target_warnings(critical_strength_study)

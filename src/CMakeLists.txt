@@ -16,3 +16,7 @@ crush_module(collision
 crush_module(dynamics
   SOURCES dynamics/body.cpp dynamics/contact_problem.cpp dynamics/nsgs.cpp dynamics/world.cpp
   PUBLIC_DEPS crush::collision)
+
+crush_module(fracture
+  SOURCES fracture/fracture.cpp
+  PUBLIC_DEPS crush::dynamics)

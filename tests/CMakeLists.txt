@@ -23,3 +23,7 @@ crush_test(collision_tests
 crush_test(dynamics_tests
   SOURCES unit/dynamics/nsgs_test.cpp physics/contact_dynamics_test.cpp physics/packing_test.cpp
   DEPS crush::dynamics crush_test_support)
+
+crush_test(fracture_tests
+  SOURCES unit/fracture/criterion_test.cpp physics/fracture_test.cpp
+  DEPS crush::fracture crush_test_support)

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "crush/geometry/enclosing_sphere.h"
 #include "crush/geometry/mass_properties.h"
 
 namespace crush::dynamics {
@@ -37,11 +38,13 @@ Result<Body> make_grain(const geometry::ConvexPolyhedron& world_shape, double de
     return Error::invalid_argument("density: must be finite and > 0");
   }
   const geometry::BodyFrame frame = geometry::body_frame(world_shape);
-  auto shape = std::make_shared<GrainShape>(GrainShape{
-      frame.shape_in_body, frame.mass_in_body.volume, frame.mass_in_body.principal_moments, 0.0});
+  auto shape =
+      std::make_shared<GrainShape>(GrainShape{frame.shape_in_body, frame.mass_in_body.volume,
+                                              frame.mass_in_body.principal_moments, 0.0, 0.0});
   for (const auto& v : shape->polyhedron.vertices()) {
     shape->bounding_radius = std::max(shape->bounding_radius, v.norm());
   }
+  shape->diameter = geometry::diameter(shape->polyhedron);
   Body body;
   body.mass = density * shape->volume;
   body.principal_inertia = density * shape->principal_moments;

@@ -114,8 +114,29 @@ World::World(WorldSettings settings, Container container)
 }
 
 int World::add_body(Body body) {
+  body.id = next_body_id_++;
   bodies_.push_back(std::move(body));
   return static_cast<int>(bodies_.size()) - 1;
+}
+
+void World::replace_body(int index, Body body) {
+  assert(index >= 0 && index < static_cast<int>(bodies_.size()));
+  body.id = next_body_id_++;
+  bodies_[index] = std::move(body);
+}
+
+void World::remove_body(int index) {
+  assert(index >= 0 && index < static_cast<int>(bodies_.size()));
+  if (index + 1 != static_cast<int>(bodies_.size()))
+    bodies_[index] = std::move(bodies_.back());
+  bodies_.pop_back();
+}
+
+std::uint64_t World::id_of(int solver_body) const {
+  const int grain_count = static_cast<int>(bodies_.size());
+  if (solver_body < grain_count)
+    return bodies_[solver_body].id;
+  return ~std::uint64_t{0} - static_cast<std::uint64_t>(solver_body - grain_count);  // walls
 }
 
 double World::alert_distance(double radius) const {
@@ -207,7 +228,7 @@ void World::detect_contacts() {
   auto add_manifold = [&](int a, int b, const collision::ContactManifold& manifold) {
     for (const collision::ContactPoint& point : manifold.active_points()) {
       detected_.push_back({a, b, manifold.normal, point});
-      keys_.push_back({a, b, point.feature_id});
+      keys_.push_back({id_of(a), id_of(b), point.feature_id});
     }
   };
   // Walls first, grain by grain.
@@ -239,10 +260,9 @@ void World::detect_contacts() {
     margins_[i] = 0.5 * alert_distance(posed_[i].bounding_radius);
   }
   broad_phase_.find_pairs(boxes_, margins_, pairs_);
-  std::unordered_map<std::uint64_t, Vec3> normals;
+  std::unordered_map<ContactKey, Vec3, ContactKeyHash> normals;
   for (const auto& [i, j] : pairs_) {
-    const std::uint64_t pair_key =
-        (static_cast<std::uint64_t>(i) << 32) | static_cast<std::uint32_t>(j);
+    const ContactKey pair_key{bodies_[i].id, bodies_[j].id, 0};
     const auto previous = previous_normals_.find(pair_key);
     const Vec3* seed = previous == previous_normals_.end() ? nullptr : &previous->second;
     if (auto m = collision::collide_polyhedra(posed_[i], posed_[j], settings_.narrow_phase, seed)) {

@@ -3,6 +3,7 @@
 // non-dimensional units: l_c = 0.025 m, rho_c = 2500 kg/m^3, a_c = 9.8 m/s^2).
 #pragma once
 
+#include <cstdint>
 #include <memory>
 
 #include <Eigen/Geometry>
@@ -28,9 +29,11 @@ struct GrainShape {
   double volume = 0.0;
   Vec3 principal_moments = Vec3::Zero();  // per unit density, body frame
   double bounding_radius = 0.0;           // max |vertex|
+  double diameter = 0.0;                  // of the minimal enclosing sphere (the paper's d)
 };
 
 struct Body {
+  std::uint64_t id = 0;  // assigned by World::add_body / replace_body, unique within a world
   std::shared_ptr<const GrainShape> shape;
   BodyKind kind = BodyKind::kDynamic;
   double mass = 0.0;                      // > 0 for dynamic bodies

@@ -106,7 +106,12 @@ class World {
  public:
   World(WorldSettings settings, Container container);
 
+  // Adds a body and gives it a new id (Body::id); returns its index.
   int add_body(Body body);
+  // Replaces the body at `index` by a new one (with a new id), e.g. a fragment of it.
+  void replace_body(int index, Body body);
+  // Removes the body at `index`; the last body takes its index.
+  void remove_body(int index);
   const std::vector<Body>& bodies() const { return bodies_; }
   std::vector<Body>& bodies() { return bodies_; }
   const Container& container() const { return container_; }
@@ -130,8 +135,9 @@ class World {
   std::uint64_t state_hash() const;
 
  private:
+  // Warm-start keys use body ids, which survive replacing or removing other bodies.
   struct ContactKey {
-    int a, b;
+    std::uint64_t a, b;
     std::uint64_t feature;
     bool operator==(const ContactKey&) const = default;
   };
@@ -152,6 +158,7 @@ class World {
   void integrate_positions();
 
   int wall_body(Wall wall) const { return static_cast<int>(bodies_.size()) + wall; }
+  std::uint64_t id_of(int solver_body) const;
   double alert_distance(double radius) const;
   double top_plate_force(double t) const;
 
@@ -165,6 +172,7 @@ class World {
   double top_height_ = 0.0;
   double top_velocity_ = 0.0;
   double top_placed_time_ = 0.0;
+  std::uint64_t next_body_id_ = 1;
 
   // Per-step scratch, kept to avoid reallocation.
   std::vector<collision::PosedPolyhedron> posed_;
@@ -177,8 +185,8 @@ class World {
   ContactProblem problem_;
   std::vector<ContactRecord> records_;
   collision::BroadPhase broad_phase_;
-  std::unordered_map<ContactKey, Vec3, ContactKeyHash> warm_start_;  // world impulses
-  std::unordered_map<std::uint64_t, Vec3> previous_normals_;         // by grain pair
+  std::unordered_map<ContactKey, Vec3, ContactKeyHash> warm_start_;        // world impulses
+  std::unordered_map<ContactKey, Vec3, ContactKeyHash> previous_normals_;  // by id pair
 };
 
 }  // namespace crush::dynamics
