@@ -195,6 +195,25 @@ TEST(ContactDynamics, GrainUnderDisplacementControlTransmitsThePlateForceQuasiSt
   EXPECT_GT(loaded_steps, 300);
 }
 
+TEST(ContactDynamics, FrictionlessScenesNeverEnterTheConeSolver) {
+  for (const double mu : {0.0, 0.3}) {
+    World world(settings_with(mu, mu), Container{});
+    world.add_body(box_body(1.0, 1.0, 1.0, Vec3(0, 0, 0.5 + 1e-4)));
+    world.bodies()[0].applied_force = Vec3(0.1, 0.0, 0.0);
+    std::int64_t cone_solves = 0;
+    for (int step = 0; step < 50; ++step) {
+      Result<StepReport> report = world.step();
+      ASSERT_TRUE(report.ok());
+      cone_solves += report->solver.cone_solves;
+    }
+    if (mu == 0.0) {
+      EXPECT_EQ(cone_solves, 0);
+    } else {
+      EXPECT_GT(cone_solves, 0);
+    }
+  }
+}
+
 TEST(ContactDynamics, SameSetupAndSeedGiveTheSameStateHash) {
   auto run = [] {
     World world(settings_with(0.3, 0.3), Container{});

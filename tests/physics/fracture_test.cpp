@@ -3,6 +3,7 @@
 // crushing under displacement control. Units: l_c, rho_c, a_c (stress unit 612.5 Pa).
 #include "crush/fracture/fracture.h"
 
+#include <algorithm>
 #include <cmath>
 #include <numeric>
 #include <vector>
@@ -88,6 +89,71 @@ TEST(Fracture, SplitsConserveVolumeMassAndMomentumAndAddTheirCutAreas) {
   for (const dynamics::Body& body : world.bodies()) {
     EXPECT_EQ(fracture.record_of(body.id).death, DeathReason::kAlive);
   }
+}
+
+TEST(Fracture, FragmentsPastTheGenerationLimitOrBelowTheCutOffLeaveButStayRecorded) {
+  for (const bool by_generation : {true, false}) {
+    dynamics::WorldSettings settings;
+    settings.time_step = kPaperTimeStep;
+    dynamics::World world(settings, dynamics::Container{});
+    testing::add_lattice_of_grains(world, 1, 5.0, 4);
+    for (int step = 0; step < 1500; ++step)
+      ASSERT_TRUE(world.step().ok());
+    FractureSettings weak = paper_fracture();
+    weak.compressive_strength = weak.tensile_strength = 1e-9;
+    if (by_generation) {
+      weak.generation_limit = 1;
+    } else {
+      weak.min_diameter = 1.2;  // the first children (d ~ 1.5) stay, grandchildren go
+    }
+    Fracture fracture(weak, world);
+    for (int pass = 0; pass < 6 && !world.bodies().empty(); ++pass) {
+      ASSERT_TRUE(world.step().ok());
+      fracture.apply(world, {world.step_count(), 0.0, 0.0});
+    }
+    const DeathReason expected =
+        by_generation ? DeathReason::kGenerationLimit : DeathReason::kSizeCutoff;
+    int left = 0;
+    double recorded_volume = 0.0;
+    for (const FragmentRecord& r : fracture.records()) {
+      if (r.death == expected) {
+        ++left;
+        EXPECT_EQ(r.death_step, r.birth.step);  // left the simulation when it was born
+        if (by_generation) {
+          EXPECT_EQ(r.generation, 2);
+        } else {
+          EXPECT_LT(r.diameter, 1.2);
+        }
+      }
+      if (r.death != DeathReason::kSplit)
+        recorded_volume += r.volume;
+    }
+    EXPECT_GT(left, 0);
+    // The pieces in the simulation and those that left make up the original grain.
+    EXPECT_NEAR(recorded_volume / fracture.records().front().volume, 1.0, 1e-12);
+    for (const dynamics::Body& body : world.bodies()) {
+      EXPECT_EQ(fracture.record_of(body.id).death, DeathReason::kAlive);
+    }
+  }
+}
+
+TEST(Fracture, DrawnFailureProbabilitiesGiveEachGrainItsOwnStrength) {
+  dynamics::WorldSettings settings;
+  dynamics::World world(settings, dynamics::Container{});
+  testing::add_lattice_of_grains(world, 200, 20.0, 6);
+  FractureSettings drawn = paper_fracture();
+  drawn.draw_failure_probability = true;
+  drawn.seed = 3;
+  Fracture fracture(drawn, world);
+  double sum = 0.0, lowest = 1.0, highest = 0.0;
+  for (const FragmentRecord& r : fracture.records()) {
+    sum += r.failure_probability;
+    lowest = std::min(lowest, r.failure_probability);
+    highest = std::max(highest, r.failure_probability);
+  }
+  EXPECT_NEAR(sum / 200.0, 0.5, 0.07);  // uniform on (0, 1): sd of the mean 0.02
+  EXPECT_LT(lowest, 0.05);
+  EXPECT_GT(highest, 0.95);
 }
 
 TEST(Fracture, UniaxialCompressionBreaksAtTheWeibullStrengthOfTheGrain) {
