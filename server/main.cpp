@@ -4,6 +4,7 @@
 #include <CLI/CLI.hpp>
 
 #include "demo.h"
+#include "run_command.h"
 
 int main(int argc, char** argv) {
   CLI::App app{"crushd: crushing simulations of breakable convex polyhedral grains"};
@@ -22,8 +23,21 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1e-6, 10.0));
   demo_command->add_option("--seed", demo.seed, "random seed");
 
+  crush::server::RunOptions run;
+  CLI::App* run_command =
+      app.add_subcommand("run", "run one scene locally (no server) and write its outputs");
+  run_command->add_option("scene", run.scene_path, "scene file (protobuf JSON of crush.v1.Scene)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  run_command->add_option("--out", run.out_dir, "output directory")->required();
+  run_command->add_option("--seed", run.seed, "override the scene's seed");
+  run_command->add_flag("!--no-plots", run.plots, "do not draw PNG plots");
+  run_command->add_flag("!--no-progress", run.progress_bar, "no progress bar");
+
   CLI11_PARSE(app, argc, argv);
   if (demo_command->parsed())
     return crush::server::run_demo(demo, std::cout, std::cerr);
+  if (run_command->parsed())
+    return crush::server::run_scene(run, std::cout, std::cerr);
   return 0;
 }

@@ -20,3 +20,17 @@ crush_module(dynamics
 crush_module(fracture
   SOURCES fracture/fracture.cpp
   PUBLIC_DEPS crush::dynamics)
+
+crush_module(analysis
+  SOURCES analysis/psd.cpp analysis/fits.cpp analysis/contact_statistics.cpp
+          analysis/averages.cpp
+  PUBLIC_DEPS crush::fracture)
+
+crush_module(scene
+  SOURCES scene/scene_spec.cpp scene/simulation.cpp
+  PUBLIC_DEPS crush::fracture)
+
+# Scene files and the proto translation: the only engine-side code that sees protobuf.
+crush_module(scene_io
+  SOURCES scene/scene_proto.cpp
+  PUBLIC_DEPS crush::scene crush::proto)

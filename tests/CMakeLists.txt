@@ -27,3 +27,8 @@ crush_test(dynamics_tests
 crush_test(fracture_tests
   SOURCES unit/fracture/criterion_test.cpp physics/fracture_test.cpp
   DEPS crush::fracture crush_test_support)
+
+crush_test(analysis_tests
+  SOURCES unit/analysis/psd_test.cpp unit/analysis/fits_test.cpp
+          unit/analysis/contact_statistics_test.cpp unit/analysis/averages_test.cpp
+  DEPS crush::analysis)

@@ -270,3 +270,46 @@ PassSummary Fracture::apply(dynamics::World& world, const LoadState& load) {
 }
 
 }  // namespace crush::fracture
+
+namespace crush::fracture {
+
+void Fracture::save(ByteWriter& out) const {
+  out.put(rng_.state());
+  out.put(fracture_area_);
+  out.put_vector(records_);
+  out.put_vector(events_);
+  out.put<std::uint64_t>(refusals_.size());
+  for (const auto& [reason, count] : refusals_) {
+    out.put_string(reason);
+    out.put(count);
+  }
+}
+
+Status Fracture::restore(ByteReader& in) {
+  const auto state = in.get<std::array<std::uint64_t, 4>>();
+  const double area = in.get<double>();
+  std::vector<FragmentRecord> records = in.get_vector<FragmentRecord>();
+  std::vector<FractureEvent> events = in.get_vector<FractureEvent>();
+  const auto refusal_count = in.get<std::uint64_t>();
+  if (!in.ok() || refusal_count > 1'000'000) {
+    return Error::invalid_argument("checkpoint: truncated fracture state");
+  }
+  std::map<std::string, int> refusals;
+  for (std::uint64_t i = 0; i < refusal_count; ++i) {
+    std::string reason = in.get_string();
+    refusals[reason] = in.get<int>();
+  }
+  if (!in.ok())
+    return Error::invalid_argument("checkpoint: truncated fracture refusals");
+  rng_.set_state(state);
+  fracture_area_ = area;
+  records_ = std::move(records);
+  events_ = std::move(events);
+  refusals_ = std::move(refusals);
+  record_index_.clear();
+  for (std::size_t i = 0; i < records_.size(); ++i)
+    record_index_[records_[i].id] = i;
+  return Status::Ok();
+}
+
+}  // namespace crush::fracture

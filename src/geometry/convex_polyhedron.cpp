@@ -281,6 +281,26 @@ void ConvexPolyhedron::make_canonical() {
   std::sort(faces_.begin(), faces_.end());
 }
 
+Result<ConvexPolyhedron> ConvexPolyhedron::from_faces(std::vector<Vec3> vertices,
+                                                      std::vector<std::vector<int>> faces) {
+  ConvexPolyhedron result;
+  result.vertices_ = std::move(vertices);
+  result.faces_ = std::move(faces);
+  if (result.vertices_.size() < 4)
+    return Error::degenerate("fewer than 4 vertices");
+  for (const auto& face : result.faces_) {
+    for (int v : face) {
+      if (v < 0 || v >= static_cast<int>(result.vertices_.size())) {
+        return Error::invalid_argument("face vertex index out of range");
+      }
+    }
+  }
+  result.rebuild_derived();
+  if (Status valid = result.validate(); !valid)
+    return valid.error();
+  return result;
+}
+
 Result<ConvexPolyhedron> ConvexPolyhedron::box(double lx, double ly, double lz) {
   if (!(lx > 0.0 && ly > 0.0 && lz > 0.0) || !std::isfinite(lx * ly * lz)) {
     return Error::invalid_argument("box edge lengths must be finite and > 0");

@@ -7,6 +7,7 @@
 // ACM TOMS 47 (2021).
 #pragma once
 
+#include <array>
 #include <cstdint>
 
 namespace crush {
@@ -22,6 +23,15 @@ class Rng {
   double uniform(double lo, double hi) { return lo + (hi - lo) * uniform(); }
   // Uniform integer in [0, n) without modulo bias; n > 0.
   std::uint64_t below(std::uint64_t n);
+
+  // The generator's state, for checkpoints.
+  std::array<std::uint64_t, 4> state() const {
+    return {state_[0], state_[1], state_[2], state_[3]};
+  }
+  void set_state(const std::array<std::uint64_t, 4>& state) {
+    for (int k = 0; k < 4; ++k)
+      state_[k] = state[k];
+  }
 
  private:
   std::uint64_t state_[4];

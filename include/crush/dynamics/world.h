@@ -31,6 +31,7 @@
 #include "crush/collision/broad_phase.h"
 #include "crush/collision/contact.h"
 #include "crush/collision/wall_contact.h"
+#include "crush/common/byte_stream.h"
 #include "crush/common/result.h"
 #include "crush/dynamics/body.h"
 #include "crush/dynamics/contact_problem.h"
@@ -131,6 +132,12 @@ class World {
   double top_plate_velocity() const { return top_velocity_; }
   // Contacts of the last step with their impulses.
   const std::vector<ContactRecord>& contacts() const { return records_; }
+  // Checkpoint of the whole dynamic state (container, bodies with their shapes, time, plate,
+  // warm-start impulses): a world made with the same settings and restored from it continues
+  // bitwise like the original.
+  void save(ByteWriter& out) const;
+  Status restore(ByteReader& in);
+
   // FNV-1a hash of every body's position, orientation and velocities, the plate state and time.
   std::uint64_t state_hash() const;
 

@@ -28,6 +28,7 @@
 #include <unordered_map>
 #include <vector>
 
+#include "crush/common/byte_stream.h"
 #include "crush/common/random.h"
 #include "crush/common/result.h"
 #include "crush/dynamics/world.h"
@@ -141,6 +142,11 @@ class Fracture {
   // Diameters and volumes of the grains in the simulation and of those that left it, enough to
   // rebuild the PSD at any moment of the run.
   const FractureSettings& settings() const { return settings_; }
+
+  // Checkpoint of records, events, refusals, area and the Pf generator (settings are the
+  // scene's); restore into a Fracture made with the same settings.
+  void save(ByteWriter& out) const;
+  Status restore(ByteReader& in);
 
  private:
   void register_grain(const dynamics::Body& body, std::uint64_t parent, int generation,

@@ -72,6 +72,11 @@ class ConvexPolyhedron {
   static Result<ConvexPolyhedron> hull(std::span<const Vec3> points,
                                        const HullTolerance& tolerance = {});
 
+  // A polyhedron from its vertices and faces as written by vertices() and faces() (e.g. from a
+  // checkpoint); validated. Bitwise the same derived data as the original.
+  static Result<ConvexPolyhedron> from_faces(std::vector<Vec3> vertices,
+                                             std::vector<std::vector<int>> faces);
+
   // Axis-aligned box centred at the origin with full edge lengths (lx, ly, lz) > 0.
   static Result<ConvexPolyhedron> box(double lx, double ly, double lz);
 

@@ -1,0 +1,141 @@
+// The run loop: a scene from preparation to its stop condition.
+//
+// Simulation::create builds the world from the scene: grains generated (or given) and placed on
+// a loose lattice in the cylinder, walls as the container says, the fracture stage only if the
+// scene has a fracture block, PSD and network snapshots only where outputs ask for them.
+// advance() is one step of the current phase:
+//   preparation  deposition under gravity; relaxation ends when the kinetic energy falls below
+//                the threshold (or at max_time); then the top plate is placed above the bed
+//   loading      displacement or force control until the first stop condition is met
+// Everything reported is SI (the engine runs in the paper's units, units.h).
+//
+// checkpoint() captures the complete state (world, fracture, run-loop counters and outputs so
+// far); restore() on a fresh Simulation of the same scene continues bitwise like the original
+// run (same state hash).
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "crush/common/result.h"
+#include "crush/dynamics/world.h"
+#include "crush/fracture/fracture.h"
+#include "crush/scene/scene_spec.h"
+
+namespace crush::scene {
+
+enum class Phase : std::uint8_t { kPreparation, kLoading, kDone };
+const char* to_string(Phase phase);
+
+// One progress sample, SI.
+struct Progress {
+  std::int64_t step = 0;
+  Phase phase = Phase::kPreparation;
+  double time = 0.0;                // s since the start
+  double plate_displacement = 0.0;  // u_z, m (0 before loading)
+  double plate_height = 0.0;        // h, m (0 before loading)
+  double plate_force = 0.0;         // F on the top plate, N
+  double fracture_area = 0.0;       // A, m^2
+  int fragments = 0;                // grains in the simulation
+  int fragments_ever = 0;           // records, including split parents and removed pieces
+  double kinetic_energy = 0.0;      // J
+  int contacts = 0;
+  int sweeps = 0;
+  double residual = 0.0;
+  double steps_per_second = 0.0;  // wall clock, over the last progress interval
+};
+
+// Fragment sizes at one moment: every piece present then (in the simulation or removed).
+struct PsdSnapshot {
+  std::string trigger;  // "height" or "load"
+  double target = 0.0;  // the requested height (m) or load (N)
+  Progress at;
+  std::vector<double> diameters;  // m
+  std::vector<double> volumes;    // m^3
+};
+
+// Contacts between grains at one load, for anisotropy, coordination and force networks.
+struct NetworkSnapshot {
+  double target_load = 0.0;  // N
+  Progress at;
+  struct Contact {
+    int grain_a, grain_b;  // indices into the grain arrays below
+    double normal[3];      // unit, from a to b
+    double normal_force;   // N
+  };
+  std::vector<Contact> contacts;
+  std::vector<double> diameters;  // m, per grain
+  std::vector<int> generations;   // per grain
+  std::vector<double> positions;  // m, x y z per grain
+};
+
+struct RunSummary {
+  Progress final_state;
+  std::string stop_reason;  // which stop condition ended the run, or "cancelled"
+  bool cancelled = false;
+};
+
+class Simulation {
+ public:
+  static Result<std::unique_ptr<Simulation>> create(const SceneSpec& scene);
+
+  // One step. Returns the phase after it; an error if the solver broke down.
+  Result<Phase> advance();
+
+  using ProgressCallback = std::function<void(const Progress&)>;
+  // Runs to the end (or until *cancel becomes true, checked between steps), calling `progress`
+  // at every series sample.
+  Result<RunSummary> run(const ProgressCallback& progress = {},
+                         const std::atomic<bool>* cancel = nullptr);
+
+  Phase phase() const { return phase_; }
+  Progress current() const;
+  const std::vector<Progress>& series() const { return series_; }
+  const std::vector<PsdSnapshot>& psd_snapshots() const { return psd_snapshots_; }
+  const std::vector<NetworkSnapshot>& network_snapshots() const { return network_snapshots_; }
+  const std::string& stop_reason() const { return stop_reason_; }
+  // The fragment record, in SI (diameters m, volumes m^3); empty without fracture.
+  std::vector<fracture::FragmentRecord> fragment_table() const;
+  const dynamics::World& world() const { return *world_; }
+  bool has_fracture_stage() const { return fracture_ != nullptr; }
+  std::int64_t fracture_passes() const { return fracture_passes_; }
+  std::uint64_t state_hash() const;
+
+  std::vector<std::uint8_t> checkpoint() const;
+  Status restore(const std::vector<std::uint8_t>& bytes);
+
+ private:
+  explicit Simulation(SceneSpec scene);
+  Status build();
+  Status start_loading();
+  void record_outputs(const dynamics::StepReport& report);
+  std::optional<std::string> stop_condition_met() const;
+  PsdSnapshot psd_now(const std::string& trigger, double target) const;
+  NetworkSnapshot network_now(double target_load) const;
+
+  SceneSpec scene_;
+  std::unique_ptr<dynamics::World> world_;
+  std::unique_ptr<fracture::Fracture> fracture_;
+  Phase phase_ = Phase::kPreparation;
+  double loading_start_time_ = 0.0;    // engine units
+  double initial_plate_height_ = 0.0;  // engine units
+  double plate_force_ = 0.0;           // engine units, last step
+  dynamics::StepReport last_report_;
+  std::int64_t series_every_ = 1000;
+  std::int64_t fracture_passes_ = 0;
+  double peak_kinetic_energy_ = 0.0;  // J, during preparation
+  std::vector<std::uint8_t> psd_height_done_, psd_load_done_, network_done_;
+  std::vector<Progress> series_;
+  std::vector<PsdSnapshot> psd_snapshots_;
+  std::vector<NetworkSnapshot> network_snapshots_;
+  std::string stop_reason_;
+  double last_progress_wall_ = 0.0;
+  std::int64_t last_progress_step_ = 0;
+};
+
+}  // namespace crush::scene

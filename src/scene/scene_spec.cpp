@@ -1,0 +1,150 @@
+#include "crush/scene/scene_spec.h"
+
+#include <cmath>
+#include <sstream>
+
+namespace crush::scene {
+namespace {
+
+std::string format(double x) {
+  std::ostringstream out;
+  out << x;
+  return out.str();
+}
+
+// Checks lo < x <= hi (open_low) or lo <= x <= hi.
+Status check_range(const char* field, double x, double lo, double hi, bool open_low) {
+  const bool ok = std::isfinite(x) && (open_low ? x > lo : x >= lo) && x <= hi;
+  if (ok)
+    return Status::Ok();
+  return Error::invalid_argument(std::string(field) + ": must be in " + (open_low ? "(" : "[") +
+                                 format(lo) + ", " + format(hi) + "], got " + format(x));
+}
+
+#define CRUSH_CHECK(expression)                  \
+  do {                                           \
+    if (Status status_ = (expression); !status_) \
+      return status_;                            \
+  } while (false)
+
+}  // namespace
+
+Status validate(const SceneSpec& s) {
+  const GrainsSpec& g = s.grains;
+  if (g.explicit_grains.empty()) {
+    CRUSH_CHECK(check_range("grains.count", g.count, 1, 100000, false));
+    CRUSH_CHECK(check_range("grains.radius", g.radius, 0.0, 1.0, true));
+    CRUSH_CHECK(check_range("grains.ratio_b", g.ratio_b, 0.0, 1.0, true));
+    CRUSH_CHECK(check_range("grains.ratio_c", g.ratio_c, 0.0, g.ratio_b, true));
+    CRUSH_CHECK(check_range("grains.vertex_count", g.vertex_count, 4, 1000, false));
+    CRUSH_CHECK(check_range("grains.size_spread", g.size_spread, 0.0, 0.9, false));
+  } else {
+    for (std::size_t i = 0; i < g.explicit_grains.size(); ++i) {
+      const auto& xyz = g.explicit_grains[i];
+      const std::string field = "grains.explicit_grains[" + std::to_string(i) + "].xyz";
+      if (xyz.size() < 12 || xyz.size() % 3 != 0) {
+        return Error::invalid_argument(field +
+                                       ": must hold at least 4 points (x, y, z each), got " +
+                                       std::to_string(xyz.size()) + " numbers");
+      }
+      for (double x : xyz) {
+        if (!std::isfinite(x) || std::abs(x) > 100.0) {
+          return Error::invalid_argument(field + ": coordinates must be finite, |x| <= 100 m");
+        }
+      }
+    }
+  }
+  CRUSH_CHECK(check_range("material.density", s.material.density, 0.0, 1e5, true));
+  CRUSH_CHECK(check_range("material.grain_friction", s.material.grain_friction, 0.0, 2.0, false));
+  CRUSH_CHECK(check_range("material.wall_friction", s.material.wall_friction, 0.0, 2.0, false));
+  if (s.fracture) {
+    const FractureSpec& f = *s.fracture;
+    CRUSH_CHECK(
+        check_range("fracture.compressive_strength", f.compressive_strength, 0.0, 1e10, true));
+    CRUSH_CHECK(check_range("fracture.tensile_strength", f.tensile_strength, 0.0, 1e10, true));
+    if (f.shear_strength != 0.0) {
+      CRUSH_CHECK(check_range("fracture.shear_strength", f.shear_strength, 0.0, 1e10, true));
+    }
+    if (!(f.failure_probability > 0.0 && f.failure_probability < 1.0)) {
+      return Error::invalid_argument("fracture.failure_probability: must be in (0, 1), got " +
+                                     format(f.failure_probability));
+    }
+    CRUSH_CHECK(check_range("fracture.reference_diameter", f.reference_diameter, 0.0, 10.0, true));
+    CRUSH_CHECK(check_range("fracture.weibull_modulus", f.weibull_modulus, 0.0, 100.0, true));
+    CRUSH_CHECK(check_range("fracture.beta", f.beta, 0.0, 10.0, false));
+    CRUSH_CHECK(check_range("fracture.generation_limit", f.generation_limit, 0, 1000, false));
+    CRUSH_CHECK(check_range("fracture.min_diameter", f.min_diameter, 0.0, 10.0, false));
+  }
+  CRUSH_CHECK(
+      check_range("container.cylinder_radius", s.container.cylinder_radius, 0.0, 10.0, false));
+  if (s.container.cylinder_radius > 0.0 && g.explicit_grains.empty() &&
+      s.container.cylinder_radius < 1.2 * g.radius * (1.0 + g.size_spread)) {
+    return Error::invalid_argument(
+        "container.cylinder_radius: must be 0 (no wall) or larger than "
+        "the grains, at least " +
+        format(1.2 * g.radius * (1.0 + g.size_spread)) + " m");
+  }
+  if (s.container.plate_height) {
+    CRUSH_CHECK(check_range("container.plate_height", *s.container.plate_height, 0.0, 100.0, true));
+  }
+  CRUSH_CHECK(check_range("preparation.kinetic_energy_threshold",
+                          s.preparation.kinetic_energy_threshold, 0.0, 1e3, true));
+  CRUSH_CHECK(check_range("preparation.max_time", s.preparation.max_time, 0.0, 1000.0, true));
+  const LoadingSpec& l = s.loading;
+  if (l.mode == LoadMode::kDisplacement) {
+    CRUSH_CHECK(check_range("loading.displacement_rate", l.rate, 0.0, 10.0, true));
+  } else {
+    CRUSH_CHECK(check_range("loading.force_rate", l.rate, 0.0, 1e9, true));
+    CRUSH_CHECK(check_range("loading.plate_mass", l.plate_mass, 0.0, 1e6, true));
+  }
+  const StopSpec& stop = l.stop;
+  if (!stop.height && !stop.load && !stop.strain && !stop.time) {
+    return Error::invalid_argument(
+        "loading.stop: at least one of height, load, strain, time is required");
+  }
+  if (stop.height) {
+    CRUSH_CHECK(check_range("loading.stop.height", *stop.height, 0.0, 100.0, true));
+    if (s.container.plate_height && *stop.height >= *s.container.plate_height) {
+      return Error::invalid_argument("loading.stop.height: must be below container.plate_height (" +
+                                     format(*s.container.plate_height) +
+                                     " m), or the plate would never reach it; got " +
+                                     format(*stop.height));
+    }
+  }
+  if (stop.load)
+    CRUSH_CHECK(check_range("loading.stop.load", *stop.load, 0.0, 1e9, true));
+  if (stop.strain) {
+    if (!(*stop.strain > 0.0 && *stop.strain < 1.0)) {
+      return Error::invalid_argument("loading.stop.strain: must be in (0, 1), got " +
+                                     format(*stop.strain));
+    }
+  }
+  if (stop.time)
+    CRUSH_CHECK(check_range("loading.stop.time", *stop.time, 0.0, 1e5, true));
+  CRUSH_CHECK(check_range("solver.time_step", s.solver.time_step, 0.0, 1e-2, true));
+  CRUSH_CHECK(check_range("solver.theta", s.solver.theta, 0.5, 1.0, false));
+  CRUSH_CHECK(check_range("solver.tolerance", s.solver.tolerance, 1e-12, 0.1, false));
+  CRUSH_CHECK(check_range("solver.max_sweeps", s.solver.max_sweeps, 1, 100000, false));
+  if (s.outputs.series_interval) {
+    CRUSH_CHECK(check_range("outputs.series_interval", *s.outputs.series_interval, 0.0, 1e5, true));
+  }
+  for (std::size_t i = 0; i < s.outputs.psd_heights.size(); ++i) {
+    const std::string field = "outputs.psd_heights[" + std::to_string(i) + "]";
+    CRUSH_CHECK(check_range(field.c_str(), s.outputs.psd_heights[i], 0.0, 100.0, true));
+  }
+  for (std::size_t i = 0; i < s.outputs.psd_loads.size(); ++i) {
+    const std::string field = "outputs.psd_loads[" + std::to_string(i) + "]";
+    CRUSH_CHECK(check_range(field.c_str(), s.outputs.psd_loads[i], 0.0, 1e9, true));
+  }
+  for (std::size_t i = 0; i < s.outputs.network_loads.size(); ++i) {
+    const std::string field = "outputs.network_loads[" + std::to_string(i) + "]";
+    CRUSH_CHECK(check_range(field.c_str(), s.outputs.network_loads[i], 0.0, 1e9, true));
+  }
+  if (s.outputs.snapshot_interval) {
+    CRUSH_CHECK(
+        check_range("outputs.snapshot_interval", *s.outputs.snapshot_interval, 0.0, 1e5, true));
+  }
+  return Status::Ok();
+}
+
+}  // namespace crush::scene

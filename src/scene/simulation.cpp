@@ -1,0 +1,519 @@
+#include "crush/scene/simulation.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+
+#include "crush/common/random.h"
+#include "crush/geometry/grain_generator.h"
+#include "crush/scene/units.h"
+
+namespace crush::scene {
+namespace {
+
+using Vec3 = Eigen::Vector3d;
+
+constexpr double kGravity = 9.81;  // m/s^2
+constexpr std::uint32_t kCheckpointVersion = 1;
+
+double wall_seconds() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+double highest_vertex(const dynamics::World& world) {
+  double highest = -INFINITY;
+  for (const dynamics::Body& body : world.bodies()) {
+    const Eigen::Isometry3d pose = body.pose();
+    for (const auto& v : body.shape->polyhedron.vertices())
+      highest = std::max(highest, (pose * v).z());
+  }
+  return highest;
+}
+
+void put_progress_vector(ByteWriter& out, const std::vector<Progress>& values) {
+  out.put_vector(values);
+}
+
+void put_psd(ByteWriter& out, const PsdSnapshot& psd) {
+  out.put_string(psd.trigger);
+  out.put(psd.target);
+  out.put(psd.at);
+  out.put_vector(psd.diameters);
+  out.put_vector(psd.volumes);
+}
+
+PsdSnapshot get_psd(ByteReader& in) {
+  PsdSnapshot psd;
+  psd.trigger = in.get_string();
+  psd.target = in.get<double>();
+  psd.at = in.get<Progress>();
+  psd.diameters = in.get_vector<double>();
+  psd.volumes = in.get_vector<double>();
+  return psd;
+}
+
+void put_network(ByteWriter& out, const NetworkSnapshot& network) {
+  out.put(network.target_load);
+  out.put(network.at);
+  out.put_vector(network.contacts);
+  out.put_vector(network.diameters);
+  out.put_vector(network.generations);
+  out.put_vector(network.positions);
+}
+
+NetworkSnapshot get_network(ByteReader& in) {
+  NetworkSnapshot network;
+  network.target_load = in.get<double>();
+  network.at = in.get<Progress>();
+  network.contacts = in.get_vector<NetworkSnapshot::Contact>();
+  network.diameters = in.get_vector<double>();
+  network.generations = in.get_vector<int>();
+  network.positions = in.get_vector<double>();
+  return network;
+}
+
+}  // namespace
+
+const char* to_string(Phase phase) {
+  switch (phase) {
+    case Phase::kPreparation:
+      return "preparation";
+    case Phase::kLoading:
+      return "loading";
+    case Phase::kDone:
+      return "done";
+  }
+  return "unknown";
+}
+
+Simulation::Simulation(SceneSpec scene) : scene_(std::move(scene)) {}
+
+Result<std::unique_ptr<Simulation>> Simulation::create(const SceneSpec& scene) {
+  if (Status valid = validate(scene); !valid)
+    return valid.error();
+  std::unique_ptr<Simulation> simulation(new Simulation(scene));
+  if (Status built = simulation->build(); !built)
+    return built.error();
+  return simulation;
+}
+
+Status Simulation::build() {
+  dynamics::WorldSettings settings;
+  settings.gravity = Vec3(0.0, 0.0, -kGravity / units::kAcceleration);
+  settings.time_step = scene_.solver.time_step / units::kTime;
+  settings.theta = scene_.solver.theta;
+  settings.grain_friction = scene_.material.grain_friction;
+  settings.wall_friction = scene_.material.wall_friction;
+  settings.solver.tolerance = scene_.solver.tolerance;
+  settings.solver.max_sweeps = scene_.solver.max_sweeps;
+  dynamics::Container container;
+  const double radius = scene_.container.cylinder_radius / units::kLength;
+  if (radius > 0.0)
+    container.side_wall = collision::CylinderWall{0.0, 0.0, radius};
+  world_ = std::make_unique<dynamics::World>(settings, container);
+
+  const double density = scene_.material.density / units::kDensity;
+  Rng rng(scene_.seed);
+  std::vector<geometry::ConvexPolyhedron> shapes;  // body-centred, engine units
+  const GrainsSpec& g = scene_.grains;
+  if (!g.explicit_grains.empty()) {
+    for (std::size_t i = 0; i < g.explicit_grains.size(); ++i) {
+      std::vector<Vec3> points;
+      const auto& xyz = g.explicit_grains[i];
+      for (std::size_t k = 0; k + 2 < xyz.size(); k += 3) {
+        points.emplace_back(xyz[k] / units::kLength, xyz[k + 1] / units::kLength,
+                            xyz[k + 2] / units::kLength);
+      }
+      Result<geometry::ConvexPolyhedron> hull = geometry::ConvexPolyhedron::hull(points);
+      if (!hull) {
+        return Error::invalid_argument("grains.explicit_grains[" + std::to_string(i) +
+                                       "]: " + hull.error().message);
+      }
+      Result<dynamics::Body> body = dynamics::make_grain(*hull, density);
+      if (!body)
+        return body.error();
+      world_->add_body(std::move(body).value());  // placed where given
+    }
+  } else {
+    const double a_max = g.radius * (1.0 + g.size_spread) / units::kLength;
+    const double spacing = 2.3 * a_max;
+    std::vector<Vec3> sites;
+    const double extent = radius > 0.0 ? radius : 0.5 * spacing * std::ceil(std::sqrt(g.count));
+    for (int layer = 0; static_cast<int>(sites.size()) < g.count; ++layer) {
+      for (double x = -extent; x <= extent; x += spacing) {
+        for (double y = -extent; y <= extent; y += spacing) {
+          const bool inside = radius > 0.0 ? std::hypot(x, y) + 1.2 * a_max < radius
+                                           : std::max(std::abs(x), std::abs(y)) <= extent;
+          if (inside)
+            sites.emplace_back(x, y, 1.2 * a_max + layer * spacing);
+        }
+      }
+      if (layer == 0 && sites.empty()) {
+        return Error::invalid_argument("container.cylinder_radius: too small for one grain");
+      }
+    }
+    for (int i = 0; i < g.count; ++i) {
+      const double a = g.radius * (1.0 + g.size_spread * rng.uniform(-1.0, 1.0)) / units::kLength;
+      Result<geometry::ConvexPolyhedron> shape =
+          geometry::random_ellipsoid_grain({a, g.ratio_b * a, g.ratio_c * a, g.vertex_count}, rng);
+      if (!shape)
+        return Error::invalid_argument("grains: " + shape.error().message);
+      Eigen::Isometry3d orientation = Eigen::Isometry3d::Identity();
+      orientation.linear() = geometry::random_rotation(rng).toRotationMatrix();
+      Result<dynamics::Body> body = dynamics::make_grain(shape->transformed(orientation), density);
+      if (!body)
+        return body.error();
+      body->position = sites[i];
+      if (!scene_.preparation.deposit) {  // resting on its lowest vertex instead of falling
+        double lowest = INFINITY;
+        for (const auto& v : body->shape->polyhedron.vertices()) {
+          lowest = std::min(lowest, (body->orientation * v).z());
+        }
+        body->position.z() = sites[i].z() - 1.2 * a_max - lowest + 1e-3 * a;
+      }
+      world_->add_body(std::move(body).value());
+    }
+  }
+
+  if (scene_.fracture) {
+    const FractureSpec& f = *scene_.fracture;
+    fracture::FractureSettings fs;
+    fs.compressive_strength = f.compressive_strength / units::kStress;
+    fs.tensile_strength = f.tensile_strength / units::kStress;
+    fs.shear_strength = f.shear_strength / units::kStress;
+    fs.failure_probability = f.failure_probability;
+    fs.draw_failure_probability = f.draw_failure_probability;
+    fs.reference_diameter = f.reference_diameter / units::kLength;
+    fs.weibull_modulus = f.weibull_modulus;
+    fs.beta = f.beta;
+    fs.generation_limit = f.generation_limit;
+    fs.min_diameter = f.min_diameter / units::kLength;
+    fs.seed = scene_.seed ^ 0x5deece66dULL;
+    fracture_ = std::make_unique<fracture::Fracture>(fs, *world_);
+  }
+  series_every_ = scene_.outputs.series_interval
+                      ? std::max<std::int64_t>(1, std::llround(*scene_.outputs.series_interval /
+                                                               scene_.solver.time_step))
+                      : 1000;
+  psd_height_done_.assign(scene_.outputs.psd_heights.size(), 0);
+  psd_load_done_.assign(scene_.outputs.psd_loads.size(), 0);
+  network_done_.assign(scene_.outputs.network_loads.size(), 0);
+  last_progress_wall_ = wall_seconds();
+  return Status::Ok();
+}
+
+Status Simulation::start_loading() {
+  const double a_max = scene_.grains.radius * (1.0 + scene_.grains.size_spread) / units::kLength;
+  const double bed_top = highest_vertex(*world_);
+  double height = bed_top + 0.01 * a_max;
+  if (scene_.container.plate_height) {
+    height = *scene_.container.plate_height / units::kLength;
+    if (height < bed_top) {
+      return Error::invalid_argument("container.plate_height: below the top of the prepared bed (" +
+                                     std::to_string(bed_top * units::kLength) + " m)");
+    }
+  }
+  dynamics::TopPlate plate;
+  plate.height = height;
+  if (scene_.loading.mode == LoadMode::kDisplacement) {
+    plate.mode = dynamics::TopPlateMode::kKinematic;
+    plate.velocity = -scene_.loading.rate / units::kVelocity;
+  } else {
+    plate.mode = dynamics::TopPlateMode::kForce;
+    plate.mass = scene_.loading.plate_mass / units::kMass;
+    plate.force_rate = scene_.loading.rate / units::kForceRate;
+  }
+  if (Status placed = world_->place_top_plate(plate); !placed)
+    return placed;
+  initial_plate_height_ = height;
+  loading_start_time_ = world_->time();
+  phase_ = Phase::kLoading;
+  return Status::Ok();
+}
+
+Result<Phase> Simulation::advance() {
+  if (phase_ == Phase::kDone)
+    return phase_;
+  Result<dynamics::StepReport> report = world_->step();
+  if (!report)
+    return report.error();
+  last_report_ = *report;
+  plate_force_ = phase_ == Phase::kLoading ? -report->wall_force[dynamics::kTopPlate].z() : 0.0;
+  if (phase_ == Phase::kPreparation) {
+    // Relaxed once the kinetic energy has fallen below the threshold after the grains got
+    // moving (a deposit starts at rest, so its first steps are not "relaxed").
+    const double kinetic_energy = report->kinetic_energy * units::kEnergy;
+    const double threshold = scene_.preparation.kinetic_energy_threshold;
+    peak_kinetic_energy_ = std::max(peak_kinetic_energy_, kinetic_energy);
+    const bool moved = !scene_.preparation.deposit || peak_kinetic_energy_ > 10.0 * threshold;
+    const double elapsed = world_->time() * units::kTime;
+    if ((report->step >= 10 && moved && kinetic_energy < threshold) ||
+        elapsed >= scene_.preparation.max_time) {
+      if (Status started = start_loading(); !started)
+        return started.error();
+    }
+  } else {
+    if (fracture_) {
+      const double displacement = initial_plate_height_ - world_->top_plate_height();
+      fracture_->apply(*world_,
+                       {report->step, displacement * units::kLength, plate_force_ * units::kForce});
+      ++fracture_passes_;
+    }
+    if (auto reason = stop_condition_met()) {
+      stop_reason_ = *reason;
+      phase_ = Phase::kDone;
+    }
+  }
+  record_outputs(*report);
+  return phase_;
+}
+
+std::optional<std::string> Simulation::stop_condition_met() const {
+  const StopSpec& stop = scene_.loading.stop;
+  const double height = world_->top_plate_height() * units::kLength;
+  const double displacement = (initial_plate_height_ - world_->top_plate_height()) * units::kLength;
+  if (stop.height && height <= *stop.height)
+    return "height";
+  if (stop.load && plate_force_ * units::kForce >= *stop.load)
+    return "load";
+  if (stop.strain && displacement / (initial_plate_height_ * units::kLength) >= *stop.strain) {
+    return "strain";
+  }
+  if (stop.time && (world_->time() - loading_start_time_) * units::kTime >= *stop.time)
+    return "time";
+  return std::nullopt;
+}
+
+Progress Simulation::current() const {
+  Progress p;
+  p.step = world_->step_count();
+  p.phase = phase_;
+  p.time = world_->time() * units::kTime;
+  if (phase_ != Phase::kPreparation) {
+    p.plate_height = world_->top_plate_height() * units::kLength;
+    p.plate_displacement = (initial_plate_height_ - world_->top_plate_height()) * units::kLength;
+    p.plate_force = plate_force_ * units::kForce;
+  }
+  p.fracture_area = fracture_ ? fracture_->fracture_area() * units::kLength * units::kLength : 0.0;
+  p.fragments = static_cast<int>(world_->bodies().size());
+  p.fragments_ever = fracture_ ? static_cast<int>(fracture_->records().size()) : p.fragments;
+  p.kinetic_energy = last_report_.kinetic_energy * units::kEnergy;
+  p.contacts = last_report_.contact_count;
+  p.sweeps = last_report_.solver.sweeps;
+  p.residual = last_report_.solver.residual;
+  return p;
+}
+
+void Simulation::record_outputs(const dynamics::StepReport& report) {
+  if (report.step % series_every_ == 0 || phase_ == Phase::kDone) {
+    Progress p = current();
+    const double now = wall_seconds();
+    const auto steps = world_->step_count() - last_progress_step_;
+    p.steps_per_second =
+        now > last_progress_wall_ ? static_cast<double>(steps) / (now - last_progress_wall_) : 0.0;
+    last_progress_wall_ = now;
+    last_progress_step_ = world_->step_count();
+    series_.push_back(p);
+  }
+  if (phase_ == Phase::kPreparation)
+    return;
+  const double height = world_->top_plate_height() * units::kLength;
+  const double load = plate_force_ * units::kForce;
+  for (std::size_t k = 0; k < psd_height_done_.size(); ++k) {
+    if (!psd_height_done_[k] && height <= scene_.outputs.psd_heights[k]) {
+      psd_height_done_[k] = 1;
+      psd_snapshots_.push_back(psd_now("height", scene_.outputs.psd_heights[k]));
+    }
+  }
+  for (std::size_t k = 0; k < psd_load_done_.size(); ++k) {
+    if (!psd_load_done_[k] && load >= scene_.outputs.psd_loads[k]) {
+      psd_load_done_[k] = 1;
+      psd_snapshots_.push_back(psd_now("load", scene_.outputs.psd_loads[k]));
+    }
+  }
+  for (std::size_t k = 0; k < network_done_.size(); ++k) {
+    if (!network_done_[k] && load >= scene_.outputs.network_loads[k]) {
+      network_done_[k] = 1;
+      network_snapshots_.push_back(network_now(scene_.outputs.network_loads[k]));
+    }
+  }
+}
+
+PsdSnapshot Simulation::psd_now(const std::string& trigger, double target) const {
+  PsdSnapshot psd;
+  psd.trigger = trigger;
+  psd.target = target;
+  psd.at = current();
+  const double l3 = units::kLength * units::kLength * units::kLength;
+  if (fracture_) {
+    for (const fracture::FragmentRecord& r : fracture_->records()) {
+      if (r.death == fracture::DeathReason::kSplit)
+        continue;  // its children are counted
+      psd.diameters.push_back(r.diameter * units::kLength);
+      psd.volumes.push_back(r.volume * l3);
+    }
+  } else {
+    for (const dynamics::Body& b : world_->bodies()) {
+      psd.diameters.push_back(b.shape->diameter * units::kLength);
+      psd.volumes.push_back(b.shape->volume * l3);
+    }
+  }
+  return psd;
+}
+
+NetworkSnapshot Simulation::network_now(double target_load) const {
+  NetworkSnapshot network;
+  network.target_load = target_load;
+  network.at = current();
+  const double inverse_step = 1.0 / world_->settings().time_step;
+  for (const dynamics::ContactRecord& c : world_->contacts()) {
+    if (c.body_a < 0)
+      continue;
+    const double normal_force = c.impulse.dot(c.normal) * inverse_step * units::kForce;
+    if (normal_force <= 0.0)
+      continue;
+    network.contacts.push_back(
+        {c.body_a, c.body_b, {c.normal.x(), c.normal.y(), c.normal.z()}, normal_force});
+  }
+  for (const dynamics::Body& b : world_->bodies()) {
+    network.diameters.push_back(b.shape->diameter * units::kLength);
+    network.generations.push_back(fracture_ ? fracture_->record_of(b.id).generation : 0);
+    for (int k = 0; k < 3; ++k)
+      network.positions.push_back(b.position[k] * units::kLength);
+  }
+  return network;
+}
+
+Result<RunSummary> Simulation::run(const ProgressCallback& progress,
+                                   const std::atomic<bool>* cancel) {
+  std::size_t reported = series_.size();
+  while (phase_ != Phase::kDone) {
+    if (cancel && cancel->load(std::memory_order_relaxed)) {
+      return RunSummary{current(), "cancelled", true};
+    }
+    Result<Phase> phase = advance();
+    if (!phase)
+      return phase.error();
+    if (progress) {
+      for (; reported < series_.size(); ++reported)
+        progress(series_[reported]);
+    }
+  }
+  return RunSummary{current(), stop_reason_, false};
+}
+
+std::vector<fracture::FragmentRecord> Simulation::fragment_table() const {
+  std::vector<fracture::FragmentRecord> table;
+  if (!fracture_)
+    return table;
+  const double l3 = units::kLength * units::kLength * units::kLength;
+  for (fracture::FragmentRecord r : fracture_->records()) {
+    r.diameter *= units::kLength;
+    r.volume *= l3;
+    table.push_back(r);
+  }
+  return table;
+}
+
+std::uint64_t Simulation::state_hash() const {
+  std::uint64_t hash = world_->state_hash();
+  if (fracture_) {
+    const double area = fracture_->fracture_area();
+    std::uint64_t bits = 0;
+    std::memcpy(&bits, &area, sizeof bits);
+    hash ^= bits + 0x9e3779b97f4a7c15ULL + (hash << 6) + (hash >> 2);
+    hash ^= fracture_->records().size() * 0x100000001b3ULL;
+  }
+  return hash;
+}
+
+std::vector<std::uint8_t> Simulation::checkpoint() const {
+  ByteWriter out;
+  out.put(kCheckpointVersion);
+  out.put(phase_);
+  out.put(loading_start_time_);
+  out.put(initial_plate_height_);
+  out.put(plate_force_);
+  out.put(fracture_passes_);
+  out.put(peak_kinetic_energy_);
+  out.put_vector(psd_height_done_);
+  out.put_vector(psd_load_done_);
+  out.put_vector(network_done_);
+  out.put_string(stop_reason_);
+  world_->save(out);
+  out.put<std::uint8_t>(fracture_ != nullptr);
+  if (fracture_)
+    fracture_->save(out);
+  put_progress_vector(out, series_);
+  out.put<std::uint64_t>(psd_snapshots_.size());
+  for (const PsdSnapshot& psd : psd_snapshots_)
+    put_psd(out, psd);
+  out.put<std::uint64_t>(network_snapshots_.size());
+  for (const NetworkSnapshot& network : network_snapshots_)
+    put_network(out, network);
+  return out.take();
+}
+
+Status Simulation::restore(const std::vector<std::uint8_t>& bytes) {
+  ByteReader in(bytes);
+  if (in.get<std::uint32_t>() != kCheckpointVersion) {
+    return Error::invalid_argument("checkpoint: unknown version");
+  }
+  const auto phase = in.get<Phase>();
+  const double loading_start = in.get<double>();
+  const double initial_height = in.get<double>();
+  const double plate_force = in.get<double>();
+  const auto passes = in.get<std::int64_t>();
+  const double peak_kinetic_energy = in.get<double>();
+  auto height_done = in.get_vector<std::uint8_t>();
+  auto load_done = in.get_vector<std::uint8_t>();
+  auto network_done = in.get_vector<std::uint8_t>();
+  std::string stop_reason = in.get_string();
+  if (!in.ok() || height_done.size() != psd_height_done_.size() ||
+      load_done.size() != psd_load_done_.size() || network_done.size() != network_done_.size()) {
+    return Error::invalid_argument("checkpoint: does not belong to this scene");
+  }
+  if (Status world_ok = world_->restore(in); !world_ok)
+    return world_ok;
+  const bool has_fracture = in.get<std::uint8_t>() != 0;
+  if (has_fracture != (fracture_ != nullptr)) {
+    return Error::invalid_argument("checkpoint: fracture stage does not match the scene");
+  }
+  if (fracture_) {
+    if (Status fracture_ok = fracture_->restore(in); !fracture_ok)
+      return fracture_ok;
+  }
+  std::vector<Progress> series = in.get_vector<Progress>();
+  const auto psd_count = in.get<std::uint64_t>();
+  if (!in.ok() || psd_count > 1'000'000)
+    return Error::invalid_argument("checkpoint: truncated");
+  std::vector<PsdSnapshot> psds;
+  for (std::uint64_t i = 0; i < psd_count; ++i)
+    psds.push_back(get_psd(in));
+  const auto network_count = in.get<std::uint64_t>();
+  if (!in.ok() || network_count > 1'000'000)
+    return Error::invalid_argument("checkpoint: truncated");
+  std::vector<NetworkSnapshot> networks;
+  for (std::uint64_t i = 0; i < network_count; ++i)
+    networks.push_back(get_network(in));
+  if (!in.ok() || !in.at_end())
+    return Error::invalid_argument("checkpoint: truncated or corrupt");
+  phase_ = phase;
+  loading_start_time_ = loading_start;
+  initial_plate_height_ = initial_height;
+  plate_force_ = plate_force;
+  fracture_passes_ = passes;
+  peak_kinetic_energy_ = peak_kinetic_energy;
+  psd_height_done_ = std::move(height_done);
+  psd_load_done_ = std::move(load_done);
+  network_done_ = std::move(network_done);
+  stop_reason_ = std::move(stop_reason);
+  series_ = std::move(series);
+  psd_snapshots_ = std::move(psds);
+  network_snapshots_ = std::move(networks);
+  last_progress_step_ = world_->step_count();
+  return Status::Ok();
+}
+
+}  // namespace crush::scene
