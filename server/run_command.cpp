@@ -5,6 +5,7 @@
 #include <fstream>
 #include <iomanip>
 #include <ostream>
+#include <unistd.h>
 
 #include "crush/scene/scene_file.h"
 #include "crush/scene/simulation.h"
@@ -33,8 +34,9 @@ int run_scene(const RunOptions& options, std::ostream& out, std::ostream& err) {
   }
   out << "crushd run: " << (spec->name.empty() ? options.scene_path : spec->name) << '\n';
   auto& sim = **simulation;
+  const bool draw_bar = options.progress_bar && isatty(STDERR_FILENO) != 0;
   const auto progress = [&](const scene::Progress& p) {
-    if (!options.progress_bar)
+    if (!draw_bar)
       return;
     err << '\r' << std::setw(11) << scene::to_string(p.phase) << "  t " << std::fixed
         << std::setprecision(3) << p.time << " s  u_z " << std::setprecision(2)
@@ -44,7 +46,7 @@ int run_scene(const RunOptions& options, std::ostream& out, std::ostream& err) {
         << " steps/s   " << std::flush;
   };
   Result<scene::RunSummary> summary = sim.run(progress);
-  if (options.progress_bar)
+  if (draw_bar)
     err << '\n';
   if (!summary) {
     err << "crushd run: " << summary.error().message << '\n';

@@ -20,13 +20,14 @@ Status write_series(const scene::Simulation& sim, const std::string& path) {
   if (!f)
     return Error::invalid_argument("cannot write " + path);
   f << "step,phase,time_s,u_z_m,h_m,force_N,fracture_area_m2,fragments,fragments_ever,"
-       "kinetic_energy_J,contacts,sweeps,residual,steps_per_s\n";
+       "kinetic_energy_J,contacts,sweeps,residual,steps_per_s,peak_force_N\n";
   f.precision(10);
   for (const scene::Progress& p : sim.series()) {
     f << p.step << ',' << scene::to_string(p.phase) << ',' << p.time << ',' << p.plate_displacement
       << ',' << p.plate_height << ',' << p.plate_force << ',' << p.fracture_area << ','
       << p.fragments << ',' << p.fragments_ever << ',' << p.kinetic_energy << ',' << p.contacts
-      << ',' << p.sweeps << ',' << p.residual << ',' << p.steps_per_second << '\n';
+      << ',' << p.sweeps << ',' << p.residual << ',' << p.steps_per_second << ','
+      << p.plate_force_peak << '\n';
   }
   return Status::Ok();
 }
@@ -133,8 +134,8 @@ void plot(const std::string& dir, std::ostream& log) {
         "set y2tics\nset ytics nomirror\nset grid\n"
         "plot '"
      << path_in(dir, "series.csv")
-     << "' using ($4*100):($6/1000) with lines "
-        "title 'F', '' using ($4*100):($7*1e4) axes x1y2 with lines title 'A'\n"
+     << "' using ($4*100):($15/1000) with lines title 'F (peak per sample)', "
+        "'' using ($4*100):($7*1e4) axes x1y2 with lines title 'A'\n"
         "unset y2label\nunset y2tics\n"
         "set output '"
      << path_in(dir, "psd.png")

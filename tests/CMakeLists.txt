@@ -32,3 +32,8 @@ crush_test(analysis_tests
   SOURCES unit/analysis/psd_test.cpp unit/analysis/fits_test.cpp
           unit/analysis/contact_statistics_test.cpp unit/analysis/averages_test.cpp
   DEPS crush::analysis)
+
+crush_test(scene_tests
+  SOURCES unit/scene/scene_file_test.cpp physics/scene_run_test.cpp
+  DEPS crush::scene_io crush::analysis)
+target_compile_definitions(scene_tests PRIVATE CRUSH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -239,6 +239,7 @@ Result<Phase> Simulation::advance() {
   if (!report)
     return report.error();
   last_report_ = *report;
+  cone_solves_ += report->solver.cone_solves;
   plate_force_ = phase_ == Phase::kLoading ? -report->wall_force[dynamics::kTopPlate].z() : 0.0;
   if (phase_ == Phase::kPreparation) {
     // Relaxed once the kinetic energy has fallen below the threshold after the grains got
@@ -248,8 +249,9 @@ Result<Phase> Simulation::advance() {
     peak_kinetic_energy_ = std::max(peak_kinetic_energy_, kinetic_energy);
     const bool moved = !scene_.preparation.deposit || peak_kinetic_energy_ > 10.0 * threshold;
     const double elapsed = world_->time() * units::kTime;
-    if ((report->step >= 10 && moved && kinetic_energy < threshold) ||
-        elapsed >= scene_.preparation.max_time) {
+    const bool relaxed = report->step >= 10 && moved && kinetic_energy < threshold;
+    if (relaxed || elapsed >= scene_.preparation.max_time) {
+      preparation_end_ = relaxed ? "relaxed" : "max_time";
       if (Status started = start_loading(); !started)
         return started.error();
     }
@@ -306,8 +308,11 @@ Progress Simulation::current() const {
 }
 
 void Simulation::record_outputs(const dynamics::StepReport& report) {
+  peak_force_since_sample_ = std::max(peak_force_since_sample_, plate_force_ * units::kForce);
   if (report.step % series_every_ == 0 || phase_ == Phase::kDone) {
     Progress p = current();
+    p.plate_force_peak = peak_force_since_sample_;
+    peak_force_since_sample_ = 0.0;
     const double now = wall_seconds();
     const auto steps = world_->step_count() - last_progress_step_;
     p.steps_per_second =
@@ -437,10 +442,13 @@ std::vector<std::uint8_t> Simulation::checkpoint() const {
   out.put(plate_force_);
   out.put(fracture_passes_);
   out.put(peak_kinetic_energy_);
+  out.put(peak_force_since_sample_);
+  out.put(cone_solves_);
   out.put_vector(psd_height_done_);
   out.put_vector(psd_load_done_);
   out.put_vector(network_done_);
   out.put_string(stop_reason_);
+  out.put_string(preparation_end_);
   world_->save(out);
   out.put<std::uint8_t>(fracture_ != nullptr);
   if (fracture_)
@@ -466,10 +474,13 @@ Status Simulation::restore(const std::vector<std::uint8_t>& bytes) {
   const double plate_force = in.get<double>();
   const auto passes = in.get<std::int64_t>();
   const double peak_kinetic_energy = in.get<double>();
+  const double peak_force = in.get<double>();
+  const auto cone_solves = in.get<std::int64_t>();
   auto height_done = in.get_vector<std::uint8_t>();
   auto load_done = in.get_vector<std::uint8_t>();
   auto network_done = in.get_vector<std::uint8_t>();
   std::string stop_reason = in.get_string();
+  std::string preparation_end = in.get_string();
   if (!in.ok() || height_done.size() != psd_height_done_.size() ||
       load_done.size() != psd_load_done_.size() || network_done.size() != network_done_.size()) {
     return Error::invalid_argument("checkpoint: does not belong to this scene");
@@ -505,10 +516,13 @@ Status Simulation::restore(const std::vector<std::uint8_t>& bytes) {
   plate_force_ = plate_force;
   fracture_passes_ = passes;
   peak_kinetic_energy_ = peak_kinetic_energy;
+  peak_force_since_sample_ = peak_force;
+  cone_solves_ = cone_solves;
   psd_height_done_ = std::move(height_done);
   psd_load_done_ = std::move(load_done);
   network_done_ = std::move(network_done);
   stop_reason_ = std::move(stop_reason);
+  preparation_end_ = std::move(preparation_end);
   series_ = std::move(series);
   psd_snapshots_ = std::move(psds);
   network_snapshots_ = std::move(networks);

@@ -40,6 +40,7 @@ struct Progress {
   double plate_displacement = 0.0;  // u_z, m (0 before loading)
   double plate_height = 0.0;        // h, m (0 before loading)
   double plate_force = 0.0;         // F on the top plate, N
+  double plate_force_peak = 0.0;    // largest F since the previous sample, N
   double fracture_area = 0.0;       // A, m^2
   int fragments = 0;                // grains in the simulation
   int fragments_ever = 0;           // records, including split parents and removed pieces
@@ -99,11 +100,15 @@ class Simulation {
   const std::vector<PsdSnapshot>& psd_snapshots() const { return psd_snapshots_; }
   const std::vector<NetworkSnapshot>& network_snapshots() const { return network_snapshots_; }
   const std::string& stop_reason() const { return stop_reason_; }
+  // "relaxed" (kinetic energy below the threshold) or "max_time"; empty while preparing.
+  const std::string& preparation_end() const { return preparation_end_; }
   // The fragment record, in SI (diameters m, volumes m^3); empty without fracture.
   std::vector<fracture::FragmentRecord> fragment_table() const;
   const dynamics::World& world() const { return *world_; }
   bool has_fracture_stage() const { return fracture_ != nullptr; }
   std::int64_t fracture_passes() const { return fracture_passes_; }
+  // Frictional local solves so far (zero when every friction coefficient is zero).
+  std::int64_t cone_solves() const { return cone_solves_; }
   std::uint64_t state_hash() const;
 
   std::vector<std::uint8_t> checkpoint() const;
@@ -128,12 +133,15 @@ class Simulation {
   dynamics::StepReport last_report_;
   std::int64_t series_every_ = 1000;
   std::int64_t fracture_passes_ = 0;
-  double peak_kinetic_energy_ = 0.0;  // J, during preparation
+  double peak_kinetic_energy_ = 0.0;      // J, during preparation
+  double peak_force_since_sample_ = 0.0;  // N
+  std::int64_t cone_solves_ = 0;
   std::vector<std::uint8_t> psd_height_done_, psd_load_done_, network_done_;
   std::vector<Progress> series_;
   std::vector<PsdSnapshot> psd_snapshots_;
   std::vector<NetworkSnapshot> network_snapshots_;
   std::string stop_reason_;
+  std::string preparation_end_;
   double last_progress_wall_ = 0.0;
   std::int64_t last_progress_step_ = 0;
 };

@@ -1,0 +1,169 @@
+// The quick scenes end to end through the run loop, and the run loop's own guarantees.
+#include <cmath>
+#include <numeric>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "crush/analysis/analysis.h"
+#include "crush/scene/scene_file.h"
+#include "crush/scene/simulation.h"
+
+namespace crush::scene {
+namespace {
+
+SceneSpec quick(const char* name) {
+  Result<SceneSpec> scene =
+      load_scene_file(std::string(CRUSH_SOURCE_DIR) + "/scenes/quick/" + name + ".json");
+  EXPECT_TRUE(scene.ok()) << (scene.ok() ? "" : scene.error().message);
+  return scene.ok() ? *scene : SceneSpec{};
+}
+
+std::unique_ptr<Simulation> make(const SceneSpec& scene) {
+  Result<std::unique_ptr<Simulation>> simulation = Simulation::create(scene);
+  EXPECT_TRUE(simulation.ok()) << (simulation.ok() ? "" : simulation.error().message);
+  return simulation.ok() ? std::move(simulation).value() : nullptr;
+}
+
+std::vector<analysis::SizeSample> sample_of(const PsdSnapshot& psd) {
+  std::vector<analysis::SizeSample> sample;
+  for (std::size_t i = 0; i < psd.diameters.size(); ++i) {
+    sample.push_back({psd.diameters[i], psd.volumes[i]});
+  }
+  return sample;
+}
+
+TEST(QuickScenes, SingleGrainLoadsBreaksProgressivelyAndConservesVolume) {
+  auto sim = make(quick("single_grain"));
+  ASSERT_TRUE(sim);
+  const double initial_volume = sim->world().bodies()[0].shape->volume * std::pow(0.025, 3);
+  Result<RunSummary> summary = sim->run();
+  ASSERT_TRUE(summary.ok()) << summary.error().message;
+  EXPECT_EQ(summary->stop_reason, "strain");
+  // The force rose to breaking loads, and fragments kept appearing as the plate descended.
+  double peak_force = 0.0;
+  std::vector<int> ever_in_loading;
+  for (const Progress& p : sim->series()) {
+    peak_force = std::max(peak_force, p.plate_force_peak);
+    if (p.phase != Phase::kPreparation)
+      ever_in_loading.push_back(p.fragments_ever);
+  }
+  EXPECT_GT(peak_force, 5000.0);  // N: a 5 cm grain of 20 MPa breaks near 20 kN
+  ASSERT_GT(ever_in_loading.size(), 10u);
+  const int middle = ever_in_loading[ever_in_loading.size() / 2];
+  EXPECT_GT(middle, 1);
+  EXPECT_GT(ever_in_loading.back(), middle);
+  // Every PSD snapshot: CVF runs monotonically from above 0 to exactly 1, and the pieces (in
+  // the simulation or removed) add up to the grain.
+  ASSERT_EQ(sim->psd_snapshots().size(), 3u);
+  for (const PsdSnapshot& psd : sim->psd_snapshots()) {
+    const auto sample = sample_of(psd);
+    Result<analysis::CumulativeVolumeFraction> cvf = analysis::cumulative_volume_fraction(sample);
+    ASSERT_TRUE(cvf.ok());
+    EXPECT_GT(cvf->fraction.front(), 0.0);
+    EXPECT_EQ(cvf->fraction.back(), 1.0);
+    for (std::size_t i = 1; i < cvf->fraction.size(); ++i) {
+      EXPECT_GE(cvf->fraction[i], cvf->fraction[i - 1]);
+    }
+    const double volume = std::accumulate(psd.volumes.begin(), psd.volumes.end(), 0.0);
+    EXPECT_NEAR(volume / initial_volume, 1.0, 1e-9);
+  }
+}
+
+TEST(QuickScenes, PackedBedSettlesCompactsThenBreaksWithAFinitePowerLaw) {
+  auto sim = make(quick("packed_bed"));
+  ASSERT_TRUE(sim);
+  Result<RunSummary> summary = sim->run();
+  ASSERT_TRUE(summary.ok()) << summary.error().message;
+  EXPECT_EQ(sim->preparation_end(), "relaxed");
+  EXPECT_EQ(summary->stop_reason, "load");
+  // The bed compacted (the plate moved down) before the first break.
+  const auto table = sim->fragment_table();
+  const auto first_child =
+      std::find_if(table.begin(), table.end(), [](const auto& r) { return r.parent != 0; });
+  ASSERT_NE(first_child, table.end()) << "nothing broke";
+  EXPECT_GT(first_child->birth.plate_displacement, 0.0);
+  EXPECT_GT(first_child->birth.plate_load, 0.0);
+  // Power-law tail of the final PSD above 0.2 d_max.
+  ASSERT_FALSE(sim->psd_snapshots().empty());
+  Result<std::vector<double>> x =
+      analysis::normalised_diameters(sample_of(sim->psd_snapshots().back()));
+  ASSERT_TRUE(x.ok());
+  Result<analysis::PowerLawFit> tail = analysis::fit_power_law_tail(*x, 0.2);
+  ASSERT_TRUE(tail.ok()) << tail.error().message;
+  EXPECT_TRUE(std::isfinite(tail->alpha));
+  EXPECT_GT(tail->alpha, 1.0);
+}
+
+TEST(RunLoop, RestoreAndContinueGivesTheSameStateAsAnUninterruptedRun) {
+  const SceneSpec scene = quick("single_grain");
+  auto uninterrupted = make(scene);
+  auto interrupted = make(scene);
+  ASSERT_TRUE(uninterrupted && interrupted);
+  const int checkpoint_step = 16000, final_step = 30000;  // the first break lies in between
+  for (int step = 0; step < checkpoint_step; ++step)
+    ASSERT_TRUE(interrupted->advance().ok());
+  const std::vector<std::uint8_t> bytes = interrupted->checkpoint();
+  auto resumed = make(scene);
+  ASSERT_TRUE(resumed);
+  ASSERT_TRUE(resumed->restore(bytes).ok());
+  EXPECT_EQ(resumed->state_hash(), interrupted->state_hash());
+  for (int step = checkpoint_step; step < final_step; ++step) {
+    ASSERT_TRUE(resumed->advance().ok());
+    ASSERT_TRUE(interrupted->advance().ok());
+  }
+  for (int step = 0; step < final_step; ++step)
+    ASSERT_TRUE(uninterrupted->advance().ok());
+  EXPECT_GT(uninterrupted->world().bodies().size(), 1u);  // it did break on the way
+  EXPECT_EQ(resumed->state_hash(), uninterrupted->state_hash());
+  EXPECT_EQ(interrupted->state_hash(), uninterrupted->state_hash());
+  EXPECT_EQ(resumed->fragment_table().size(), uninterrupted->fragment_table().size());
+  EXPECT_EQ(resumed->current().fracture_area, uninterrupted->current().fracture_area);
+}
+
+TEST(RunLoop, ACorruptCheckpointIsRefused) {
+  auto sim = make(quick("single_grain"));
+  ASSERT_TRUE(sim);
+  for (int step = 0; step < 100; ++step)
+    ASSERT_TRUE(sim->advance().ok());
+  std::vector<std::uint8_t> bytes = sim->checkpoint();
+  bytes.resize(bytes.size() / 2);
+  auto other = make(quick("single_grain"));
+  EXPECT_FALSE(other->restore(bytes).ok());
+  EXPECT_FALSE(other->restore({}).ok());
+}
+
+TEST(RunLoop, ASceneWithoutFractureNeverEntersTheFractureStage) {
+  SceneSpec scene = quick("single_grain");
+  scene.fracture.reset();
+  scene.loading.stop = StopSpec{};
+  scene.loading.stop.time = 0.05;
+  auto sim = make(scene);
+  ASSERT_TRUE(sim);
+  ASSERT_TRUE(sim->run().ok());
+  EXPECT_FALSE(sim->has_fracture_stage());
+  EXPECT_EQ(sim->fracture_passes(), 0);
+  EXPECT_GT(sim->current().step, 1000);
+}
+
+TEST(RunLoop, AFrictionlessSceneNeverEntersTheConeProjection) {
+  for (const double mu : {0.0, 0.3}) {
+    SceneSpec scene = quick("packed_bed");
+    scene.material.grain_friction = mu;
+    scene.material.wall_friction = 0.0;
+    scene.preparation.max_time = 0.3;  // long enough for the falling grains to meet
+    scene.loading.stop = StopSpec{};
+    scene.loading.stop.time = 0.01;
+    auto sim = make(scene);
+    ASSERT_TRUE(sim);
+    ASSERT_TRUE(sim->run().ok());
+    if (mu == 0.0) {
+      EXPECT_EQ(sim->cone_solves(), 0);
+    } else {
+      EXPECT_GT(sim->cone_solves(), 0);
+    }
+  }
+}
+
+}  // namespace
+}  // namespace crush::scene
