@@ -28,6 +28,7 @@ find_package(CLI11 CONFIG REQUIRED)
 add_subdirectory(proto)
 add_subdirectory(src)
 add_subdirectory(server)
+add_subdirectory(client)
 
 if(CRUSH_BUILD_TESTS OR CRUSH_BUILD_BENCH)
   add_subdirectory(tests/support)

@@ -1,5 +1,19 @@
-# crushd: the composition root. Today it offers the geometry demo; the job service, its RPC layer
-# (rpc/, the only grpcpp includes) and its storage (storage/, the only sqlite3 includes) join it.
-add_executable(crushd main.cpp demo.cpp run_command.cpp run_outputs.cpp)
-target_link_libraries(crushd PRIVATE crush::scene_io CLI11::CLI11)
+# crushd: the composition root (main.cpp) over three layers:
+#   storage/  the only sqlite3 code (crush_storage)
+#   jobs/     studies, jobs, workers, events; no gRPC, no SQL (crush_jobs)
+#   rpc/      the only grpcpp code (crush_rpc)
+add_subdirectory(storage)
+
+add_library(crush_jobs jobs/job_service.cpp)
+target_include_directories(crush_jobs PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(crush_jobs PUBLIC crush_storage crush::scene_io crush::analysis crush::proto
+                                        Threads::Threads)
+crush_target_warnings(crush_jobs)
+
+add_library(crush_rpc rpc/grpc_service.cpp)
+target_link_libraries(crush_rpc PUBLIC crush_jobs gRPC::grpc++ gRPC::grpc++_reflection)
+crush_target_warnings(crush_rpc)
+
+add_executable(crushd main.cpp demo.cpp run_command.cpp run_outputs.cpp serve_command.cpp)
+target_link_libraries(crushd PRIVATE crush_rpc crush::scene_io CLI11::CLI11)
 crush_target_warnings(crushd)

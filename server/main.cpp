@@ -5,6 +5,7 @@
 
 #include "demo.h"
 #include "run_command.h"
+#include "serve_command.h"
 
 int main(int argc, char** argv) {
   CLI::App app{"crushd: crushing simulations of breakable convex polyhedral grains"};
@@ -34,7 +35,20 @@ int main(int argc, char** argv) {
   run_command->add_flag("!--no-plots", run.plots, "do not draw PNG plots");
   run_command->add_flag("!--no-progress", run.progress_bar, "no progress bar");
 
+  crush::server::ServeOptions serve;
+  CLI::App* serve_command = app.add_subcommand("serve", "run the job service until SIGTERM");
+  serve_command->add_option("--listen", serve.listen, "address:port (loopback by default)");
+  serve_command->add_option("--db", serve.database, "SQLite file (created if absent)");
+  serve_command->add_option("--workers", serve.workers, "simulations at once (0: one per core)")
+      ->check(CLI::Range(0, 256));
+  serve_command->add_option("--tls-cert", serve.tls_certificate, "PEM server certificate");
+  serve_command->add_option("--tls-key", serve.tls_key, "PEM private key");
+  serve_command->add_option("--token-file", serve.token_file,
+                            "file holding the bearer token clients must send");
+  serve_command->add_option("--port-file", serve.port_file, "write the bound port to this file");
+
   CLI11_PARSE(app, argc, argv);
+  if (serve_command->parsed()) return crush::server::serve(serve, std::cout, std::cerr);
   if (demo_command->parsed())
     return crush::server::run_demo(demo, std::cout, std::cerr);
   if (run_command->parsed())

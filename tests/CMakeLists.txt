@@ -37,3 +37,11 @@ crush_test(scene_tests
   SOURCES unit/scene/scene_file_test.cpp physics/scene_run_test.cpp
   DEPS crush::scene_io crush::analysis)
 target_compile_definitions(scene_tests PRIVATE CRUSH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+crush_test(client_tests
+  SOURCES service/client_test.cpp
+  DEPS crush_client)
+
+crush_test(storage_tests
+  SOURCES service/storage_test.cpp
+  DEPS crush_storage)
