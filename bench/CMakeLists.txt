@@ -15,3 +15,7 @@ crush_target_warnings(dynamics_bench)
 add_executable(critical_strength_study critical_strength_study.cpp)
 target_link_libraries(critical_strength_study PRIVATE crush_test_support)
 crush_target_warnings(critical_strength_study)
+
+add_executable(scene_study scene_study.cpp)
+target_link_libraries(scene_study PRIVATE crush::scene_io crush::analysis)
+crush_target_warnings(scene_study)

@@ -48,7 +48,8 @@ int main(int argc, char** argv) {
   serve_command->add_option("--port-file", serve.port_file, "write the bound port to this file");
 
   CLI11_PARSE(app, argc, argv);
-  if (serve_command->parsed()) return crush::server::serve(serve, std::cout, std::cerr);
+  if (serve_command->parsed())
+    return crush::server::serve(serve, std::cout, std::cerr);
   if (demo_command->parsed())
     return crush::server::run_demo(demo, std::cout, std::cerr);
   if (run_command->parsed())

@@ -38,10 +38,17 @@ crush_test(scene_tests
   DEPS crush::scene_io crush::analysis)
 target_compile_definitions(scene_tests PRIVATE CRUSH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
-crush_test(client_tests
-  SOURCES service/client_test.cpp
-  DEPS crush_client)
+# The service's suites need crushd's libraries.
+if(CRUSH_BUILD_SERVICE)
+  crush_test(client_tests
+    SOURCES service/client_test.cpp
+    DEPS crush_client)
 
-crush_test(storage_tests
-  SOURCES service/storage_test.cpp
-  DEPS crush_storage)
+  crush_test(storage_tests
+    SOURCES service/storage_test.cpp
+    DEPS crush_storage)
+
+  crush_test(service_tests
+    SOURCES service/service_test.cpp
+    DEPS crush_rpc)
+endif()

@@ -1,0 +1,71 @@
+#include "client/connection.h"
+
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+
+#include <grpcpp/create_channel.h>
+#include <grpcpp/security/credentials.h>
+
+namespace crush::client {
+namespace {
+
+std::optional<std::string> environment_variable(const char* name) {
+  const char* value = std::getenv(name);
+  if (value == nullptr || *value == '\0')
+    return std::nullopt;
+  return std::string(value);
+}
+
+std::optional<std::string> non_empty(const std::optional<std::string>& value) {
+  if (value && value->empty())
+    return std::nullopt;
+  return value;
+}
+
+}  // namespace
+
+Environment Environment::from_process() {
+  return {environment_variable("CRUSH_SERVER"), environment_variable("CRUSH_TOKEN")};
+}
+
+ConnectionSettings resolve_connection(const GlobalFlags& flags, const Environment& environment) {
+  ConnectionSettings settings;
+  if (flags.server && !flags.server->empty()) {
+    settings.server = *flags.server;
+  } else if (auto server = non_empty(environment.server)) {
+    settings.server = *server;
+  }
+  if (flags.token) {
+    settings.token = *flags.token;
+  } else if (auto token = non_empty(environment.token)) {
+    settings.token = *token;
+  }
+  settings.tls_ca_path = flags.tls_ca_path;
+  settings.timeout = std::chrono::milliseconds(static_cast<long>(flags.timeout_seconds * 1000.0));
+  return settings;
+}
+
+grpc::Status make_channel(const ConnectionSettings& settings,
+                          std::shared_ptr<grpc::Channel>* channel) {
+  std::shared_ptr<grpc::ChannelCredentials> credentials;
+  if (settings.tls_ca_path.empty()) {
+    credentials = grpc::InsecureChannelCredentials();
+  } else {
+    std::ifstream file(settings.tls_ca_path, std::ios::binary);
+    std::ostringstream pem;
+    if (file.is_open())
+      pem << file.rdbuf();
+    if (!file.is_open() || pem.str().empty()) {
+      return {grpc::StatusCode::INVALID_ARGUMENT,
+              "cannot read the TLS root certificate " + settings.tls_ca_path};
+    }
+    grpc::SslCredentialsOptions options;
+    options.pem_root_certs = pem.str();
+    credentials = grpc::SslCredentials(options);
+  }
+  *channel = grpc::CreateChannel(settings.server, credentials);
+  return grpc::Status::OK;
+}
+
+}  // namespace crush::client

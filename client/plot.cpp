@@ -1,0 +1,156 @@
+#include "client/plot.h"
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "client/format.h"
+
+namespace crush::client {
+namespace {
+
+// A gnuplot single-quoted string: '' stands for one quote.
+std::string gnuplot_quoted(const std::string& text) {
+  std::string quoted = "'";
+  for (char c : text) {
+    quoted += c;
+    if (c == '\'')
+      quoted += '\'';
+  }
+  return quoted + "'";
+}
+
+// A POSIX shell single-quoted word.
+std::string shell_quoted(const std::string& text) {
+  std::string quoted = "'";
+  for (char c : text)
+    quoted += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return quoted + "'";
+}
+
+grpc::Status write_file(const std::string& path, const std::string& text) {
+  std::ofstream file(path, std::ios::binary);
+  file << text;
+  file.close();
+  if (!file)
+    return {grpc::StatusCode::INVALID_ARGUMENT, "cannot write " + path};
+  return grpc::Status::OK;
+}
+
+grpc::Status run_gnuplot(const PlotFiles& files) {
+  if (std::system("command -v gnuplot >/dev/null 2>&1") != 0) {
+    return {grpc::StatusCode::FAILED_PRECONDITION,
+            "gnuplot not found (install gnuplot-nox); the data is in " + files.data};
+  }
+  const std::string command = "gnuplot " + shell_quoted(files.script) + " 2>&1";
+  FILE* pipe = popen(command.c_str(), "r");
+  if (pipe == nullptr)
+    return {grpc::StatusCode::FAILED_PRECONDITION, "cannot run gnuplot"};
+  std::string output;
+  char buffer[512];
+  while (std::fgets(buffer, sizeof buffer, pipe) != nullptr)
+    output += buffer;
+  if (pclose(pipe) != 0) {
+    std::string first_line = output.substr(0, output.find('\n'));
+    return {grpc::StatusCode::FAILED_PRECONDITION,
+            "gnuplot failed on " + files.script + (first_line.empty() ? "" : ": " + first_line)};
+  }
+  return grpc::Status::OK;
+}
+
+grpc::Status write_and_plot(const PlotFiles& files, const std::string& data,
+                            const std::string& script) {
+  if (grpc::Status status = write_file(files.data, data); !status.ok())
+    return status;
+  if (grpc::Status status = write_file(files.script, script); !status.ok())
+    return status;
+  return run_gnuplot(files);
+}
+
+std::string preamble(const PlotFiles& files, const std::string& title) {
+  return "set terminal pngcairo size 900,600 noenhanced\n"
+         "set output " +
+         gnuplot_quoted(files.png) +
+         "\n"
+         "set datafile separator ','\n"
+         "set title " +
+         gnuplot_quoted(title) + "\nset grid\n";
+}
+
+}  // namespace
+
+PlotFiles PlotFiles::for_png(const std::string& png) {
+  std::filesystem::path base(png);
+  PlotFiles files;
+  files.png = png;
+  if (base.extension() == ".png") {
+    files.data = std::filesystem::path(base).replace_extension(".csv").string();
+    files.script = std::filesystem::path(base).replace_extension(".gp").string();
+  } else {
+    files.data = png + ".csv";
+    files.script = png + ".gp";
+  }
+  return files;
+}
+
+// Columns of series_table: 3 u_z [m], 5 F [N], 7 A [m^2].
+std::string series_plot_script(const PlotFiles& files, const std::string& title) {
+  return preamble(files, title) +
+         "set key top left\n"
+         "set xlabel 'plate displacement u_z [cm]'\n"
+         "set ylabel 'top plate force F [kN]'\n"
+         "set y2label 'fracture area A [cm^2]'\n"
+         "set ytics nomirror\nset y2tics\n"
+         "plot " +
+         gnuplot_quoted(files.data) +
+         " skip 1 using ($3*100):($5/1000) with lines title 'F', "
+         "'' skip 1 using ($3*100):($7*1e4) axes x1y2 with lines title 'A'\n";
+}
+
+// Columns: 1 d/d_max, 2 CVF, 3 its standard deviation over realizations.
+std::string distribution_plot_script(const PlotFiles& files, const std::string& title) {
+  return preamble(files, title) +
+         "set key top left\n"
+         "set logscale x\n"
+         "set xlabel 'd / d_max'\n"
+         "set ylabel 'cumulative volume fraction'\n"
+         "set yrange [0:1.05]\n"
+         "plot " +
+         gnuplot_quoted(files.data) +
+         " skip 1 using 1:($2-$3):($2+$3) with filledcurves fs transparent solid 0.25 "
+         "title 'mean +- sd', '' skip 1 using 1:2 with lines lw 2 title 'mean'\n";
+}
+
+grpc::Status plot_series(const crush::v1::GetSeriesResponse& series, const std::string& title,
+                         const PlotFiles& files) {
+  if (series.samples().empty())
+    return {grpc::StatusCode::FAILED_PRECONDITION, "no series samples to plot yet"};
+  std::ostringstream data;
+  write_csv(series_table(series, true), data);
+  return write_and_plot(files, data.str(), series_plot_script(files, title));
+}
+
+grpc::Status plot_distribution(const crush::v1::Distribution& distribution,
+                               const std::string& title, const PlotFiles& files) {
+  if (distribution.x().empty())
+    return {grpc::StatusCode::FAILED_PRECONDITION, "the distribution has no points to plot"};
+  Table table;
+  table.columns = {{"d_over_dmax", ""},
+                   {"cumulative_volume_fraction", ""},
+                   {"cumulative_volume_fraction_sd", ""}};
+  for (int i = 0; i < distribution.x_size(); ++i) {
+    const auto at = [&](const google::protobuf::RepeatedField<double>& values) {
+      return format_number(i < values.size() ? values.Get(i) : 0.0, true);
+    };
+    table.rows.push_back({format_number(distribution.x(i), true),
+                          at(distribution.cumulative_volume_fraction()),
+                          at(distribution.cumulative_volume_fraction_sd())});
+  }
+  std::ostringstream data;
+  write_csv(table, data);
+  return write_and_plot(files, data.str(), distribution_plot_script(files, title));
+}
+
+}  // namespace crush::client

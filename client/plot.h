@@ -1,0 +1,33 @@
+// `crush plot`: a data file, a gnuplot script and the PNG, side by side: for --out F.png the
+// data goes to F.csv and the script to F.gp (rerun `gnuplot F.gp` after editing it).
+//   series  F [kN] (left axis) and A [cm^2] (right axis) against u_z [cm] of one job,
+//   psd     the cumulative volume fraction against d/d_max (log axis), mean +- sd band.
+#pragma once
+
+#include <string>
+
+#include <grpcpp/support/status.h>
+
+#include "crush/v1/crush_service.pb.h"
+
+namespace crush::client {
+
+struct PlotFiles {
+  std::string png;
+  std::string data;    // csv
+  std::string script;  // gnuplot
+
+  static PlotFiles for_png(const std::string& png);
+};
+
+std::string series_plot_script(const PlotFiles& files, const std::string& title);
+std::string distribution_plot_script(const PlotFiles& files, const std::string& title);
+
+// INVALID_ARGUMENT when a file cannot be written, FAILED_PRECONDITION when gnuplot is missing
+// or fails (with its first line of output).
+grpc::Status plot_series(const crush::v1::GetSeriesResponse& series, const std::string& title,
+                         const PlotFiles& files);
+grpc::Status plot_distribution(const crush::v1::Distribution& distribution,
+                               const std::string& title, const PlotFiles& files);
+
+}  // namespace crush::client

@@ -1,0 +1,970 @@
+#include "jobs/job_service.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <random>
+#include <sstream>
+
+#include <google/protobuf/struct.pb.h>
+#include <google/protobuf/util/json_util.h>
+
+#include "crush/analysis/analysis.h"
+#include "crush/scene/scene_proto.h"
+#include "crush/scene/simulation.h"
+
+namespace crush::jobs {
+namespace {
+
+using crush::v1::Event;
+using storage::JobState;
+
+std::int64_t now_ms() {
+  return std::chrono::duration_cast<std::chrono::milliseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+double wall_seconds() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+std::string new_study_id() {
+  static std::mutex mutex;
+  static std::mt19937_64 generator{std::random_device{}()};
+  std::lock_guard lock(mutex);
+  std::ostringstream id;
+  id << std::hex << (generator() & 0xffffffffffffULL);
+  return id.str();
+}
+
+bool is_final(JobState state) {
+  return state == JobState::kSucceeded || state == JobState::kFailed ||
+         state == JobState::kCancelled;
+}
+
+std::string to_json(const google::protobuf::Message& message) {
+  std::string json;
+  google::protobuf::util::JsonPrintOptions options;
+  options.preserve_proto_field_names = false;
+  (void)google::protobuf::util::MessageToJsonString(message, &json, options);
+  return json;
+}
+
+// Sets a number at a dotted JSON path ("material.grainFriction") of a scene.
+Result<crush::v1::Scene> with_field(const crush::v1::Scene& scene, const std::string& path,
+                                    double value) {
+  google::protobuf::Struct root;
+  if (!google::protobuf::util::JsonStringToMessage(to_json(scene), &root).ok()) {
+    return Error::internal("sweep: could not re-read the scene");
+  }
+  google::protobuf::Struct* node = &root;
+  std::size_t start = 0;
+  while (true) {
+    const std::size_t dot = path.find('.', start);
+    const std::string key = path.substr(start, dot == std::string::npos ? path.npos : dot - start);
+    if (key.empty())
+      return Error::invalid_argument("sweep.field: malformed path '" + path + "'");
+    if (dot == std::string::npos) {
+      (*node->mutable_fields())[key].set_number_value(value);
+      break;
+    }
+    google::protobuf::Value& child = (*node->mutable_fields())[key];
+    node = child.mutable_struct_value();
+    start = dot + 1;
+  }
+  std::string json;
+  (void)google::protobuf::util::MessageToJsonString(root, &json);
+  crush::v1::Scene result;
+  google::protobuf::util::JsonParseOptions options;
+  options.ignore_unknown_fields = false;
+  const auto status = google::protobuf::util::JsonStringToMessage(json, &result, options);
+  if (!status.ok()) {
+    return Error::invalid_argument("sweep.field: '" + path + "' is not a scene field (" +
+                                   std::string(status.message()) + ")");
+  }
+  return result;
+}
+
+double job_progress(const scene::SceneSpec& spec, const scene::Progress& p) {
+  if (p.phase == scene::Phase::kPreparation)
+    return 0.0;
+  if (p.phase == scene::Phase::kDone)
+    return 1.0;
+  const scene::StopSpec& stop = spec.loading.stop;
+  double progress = 0.0;
+  const double h0 = p.plate_height + p.plate_displacement;
+  if (stop.strain && h0 > 0)
+    progress = std::max(progress, p.plate_displacement / h0 / *stop.strain);
+  if (stop.height && h0 > *stop.height) {
+    progress = std::max(progress, p.plate_displacement / (h0 - *stop.height));
+  }
+  if (stop.load)
+    progress = std::max(progress, p.plate_force / *stop.load);
+  return std::clamp(progress, 0.0, 0.999);
+}
+
+crush::v1::SeriesSample sample_message(const scene::Progress& p) {
+  crush::v1::SeriesSample s;
+  s.set_step(p.step);
+  s.set_time(p.time);
+  s.set_plate_displacement(p.plate_displacement);
+  s.set_plate_height(p.plate_height);
+  s.set_plate_force(p.plate_force);
+  s.set_plate_force_peak(p.plate_force_peak);
+  s.set_fracture_area(p.fracture_area);
+  s.set_fragments(p.fragments);
+  s.set_kinetic_energy(p.kinetic_energy);
+  s.set_sweeps(p.sweeps);
+  s.set_residual(p.residual);
+  s.set_steps_per_second(p.steps_per_second);
+  return s;
+}
+
+}  // namespace
+
+Result<std::pair<std::string, std::string>> parse_name(const std::string& name) {
+  const std::string prefix = "studies/";
+  if (name.rfind(prefix, 0) != 0 || name.size() == prefix.size()) {
+    return Error::invalid_argument(
+        "name: must be studies/{study} or studies/{study}/jobs/{job}, got '" + name + "'");
+  }
+  const std::string rest = name.substr(prefix.size());
+  const std::size_t slash = rest.find('/');
+  if (slash == std::string::npos)
+    return std::pair{rest, std::string()};
+  const std::string jobs = "/jobs/";
+  if (rest.compare(slash, jobs.size(), jobs) != 0 || rest.size() == slash + jobs.size() ||
+      rest.find('/', slash + jobs.size()) != std::string::npos) {
+    return Error::invalid_argument("name: must be studies/{study}/jobs/{job}, got '" + name + "'");
+  }
+  return std::pair{rest.substr(0, slash), rest.substr(slash + jobs.size())};
+}
+
+JobService::JobService(storage::Store& store, ServiceOptions options)
+    : store_(store), options_(std::move(options)) {}
+
+Result<std::unique_ptr<JobService>> JobService::start(storage::Store& store,
+                                                      ServiceOptions options) {
+  if (options.workers < 1)
+    return Error::invalid_argument("workers: must be >= 1");
+  std::unique_ptr<JobService> service(new JobService(store, std::move(options)));
+  if (Status recovered = service->recover(); !recovered)
+    return recovered.error();
+  for (int w = 0; w < service->options_.workers; ++w) {
+    service->workers_.emplace_back([raw = service.get()] { raw->worker_loop(); });
+  }
+  return service;
+}
+
+JobService::~JobService() {
+  drain();
+  {
+    std::lock_guard lock(mutex_);
+    stopping_ = true;
+  }
+  work_available_.notify_all();
+  for (std::thread& worker : workers_)
+    worker.join();
+}
+
+// Queued jobs run again; interrupted ones (running or cancelling when the server stopped)
+// resume from their checkpoints.
+Status JobService::recover() {
+  Result<std::vector<storage::JobRow>> pending =
+      store_.jobs_in_states({JobState::kQueued, JobState::kRunning, JobState::kCancelling});
+  if (!pending)
+    return pending.error();
+  std::lock_guard lock(mutex_);
+  for (const storage::JobRow& job : *pending)
+    queue_.push_back({job.study_id, job.id});
+  return Status::Ok();
+}
+
+Result<crush::v1::Study> JobService::create_study(const crush::v1::CreateStudyRequest& request) {
+  if (draining_)
+    return Error{ErrorCode::kFailedPrecondition, "server is shutting down"};
+  Result<scene::SceneSpec> spec = scene::from_proto(request.scene());
+  if (!spec)
+    return Error::invalid_argument("scene." + spec.error().message);
+  const ServiceLimits& limits = options_.limits;
+  if (spec->grains.count > limits.max_grains) {
+    return Error{ErrorCode::kResourceExhausted, "scene.grains.count: this server runs at most " +
+                                                    std::to_string(limits.max_grains) + " grains"};
+  }
+  std::vector<std::uint64_t> seeds(request.seeds().begin(), request.seeds().end());
+  if (seeds.empty()) {
+    const int realizations = request.realizations() == 0 ? 1 : request.realizations();
+    if (realizations < 1 || realizations > limits.max_realizations) {
+      return Error::invalid_argument("realizations: must be in [1, " +
+                                     std::to_string(limits.max_realizations) + "], got " +
+                                     std::to_string(request.realizations()));
+    }
+    for (int r = 0; r < realizations; ++r)
+      seeds.push_back(request.scene().seed() + r);
+  } else if (static_cast<int>(seeds.size()) > limits.max_realizations) {
+    return Error::invalid_argument("seeds: at most " + std::to_string(limits.max_realizations));
+  }
+  std::vector<double> sweep_values(request.sweep().values().begin(),
+                                   request.sweep().values().end());
+  if (!request.sweep().field().empty() && sweep_values.empty()) {
+    return Error::invalid_argument("sweep.values: at least one value for sweep.field");
+  }
+  for (double value : sweep_values) {
+    Result<crush::v1::Scene> swept = with_field(request.scene(), request.sweep().field(), value);
+    if (!swept)
+      return swept.error();
+    Result<scene::SceneSpec> swept_spec = scene::from_proto(*swept);
+    if (!swept_spec) {
+      return Error::invalid_argument("sweep value " + std::to_string(value) + ": scene." +
+                                     swept_spec.error().message);
+    }
+  }
+  const std::size_t job_count = seeds.size() * std::max<std::size_t>(1, sweep_values.size());
+  if (static_cast<int>(job_count) > limits.max_jobs_per_study) {
+    return Error::invalid_argument("jobs per study: at most " +
+                                   std::to_string(limits.max_jobs_per_study) + ", asked for " +
+                                   std::to_string(job_count));
+  }
+  {
+    std::lock_guard lock(mutex_);
+    if (static_cast<int>(queue_.size() + job_count) > limits.max_queued_jobs) {
+      return Error{ErrorCode::kResourceExhausted,
+                   "queue: at most " + std::to_string(limits.max_queued_jobs) + " queued jobs; " +
+                       std::to_string(queue_.size()) + " are waiting"};
+    }
+  }
+  const std::int64_t now = now_ms();
+  storage::StudyRow study;
+  study.id = new_study_id();
+  study.scene_json = to_json(request.scene());
+  study.request_id = request.request_id();
+  study.sweep_field = request.sweep().field();
+  study.sweep_values = sweep_values;
+  study.create_time_ms = study.update_time_ms = now;
+  std::vector<storage::JobRow> jobs;
+  for (std::size_t v = 0; v < std::max<std::size_t>(1, sweep_values.size()); ++v) {
+    for (std::uint64_t seed : seeds) {
+      storage::JobRow job;
+      job.study_id = study.id;
+      job.id = std::to_string(jobs.size());
+      job.seed = seed;
+      job.sweep_value = sweep_values.empty() ? 0.0 : sweep_values[v];
+      job.state = JobState::kQueued;
+      job.create_time_ms = job.update_time_ms = now;
+      jobs.push_back(job);
+    }
+  }
+  Result<storage::StudyRow> created = store_.create_study(study, jobs);
+  if (!created)
+    return created.error();
+  if (created->id == study.id) {  // new (not an idempotent repeat)
+    for (const storage::JobRow& job : jobs) {
+      Event event;
+      event.set_state(crush::v1::QUEUED);
+      if (Status s = emit(study.id, job.id, event); !s)
+        return s.error();
+    }
+    {
+      std::lock_guard lock(mutex_);
+      for (const storage::JobRow& job : jobs)
+        queue_.push_back({job.study_id, job.id});
+    }
+    work_available_.notify_all();
+  }
+  return study_message(*created);
+}
+
+Result<crush::v1::Study> JobService::study_message(const storage::StudyRow& row) {
+  crush::v1::Study study;
+  study.set_name("studies/" + row.id);
+  google::protobuf::util::JsonParseOptions options;
+  (void)google::protobuf::util::JsonStringToMessage(row.scene_json, study.mutable_scene(), options);
+  study.mutable_sweep()->set_field(row.sweep_field);
+  for (double v : row.sweep_values)
+    study.mutable_sweep()->add_values(v);
+  study.set_create_time_unix_ms(row.create_time_ms);
+  Result<std::vector<storage::JobRow>> jobs = store_.list_jobs(row.id);
+  if (!jobs)
+    return jobs.error();
+  int queued = 0, running = 0, succeeded = 0, failed = 0, cancelled = 0;
+  std::int64_t updated = row.update_time_ms;
+  std::set<std::uint64_t> seeds;
+  for (const storage::JobRow& job : *jobs) {
+    seeds.insert(job.seed);
+    updated = std::max(updated, job.update_time_ms);
+    switch (job.state) {
+      case JobState::kQueued:
+        ++queued;
+        break;
+      case JobState::kRunning:
+      case JobState::kCancelling:
+        ++running;
+        break;
+      case JobState::kSucceeded:
+        ++succeeded;
+        break;
+      case JobState::kFailed:
+        ++failed;
+        break;
+      case JobState::kCancelled:
+        ++cancelled;
+        break;
+    }
+  }
+  for (std::uint64_t seed : seeds)
+    study.add_seeds(seed);
+  study.set_job_count(static_cast<int>(jobs->size()));
+  study.set_jobs_succeeded(succeeded);
+  study.set_jobs_failed(failed);
+  study.set_jobs_cancelled(cancelled);
+  study.set_update_time_unix_ms(updated);
+  if (running > 0 || (queued > 0 && queued < static_cast<int>(jobs->size()))) {
+    study.set_state(crush::v1::RUNNING);
+  } else if (queued > 0) {
+    study.set_state(crush::v1::QUEUED);
+  } else if (failed > 0) {
+    study.set_state(crush::v1::FAILED);
+  } else if (cancelled > 0) {
+    study.set_state(crush::v1::CANCELLED);
+  } else {
+    study.set_state(crush::v1::SUCCEEDED);
+  }
+  return study;
+}
+
+crush::v1::Job JobService::job_message(const storage::JobRow& row) {
+  crush::v1::Job job;
+  job.set_name("studies/" + row.study_id + "/jobs/" + row.id);
+  job.set_seed(row.seed);
+  job.set_sweep_value(row.sweep_value);
+  job.set_state(static_cast<crush::v1::JobState>(row.state));
+  job.set_error(row.error);
+  job.set_progress(row.progress);
+  job.set_step(row.step);
+  job.set_stop_reason(row.stop_reason);
+  job.set_create_time_unix_ms(row.create_time_ms);
+  job.set_update_time_unix_ms(row.update_time_ms);
+  return job;
+}
+
+Result<crush::v1::Study> JobService::get_study(const std::string& name) {
+  Result<std::pair<std::string, std::string>> parsed = parse_name(name);
+  if (!parsed)
+    return parsed.error();
+  if (!parsed->second.empty())
+    return Error::invalid_argument("name: a study name, got a job");
+  Result<storage::StudyRow> row = store_.get_study(parsed->first);
+  if (!row)
+    return row.error();
+  return study_message(*row);
+}
+
+Result<crush::v1::ListStudiesResponse> JobService::list_studies(
+    const crush::v1::ListStudiesRequest& request) {
+  if (request.page_size() < 0 || request.page_size() > 1000) {
+    return Error::invalid_argument("page_size: must be in [0, 1000]");
+  }
+  const int page_size = request.page_size() == 0 ? 50 : request.page_size();
+  crush::v1::ListStudiesResponse response;
+  std::string after = request.page_token();
+  // Filtering by state happens after reading: keep reading pages until this one is full.
+  while (response.studies_size() < page_size) {
+    Result<std::vector<storage::StudyRow>> rows = store_.list_studies(page_size, after);
+    if (!rows)
+      return rows.error();
+    for (const storage::StudyRow& row : *rows) {
+      after = row.id;
+      Result<crush::v1::Study> study = study_message(row);
+      if (!study)
+        return study.error();
+      if (request.state_filter() == crush::v1::JOB_STATE_UNSPECIFIED ||
+          study->state() == request.state_filter()) {
+        *response.add_studies() = *study;
+        if (response.studies_size() == page_size)
+          break;
+      }
+    }
+    if (static_cast<int>(rows->size()) < page_size) {
+      after.clear();
+      break;
+    }
+  }
+  response.set_next_page_token(after);
+  return response;
+}
+
+Result<crush::v1::Study> JobService::cancel_study(const std::string& name) {
+  Result<crush::v1::Study> study = get_study(name);
+  if (!study)
+    return study.error();
+  const std::string study_id = parse_name(name)->first;
+  if (study->state() == crush::v1::SUCCEEDED || study->state() == crush::v1::FAILED ||
+      study->state() == crush::v1::CANCELLED) {
+    return Error{ErrorCode::kFailedPrecondition,
+                 name + " is already finished (" + crush::v1::JobState_Name(study->state()) + ")"};
+  }
+  Result<std::vector<storage::JobRow>> jobs = store_.list_jobs(study_id);
+  if (!jobs)
+    return jobs.error();
+  for (storage::JobRow job : *jobs) {
+    if (is_final(job.state) || job.state == JobState::kCancelling)
+      continue;
+    std::shared_ptr<RunningJob> running;
+    {
+      std::lock_guard lock(mutex_);
+      const auto it = running_.find(study_id + "/" + job.id);
+      if (it != running_.end())
+        running = it->second;
+      if (!running) {  // still queued: cancel at once
+        queue_.erase(std::remove_if(queue_.begin(), queue_.end(),
+                                    [&](const QueuedJob& q) {
+                                      return q.study_id == study_id && q.job_id == job.id;
+                                    }),
+                     queue_.end());
+      }
+    }
+    job.state = running ? JobState::kCancelling : JobState::kCancelled;
+    job.update_time_ms = now_ms();
+    Event event;  // the event first, then the row (see run_job's finish)
+    event.set_state(static_cast<crush::v1::JobState>(job.state));
+    if (Status s = emit(study_id, job.id, event); !s)
+      return s.error();
+    if (Status s = store_.update_job(job); !s)
+      return s.error();
+    notify(study_id);
+    if (running)
+      running->cancel = true;
+  }
+  return get_study(name);
+}
+
+Status JobService::delete_study(const std::string& name) {
+  Result<crush::v1::Study> study = get_study(name);
+  if (!study)
+    return study.error();
+  if (study->state() == crush::v1::QUEUED || study->state() == crush::v1::RUNNING) {
+    return Error{ErrorCode::kFailedPrecondition, name + " is not finished; cancel it first"};
+  }
+  return store_.delete_study(parse_name(name)->first);
+}
+
+Result<crush::v1::Job> JobService::get_job(const std::string& name) {
+  Result<std::pair<std::string, std::string>> parsed = parse_name(name);
+  if (!parsed)
+    return parsed.error();
+  if (parsed->second.empty())
+    return Error::invalid_argument("name: a job name, got a study");
+  Result<storage::JobRow> row = store_.get_job(parsed->first, parsed->second);
+  if (!row)
+    return row.error();
+  return job_message(*row);
+}
+
+Result<crush::v1::ListJobsResponse> JobService::list_jobs(
+    const crush::v1::ListJobsRequest& request) {
+  Result<std::pair<std::string, std::string>> parsed = parse_name(request.parent());
+  if (!parsed)
+    return Error::invalid_argument("parent: " + parsed.error().message);
+  if (Result<storage::StudyRow> study = store_.get_study(parsed->first); !study)
+    return study.error();
+  Result<std::vector<storage::JobRow>> rows = store_.list_jobs(parsed->first);
+  if (!rows)
+    return rows.error();
+  const int page_size = request.page_size() <= 0 ? 1000 : std::min(request.page_size(), 10000);
+  const std::size_t start = request.page_token().empty() ? 0 : std::stoul(request.page_token());
+  crush::v1::ListJobsResponse response;
+  for (std::size_t i = start; i < rows->size() && response.jobs_size() < page_size; ++i) {
+    *response.add_jobs() = job_message((*rows)[i]);
+  }
+  if (start + static_cast<std::size_t>(response.jobs_size()) < rows->size()) {
+    response.set_next_page_token(std::to_string(start + response.jobs_size()));
+  }
+  return response;
+}
+
+Result<JobService::WatchTarget> JobService::watch_target(const std::string& name) {
+  Result<std::pair<std::string, std::string>> parsed = parse_name(name);
+  if (!parsed)
+    return parsed.error();
+  if (parsed->second.empty()) {
+    if (Result<storage::StudyRow> s = store_.get_study(parsed->first); !s)
+      return s.error();
+  } else {
+    if (Result<storage::JobRow> j = store_.get_job(parsed->first, parsed->second); !j) {
+      return j.error();
+    }
+  }
+  return WatchTarget{parsed->first, parsed->second};
+}
+
+Result<std::vector<Event>> JobService::events_after(const WatchTarget& target,
+                                                    std::int64_t after_sequence, int limit) {
+  Result<std::vector<storage::EventRow>> rows =
+      target.job_id.empty()
+          ? store_.events_after(target.study_id, after_sequence, limit)
+          : store_.job_events_after(target.study_id, target.job_id, after_sequence, limit);
+  if (!rows)
+    return rows.error();
+  std::vector<Event> events;
+  for (const storage::EventRow& row : *rows) {
+    Event event;
+    if (!event.ParseFromString(row.payload))
+      return Error::internal("stored event is corrupt");
+    event.set_sequence(row.sequence);
+    events.push_back(std::move(event));
+  }
+  return events;
+}
+
+bool JobService::finished(const WatchTarget& target) {
+  if (target.job_id.empty()) {
+    Result<std::vector<storage::JobRow>> jobs = store_.list_jobs(target.study_id);
+    if (!jobs)
+      return true;  // deleted
+    return std::all_of(jobs->begin(), jobs->end(),
+                       [](const storage::JobRow& j) { return is_final(j.state); });
+  }
+  Result<storage::JobRow> job = store_.get_job(target.study_id, target.job_id);
+  return !job || is_final(job->state);
+}
+
+std::uint64_t JobService::subscribe(const std::string& study_id, std::function<void()> notify) {
+  std::lock_guard lock(subscribers_mutex_);
+  const std::uint64_t id = next_subscription_++;
+  subscribers_[id] = {study_id, std::move(notify)};
+  return id;
+}
+
+void JobService::unsubscribe(std::uint64_t subscription) {
+  std::lock_guard lock(subscribers_mutex_);
+  subscribers_.erase(subscription);
+}
+
+void JobService::notify(const std::string& study_id) {
+  std::lock_guard lock(subscribers_mutex_);
+  for (const auto& [id, subscriber] : subscribers_) {
+    if (subscriber.first == study_id)
+      subscriber.second();
+  }
+}
+
+Status JobService::emit(const std::string& study_id, const std::string& job_id, Event event) {
+  event.set_job("studies/" + study_id + "/jobs/" + job_id);
+  event.set_time_unix_ms(now_ms());
+  storage::EventRow row;
+  row.study_id = study_id;
+  row.job_id = job_id;
+  row.time_ms = event.time_unix_ms();
+  row.kind = static_cast<int>(event.payload_case());
+  row.payload = event.SerializeAsString();
+  {
+    std::lock_guard lock(emit_mutex_);
+    Result<std::vector<std::int64_t>> sequences = store_.append_events({row});
+    if (!sequences)
+      return sequences.error();
+  }
+  notify(study_id);  // persisted first, then announced
+  return Status::Ok();
+}
+
+void JobService::worker_loop() {
+  while (true) {
+    QueuedJob job;
+    {
+      std::unique_lock lock(mutex_);
+      work_available_.wait(lock, [&] { return stopping_ || (!draining_ && !queue_.empty()); });
+      if (stopping_ || draining_)
+        return;
+      job = queue_.front();
+      queue_.pop_front();
+    }
+    run_job(job);
+  }
+}
+
+void JobService::run_job(const QueuedJob& queued) {
+  const std::string key = queued.study_id + "/" + queued.job_id;
+  auto running = std::make_shared<RunningJob>();
+  {
+    std::lock_guard lock(mutex_);
+    running_[key] = running;
+  }
+  auto finish = [&](storage::JobRow job, JobState state, const std::string& error) {
+    // The final events are persisted before the job row says it is final: a watcher ends its
+    // stream once the job is final and it has sent every event, so the order matters.
+    Event event;
+    if (!error.empty()) {
+      event.set_error(error);
+      (void)emit(queued.study_id, queued.job_id, event);
+    }
+    event.set_state(static_cast<crush::v1::JobState>(state));
+    (void)emit(queued.study_id, queued.job_id, event);
+    job.state = state;
+    job.error = error;
+    job.update_time_ms = now_ms();
+    if (state == JobState::kSucceeded)
+      job.progress = 1.0;
+    (void)store_.update_job(job);
+    notify(queued.study_id);
+  };
+  auto forget = [&] {
+    std::lock_guard lock(mutex_);
+    running_.erase(key);
+  };
+
+  Result<storage::JobRow> row = store_.get_job(queued.study_id, queued.job_id);
+  Result<storage::StudyRow> study = store_.get_study(queued.study_id);
+  if (!row || !study) {  // deleted meanwhile
+    forget();
+    return;
+  }
+  storage::JobRow job = *row;
+  if (job.state == JobState::kCancelling || job.state == JobState::kCancelled) {
+    if (job.state == JobState::kCancelling)
+      finish(job, JobState::kCancelled, "");
+    forget();
+    return;
+  }
+  crush::v1::Scene scene_message;
+  (void)google::protobuf::util::JsonStringToMessage(study->scene_json, &scene_message);
+  scene_message.set_seed(job.seed);
+  if (!study->sweep_field.empty()) {
+    Result<crush::v1::Scene> swept = with_field(scene_message, study->sweep_field, job.sweep_value);
+    if (!swept) {
+      finish(job, JobState::kFailed, swept.error().message);
+      forget();
+      return;
+    }
+    scene_message = *swept;
+  }
+  Result<scene::SceneSpec> spec = scene::from_proto(scene_message);
+  Result<std::unique_ptr<scene::Simulation>> simulation =
+      spec ? scene::Simulation::create(*spec)
+           : Result<std::unique_ptr<scene::Simulation>>(spec.error());
+  if (!simulation) {
+    finish(job, JobState::kFailed, simulation.error().message);
+    forget();
+    return;
+  }
+  scene::Simulation& sim = **simulation;
+
+  // Resume: restore the checkpoint and emit only what was not emitted before.
+  std::int64_t last_emitted_step = -1;
+  std::size_t psd_emitted = 0;
+  if (Result<std::optional<storage::Checkpoint>> checkpoint =
+          store_.load_checkpoint(queued.study_id, queued.job_id);
+      checkpoint && checkpoint->has_value()) {
+    if (Status restored = sim.restore((*checkpoint)->bytes); !restored) {
+      finish(job, JobState::kFailed, "resume: " + restored.error().message);
+      forget();
+      return;
+    }
+  }
+  if (Result<std::vector<storage::SeriesRow>> done =
+          store_.series(queued.study_id, queued.job_id, -1, 1'000'000);
+      done && !done->empty()) {
+    last_emitted_step = done->back().step;
+  }
+  if (Result<std::vector<storage::PsdRow>> psds = store_.psds(queued.study_id, queued.job_id);
+      psds) {
+    psd_emitted = psds->size();
+  }
+  std::size_t series_seen = 0;
+  while (series_seen < sim.series().size() && sim.series()[series_seen].step <= last_emitted_step) {
+    ++series_seen;
+  }
+
+  if (job.state != JobState::kRunning) {
+    job.state = JobState::kRunning;
+    job.update_time_ms = now_ms();
+    (void)store_.update_job(job);
+    Event event;
+    event.set_state(crush::v1::RUNNING);
+    (void)emit(queued.study_id, queued.job_id, event);
+  }
+
+  double last_checkpoint = wall_seconds();
+  int fractures_reported = -1;
+  while (sim.phase() != scene::Phase::kDone) {
+    if (running->cancel) {
+      finish(job, JobState::kCancelled, "");
+      forget();
+      return;
+    }
+    if (running->stop_for_drain) {
+      (void)store_.save_checkpoint(queued.study_id, queued.job_id, sim.current().step,
+                                   sim.checkpoint());
+      forget();
+      return;  // stays RUNNING in the store; resumed on the next start
+    }
+    Result<scene::Phase> phase = sim.advance();
+    if (!phase) {
+      finish(job, JobState::kFailed, phase.error().message);
+      forget();
+      return;
+    }
+    // Series samples and PSD snapshots: persisted, then announced.
+    std::vector<storage::SeriesRow> rows;
+    for (; series_seen < sim.series().size(); ++series_seen) {
+      const scene::Progress& p = sim.series()[series_seen];
+      storage::SeriesRow series_row;
+      series_row.study_id = queued.study_id;
+      series_row.job_id = queued.job_id;
+      series_row.step = p.step;
+      series_row.time = p.time;
+      series_row.plate_displacement = p.plate_displacement;
+      series_row.plate_height = p.plate_height;
+      series_row.plate_force = p.plate_force;
+      series_row.plate_force_peak = p.plate_force_peak;
+      series_row.fracture_area = p.fracture_area;
+      series_row.fragments = p.fragments;
+      series_row.kinetic_energy = p.kinetic_energy;
+      series_row.sweeps = p.sweeps;
+      series_row.residual = p.residual;
+      series_row.steps_per_second = p.steps_per_second;
+      rows.push_back(series_row);
+    }
+    if (!rows.empty()) {
+      (void)store_.append_series(rows);
+      for (const storage::SeriesRow& r : rows) {
+        const auto it = std::find_if(sim.series().begin(), sim.series().end(),
+                                     [&](const scene::Progress& p) { return p.step == r.step; });
+        Event event;
+        *event.mutable_sample() = sample_message(*it);
+        (void)emit(queued.study_id, queued.job_id, event);
+        const int fractures = it->fragments_ever;
+        if (fractures != fractures_reported) {
+          fractures_reported = fractures;
+          Event count;
+          count.set_fracture_count(fractures);
+          (void)emit(queued.study_id, queued.job_id, count);
+        }
+      }
+      if (!running->cancel) {  // a cancel has already written CANCELLING; do not undo it
+        job.step = sim.current().step;
+        job.progress = job_progress(*spec, sim.current());
+        job.update_time_ms = now_ms();
+        (void)store_.update_job(job);
+      }
+    }
+    for (; psd_emitted < sim.psd_snapshots().size(); ++psd_emitted) {
+      const scene::PsdSnapshot& psd = sim.psd_snapshots()[psd_emitted];
+      storage::PsdRow psd_row;
+      psd_row.study_id = queued.study_id;
+      psd_row.job_id = queued.job_id;
+      psd_row.index = static_cast<int>(psd_emitted);
+      psd_row.trigger = psd.trigger;
+      psd_row.target = psd.target;
+      psd_row.plate_height = psd.at.plate_height;
+      psd_row.plate_force = psd.at.plate_force;
+      psd_row.diameters = psd.diameters;
+      psd_row.volumes = psd.volumes;
+      (void)store_.save_psd(psd_row);
+      Event event;
+      auto* snapshot = event.mutable_psd();
+      snapshot->set_trigger(psd.trigger);
+      snapshot->set_target(psd.target);
+      snapshot->set_plate_height(psd.at.plate_height);
+      snapshot->set_plate_force(psd.at.plate_force);
+      snapshot->set_fragments(static_cast<int>(psd.diameters.size()));
+      (void)emit(queued.study_id, queued.job_id, event);
+    }
+    if (wall_seconds() - last_checkpoint > options_.checkpoint_interval) {
+      (void)store_.save_checkpoint(queued.study_id, queued.job_id, sim.current().step,
+                                   sim.checkpoint());
+      last_checkpoint = wall_seconds();
+    }
+  }
+  // Finished: the fragment table, then the final state.
+  std::vector<storage::FragmentRow> fragments;
+  for (const fracture::FragmentRecord& r : sim.fragment_table()) {
+    fragments.push_back({r.id, r.parent, r.generation, r.birth.step, r.birth.plate_displacement,
+                         r.birth.plate_load, r.volume, r.diameter, r.death_step,
+                         fracture::to_string(r.death)});
+  }
+  (void)store_.save_fragments(queued.study_id, queued.job_id, fragments);
+  job.step = sim.current().step;
+  job.stop_reason = sim.stop_reason();
+  finish(job, JobState::kSucceeded, "");
+  forget();
+}
+
+void JobService::drain() {
+  if (draining_.exchange(true))
+    return;
+  std::lock_guard lock(mutex_);
+  for (auto& [key, running] : running_)
+    running->stop_for_drain = true;
+  work_available_.notify_all();
+}
+
+Result<crush::v1::GetSeriesResponse> JobService::get_series(
+    const crush::v1::GetSeriesRequest& request) {
+  Result<std::pair<std::string, std::string>> parsed = parse_name(request.job());
+  if (!parsed || parsed->second.empty()) {
+    return Error::invalid_argument("job: must be studies/{study}/jobs/{job}");
+  }
+  if (Result<storage::JobRow> job = store_.get_job(parsed->first, parsed->second); !job) {
+    return job.error();
+  }
+  if (request.page_size() < 0 || request.page_size() > 10000) {
+    return Error::invalid_argument("page_size: must be in [0, 10000]");
+  }
+  const int page_size = request.page_size() == 0 ? 1000 : request.page_size();
+  const std::int64_t after = request.page_token().empty() ? -1 : std::stoll(request.page_token());
+  Result<std::vector<storage::SeriesRow>> rows =
+      store_.series(parsed->first, parsed->second, after, page_size);
+  if (!rows)
+    return rows.error();
+  crush::v1::GetSeriesResponse response;
+  for (const storage::SeriesRow& row : *rows) {
+    auto* s = response.add_samples();
+    s->set_step(row.step);
+    s->set_time(row.time);
+    s->set_plate_displacement(row.plate_displacement);
+    s->set_plate_height(row.plate_height);
+    s->set_plate_force(row.plate_force);
+    s->set_plate_force_peak(row.plate_force_peak);
+    s->set_fracture_area(row.fracture_area);
+    s->set_fragments(static_cast<int>(row.fragments));
+    s->set_kinetic_energy(row.kinetic_energy);
+    s->set_sweeps(static_cast<int>(row.sweeps));
+    s->set_residual(row.residual);
+    s->set_steps_per_second(row.steps_per_second);
+  }
+  if (static_cast<int>(rows->size()) == page_size) {
+    response.set_next_page_token(std::to_string(rows->back().step));
+  }
+  return response;
+}
+
+Result<crush::v1::GetFragmentsResponse> JobService::get_fragments(
+    const crush::v1::GetFragmentsRequest& request) {
+  Result<std::pair<std::string, std::string>> parsed = parse_name(request.job());
+  if (!parsed || parsed->second.empty()) {
+    return Error::invalid_argument("job: must be studies/{study}/jobs/{job}");
+  }
+  if (Result<storage::JobRow> job = store_.get_job(parsed->first, parsed->second); !job) {
+    return job.error();
+  }
+  if (request.page_size() < 0 || request.page_size() > 10000) {
+    return Error::invalid_argument("page_size: must be in [0, 10000]");
+  }
+  const int page_size = request.page_size() == 0 ? 1000 : request.page_size();
+  const std::uint64_t after = request.page_token().empty() ? 0 : std::stoull(request.page_token());
+  Result<std::vector<storage::FragmentRow>> rows =
+      store_.fragments(parsed->first, parsed->second, after, page_size);
+  if (!rows)
+    return rows.error();
+  crush::v1::GetFragmentsResponse response;
+  for (const storage::FragmentRow& r : *rows) {
+    auto* f = response.add_fragments();
+    f->set_id(r.id);
+    f->set_parent(r.parent);
+    f->set_generation(r.generation);
+    f->set_birth_step(r.birth_step);
+    f->set_birth_plate_displacement(r.birth_u_z);
+    f->set_birth_plate_load(r.birth_load);
+    f->set_volume(r.volume);
+    f->set_diameter(r.diameter);
+    f->set_death_step(r.death_step);
+    f->set_death(r.death);
+  }
+  if (static_cast<int>(rows->size()) == page_size) {
+    response.set_next_page_token(std::to_string(rows->back().id));
+  }
+  return response;
+}
+
+Result<crush::v1::Distribution> JobService::get_distribution(
+    const crush::v1::GetDistributionRequest& request) {
+  Result<std::pair<std::string, std::string>> parsed = parse_name(request.name());
+  if (!parsed)
+    return parsed.error();
+  if (request.at_case() == crush::v1::GetDistributionRequest::AT_NOT_SET) {
+    return Error::invalid_argument("at: one of plate_height (m) or plate_load (N) is required");
+  }
+  const int bins = request.bins() == 0 ? 20 : request.bins();
+  if (bins < 2 || bins > 200)
+    return Error::invalid_argument("bins: must be in [2, 200]");
+  Result<std::vector<storage::PsdRow>> rows = parsed->second.empty()
+                                                  ? store_.study_psds(parsed->first)
+                                                  : store_.psds(parsed->first, parsed->second);
+  if (!rows)
+    return rows.error();
+  const bool by_height = request.at_case() == crush::v1::GetDistributionRequest::kPlateHeight;
+  const double target = by_height ? request.plate_height() : request.plate_load();
+  // Per job, the snapshot of the right kind whose target is nearest the requested one.
+  std::map<std::string, const storage::PsdRow*> chosen;
+  for (const storage::PsdRow& row : *rows) {
+    if (row.trigger != (by_height ? "height" : "load"))
+      continue;
+    const storage::PsdRow*& best = chosen[row.job_id];
+    if (!best || std::abs(row.target - target) < std::abs(best->target - target))
+      best = &row;
+  }
+  if (chosen.empty()) {
+    return Error{ErrorCode::kNotFound,
+                 "no PSD snapshot at a plate " + std::string(by_height ? "height" : "load") +
+                     " for " + request.name() + " (ask for outputs.psd_heights or psd_loads)"};
+  }
+  Result<std::vector<double>> grid = analysis::geometric_grid(1e-3, 1.0, 100);
+  std::vector<std::vector<double>> curves;
+  std::vector<analysis::SizeSample> pooled;
+  std::vector<double> pooled_x;
+  for (const auto& [job_id, row] : chosen) {
+    std::vector<analysis::SizeSample> sample;
+    for (std::size_t i = 0; i < row->diameters.size(); ++i) {
+      sample.push_back({row->diameters[i], row->volumes[i]});
+    }
+    Result<analysis::CumulativeVolumeFraction> cvf = analysis::cumulative_volume_fraction(sample);
+    if (!cvf)
+      return cvf.error();
+    Result<std::vector<double>> curve = analysis::resample_cvf(cvf->x, cvf->fraction, *grid);
+    if (!curve)
+      return curve.error();
+    curves.push_back(*curve);
+    Result<std::vector<double>> x = analysis::normalised_diameters(sample);
+    if (x)
+      pooled_x.insert(pooled_x.end(), x->begin(), x->end());
+    const double d_max = cvf->reference_diameter;
+    for (const auto& s : sample)
+      pooled.push_back({s.diameter / d_max, s.volume});
+  }
+  Result<analysis::PointwiseStatistics> statistics = analysis::pointwise_statistics(curves);
+  if (!statistics)
+    return statistics.error();
+  crush::v1::Distribution distribution;
+  distribution.set_name(request.name());
+  distribution.set_realizations(static_cast<int>(chosen.size()));
+  distribution.set_fragments(static_cast<int>(pooled.size()));
+  for (std::size_t i = 0; i < grid->size(); ++i) {
+    distribution.add_x((*grid)[i]);
+    distribution.add_cumulative_volume_fraction(statistics->mean[i]);
+    distribution.add_cumulative_volume_fraction_sd(statistics->standard_deviation[i]);
+  }
+  analysis::LogBins log_bins;
+  log_bins.x_min = 1e-3;
+  log_bins.bin_count = bins;
+  if (Result<analysis::BinnedDensity> density = analysis::log_binned_density(pooled, log_bins, 1.0);
+      density) {
+    for (std::size_t b = 0; b < density->centres.size(); ++b) {
+      distribution.add_bin_centres(density->centres[b]);
+      distribution.add_number_density(density->number_density[b]);
+      distribution.add_volume_density(density->volume_density[b]);
+    }
+  }
+  if (Result<analysis::LogNormalCdfFit> fit = analysis::fit_log_normal_cdf(*grid, statistics->mean);
+      fit) {
+    distribution.set_log_normal_mu(fit->parameters.mu);
+    distribution.set_log_normal_sigma(fit->parameters.sigma);
+  }
+  if (Result<analysis::PowerLawFit> tail = analysis::fit_power_law_tail(pooled_x, 0.2); tail) {
+    distribution.set_power_law_alpha(tail->alpha);
+    distribution.set_power_law_alpha_error(tail->standard_error);
+  }
+  return distribution;
+}
+
+}  // namespace crush::jobs

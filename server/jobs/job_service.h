@@ -1,0 +1,125 @@
+// The job service: studies and jobs, a bounded worker pool that runs simulations, events that
+// are persisted first and then announced, and the queries behind the API. It speaks the API's
+// protobuf messages but knows nothing of gRPC (rpc/ adapts it) or of SQL (storage/ does that).
+//
+// Life of a job: QUEUED (in the store and the in-memory queue) -> RUNNING on a worker ->
+// SUCCEEDED | FAILED | CANCELLED (via CANCELLING). Every state change, series sample, PSD
+// snapshot and fracture count is an Event with a gap-free per-study sequence number, written to
+// the store before subscribers are told, so a watcher that reconnects from sequence k misses
+// nothing and sees nothing twice. Running jobs write checkpoints every few seconds; on restart
+// queued jobs run and interrupted ones resume from their last checkpoint, emitting only what
+// they had not emitted before the interruption.
+#pragma once
+
+#include <atomic>
+#include <condition_variable>
+#include <cstdint>
+#include <deque>
+#include <functional>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <set>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "crush/common/result.h"
+#include "crush/v1/crush_service.pb.h"
+#include "storage/store.h"
+
+namespace crush::jobs {
+
+struct ServiceLimits {
+  int max_realizations = 1000;  // seeds per study (times sweep values)
+  int max_jobs_per_study = 10000;
+  int max_queued_jobs = 10000;  // across all studies
+  int max_grains = 100000;
+};
+
+struct ServiceOptions {
+  int workers = 2;                   // simulations running at once, >= 1
+  double checkpoint_interval = 2.0;  // wall-clock seconds between checkpoints of a running job
+  ServiceLimits limits;
+};
+
+class JobService {
+ public:
+  static Result<std::unique_ptr<JobService>> start(storage::Store& store, ServiceOptions options);
+  ~JobService();
+  JobService(const JobService&) = delete;
+  JobService& operator=(const JobService&) = delete;
+
+  Result<crush::v1::Study> create_study(const crush::v1::CreateStudyRequest& request);
+  Result<crush::v1::Study> get_study(const std::string& name);
+  Result<crush::v1::ListStudiesResponse> list_studies(const crush::v1::ListStudiesRequest& request);
+  Result<crush::v1::Study> cancel_study(const std::string& name);
+  Status delete_study(const std::string& name);
+  Result<crush::v1::Job> get_job(const std::string& name);
+  Result<crush::v1::ListJobsResponse> list_jobs(const crush::v1::ListJobsRequest& request);
+  Result<crush::v1::GetSeriesResponse> get_series(const crush::v1::GetSeriesRequest& request);
+  Result<crush::v1::Distribution> get_distribution(
+      const crush::v1::GetDistributionRequest& request);
+  Result<crush::v1::GetFragmentsResponse> get_fragments(
+      const crush::v1::GetFragmentsRequest& request);
+
+  // Watching. A watch names a study or a job; events_after returns the persisted events after a
+  // sequence number (at most `limit`); finished() says whether no more can come.
+  struct WatchTarget {
+    std::string study_id;
+    std::string job_id;  // empty: the whole study
+  };
+  Result<WatchTarget> watch_target(const std::string& name);
+  Result<std::vector<crush::v1::Event>> events_after(const WatchTarget& target,
+                                                     std::int64_t after_sequence, int limit);
+  bool finished(const WatchTarget& target);
+  // `notify` is called (quickly, from a worker thread) whenever events of the study were
+  // persisted or its state changed; it must not block.
+  std::uint64_t subscribe(const std::string& study_id, std::function<void()> notify);
+  void unsubscribe(std::uint64_t subscription);
+
+  // Stops taking jobs, checkpoints the running ones and stops them (they stay RUNNING in the
+  // store and resume on the next start). Idempotent.
+  void drain();
+  bool draining() const { return draining_.load(); }
+
+ private:
+  struct QueuedJob {
+    std::string study_id;
+    std::string job_id;
+  };
+  struct RunningJob {
+    std::atomic<bool> cancel{false};
+    std::atomic<bool> stop_for_drain{false};
+  };
+
+  JobService(storage::Store& store, ServiceOptions options);
+  Status recover();
+  void worker_loop();
+  void run_job(const QueuedJob& queued);
+  Status emit(const std::string& study_id, const std::string& job_id, crush::v1::Event event);
+  void notify(const std::string& study_id);
+  Result<crush::v1::Study> study_message(const storage::StudyRow& row);
+  static crush::v1::Job job_message(const storage::JobRow& row);
+
+  storage::Store& store_;
+  ServiceOptions options_;
+  std::atomic<bool> draining_{false};
+  std::mutex mutex_;
+  std::condition_variable work_available_;
+  std::deque<QueuedJob> queue_;
+  std::map<std::string, std::shared_ptr<RunningJob>> running_;  // "study/job"
+  std::vector<std::thread> workers_;
+  bool stopping_ = false;
+
+  std::mutex subscribers_mutex_;
+  std::uint64_t next_subscription_ = 1;
+  std::map<std::uint64_t, std::pair<std::string, std::function<void()>>> subscribers_;
+  std::mutex emit_mutex_;  // one writer of events at a time keeps sequences in emit order
+};
+
+// "studies/{s}" -> s, "studies/{s}/jobs/{j}" -> (s, j); errors name the expected form.
+Result<std::pair<std::string, std::string>> parse_name(const std::string& name);
+
+}  // namespace crush::jobs

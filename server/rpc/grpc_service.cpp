@@ -1,0 +1,298 @@
+#include "rpc/grpc_service.h"
+
+#include <atomic>
+#include <fstream>
+#include <sstream>
+
+#include <grpcpp/ext/proto_server_reflection_plugin.h>
+#include <grpcpp/health_check_service_interface.h>
+
+namespace crush::rpc {
+namespace {
+
+using crush::v1::CrushService;
+
+Result<std::string> read_file(const std::string& path, const char* what) {
+  std::ifstream file(path);
+  if (!file)
+    return Error::invalid_argument(std::string(what) + ": cannot read " + path);
+  std::ostringstream text;
+  text << file.rdbuf();
+  return text.str();
+}
+
+}  // namespace
+
+grpc::Status to_grpc(const Error& error) {
+  switch (error.code) {
+    case ErrorCode::kInvalidArgument:
+    case ErrorCode::kDegenerate:
+      return {grpc::StatusCode::INVALID_ARGUMENT, error.message};
+    case ErrorCode::kNotFound:
+      return {grpc::StatusCode::NOT_FOUND, error.message};
+    case ErrorCode::kFailedPrecondition:
+      return {grpc::StatusCode::FAILED_PRECONDITION, error.message};
+    case ErrorCode::kResourceExhausted:
+      return {grpc::StatusCode::RESOURCE_EXHAUSTED, error.message};
+    case ErrorCode::kInternal:
+      return {grpc::StatusCode::INTERNAL, error.message};
+  }
+  return {grpc::StatusCode::UNKNOWN, error.message};
+}
+
+class Server::Impl final : public CrushService::CallbackService {
+ public:
+  Impl(jobs::JobService& service, std::optional<std::string> token)
+      : service_(service), token_(std::move(token)) {}
+
+  // Unary handlers: authenticate, call, convert.
+  template <typename Response, typename Call>
+  grpc::ServerUnaryReactor* unary(grpc::CallbackServerContext* context, Response* response,
+                                  Call&& call) {
+    auto* reactor = context->DefaultReactor();
+    if (grpc::Status denied = authenticate(context); !denied.ok()) {
+      reactor->Finish(denied);
+      return reactor;
+    }
+    auto result = call();
+    if (!result) {
+      reactor->Finish(to_grpc(result.error()));
+    } else {
+      *response = std::move(result).value();
+      reactor->Finish(grpc::Status::OK);
+    }
+    return reactor;
+  }
+
+  grpc::ServerUnaryReactor* CreateStudy(grpc::CallbackServerContext* c,
+                                        const crush::v1::CreateStudyRequest* request,
+                                        crush::v1::Study* response) override {
+    return unary(c, response, [&] { return service_.create_study(*request); });
+  }
+  grpc::ServerUnaryReactor* GetStudy(grpc::CallbackServerContext* c,
+                                     const crush::v1::GetStudyRequest* request,
+                                     crush::v1::Study* response) override {
+    return unary(c, response, [&] { return service_.get_study(request->name()); });
+  }
+  grpc::ServerUnaryReactor* ListStudies(grpc::CallbackServerContext* c,
+                                        const crush::v1::ListStudiesRequest* request,
+                                        crush::v1::ListStudiesResponse* response) override {
+    return unary(c, response, [&] { return service_.list_studies(*request); });
+  }
+  grpc::ServerUnaryReactor* CancelStudy(grpc::CallbackServerContext* c,
+                                        const crush::v1::CancelStudyRequest* request,
+                                        crush::v1::Study* response) override {
+    return unary(c, response, [&] { return service_.cancel_study(request->name()); });
+  }
+  grpc::ServerUnaryReactor* DeleteStudy(grpc::CallbackServerContext* c,
+                                        const crush::v1::DeleteStudyRequest* request,
+                                        crush::v1::DeleteStudyResponse* response) override {
+    return unary(c, response, [&]() -> Result<crush::v1::DeleteStudyResponse> {
+      if (Status s = service_.delete_study(request->name()); !s)
+        return s.error();
+      return crush::v1::DeleteStudyResponse{};
+    });
+  }
+  grpc::ServerUnaryReactor* GetJob(grpc::CallbackServerContext* c,
+                                   const crush::v1::GetJobRequest* request,
+                                   crush::v1::Job* response) override {
+    return unary(c, response, [&] { return service_.get_job(request->name()); });
+  }
+  grpc::ServerUnaryReactor* ListJobs(grpc::CallbackServerContext* c,
+                                     const crush::v1::ListJobsRequest* request,
+                                     crush::v1::ListJobsResponse* response) override {
+    return unary(c, response, [&] { return service_.list_jobs(*request); });
+  }
+  grpc::ServerUnaryReactor* GetSeries(grpc::CallbackServerContext* c,
+                                      const crush::v1::GetSeriesRequest* request,
+                                      crush::v1::GetSeriesResponse* response) override {
+    return unary(c, response, [&] { return service_.get_series(*request); });
+  }
+  grpc::ServerUnaryReactor* GetDistribution(grpc::CallbackServerContext* c,
+                                            const crush::v1::GetDistributionRequest* request,
+                                            crush::v1::Distribution* response) override {
+    return unary(c, response, [&] { return service_.get_distribution(*request); });
+  }
+  grpc::ServerUnaryReactor* GetFragments(grpc::CallbackServerContext* c,
+                                         const crush::v1::GetFragmentsRequest* request,
+                                         crush::v1::GetFragmentsResponse* response) override {
+    return unary(c, response, [&] { return service_.get_fragments(*request); });
+  }
+
+  grpc::ServerWriteReactor<crush::v1::Event>* WatchStudy(
+      grpc::CallbackServerContext* c, const crush::v1::WatchStudyRequest* request) override {
+    return watch(c, request->name(), request->after_sequence());
+  }
+  grpc::ServerWriteReactor<crush::v1::Event>* WatchJob(
+      grpc::CallbackServerContext* c, const crush::v1::WatchJobRequest* request) override {
+    return watch(c, request->name(), request->after_sequence());
+  }
+
+ private:
+  grpc::Status authenticate(grpc::CallbackServerContext* context) const {
+    if (!token_)
+      return grpc::Status::OK;
+    const auto& metadata = context->client_metadata();
+    const auto it = metadata.find("authorization");
+    if (it == metadata.end()) {
+      return {grpc::StatusCode::UNAUTHENTICATED, "missing authorization: Bearer <token>"};
+    }
+    const std::string value(it->second.data(), it->second.size());
+    if (value != "Bearer " + *token_) {  // the token itself is never logged or echoed
+      return {grpc::StatusCode::UNAUTHENTICATED, "invalid bearer token"};
+    }
+    return grpc::Status::OK;
+  }
+
+  // One write in flight; the next event is read from the store after each write completes, or
+  // when the job service announces new events. Ends when the target is finished and all its
+  // events were sent, when the client cancels, or when the server shuts down.
+  class WatchReactor final : public grpc::ServerWriteReactor<crush::v1::Event> {
+   public:
+    WatchReactor(jobs::JobService& service, jobs::JobService::WatchTarget target,
+                 std::int64_t after)
+        : service_(service), target_(std::move(target)), last_sent_(after) {
+      subscription_ = service_.subscribe(target_.study_id, [this] { nudge(); });
+      nudge();
+    }
+
+    void OnWriteDone(bool ok) override {
+      std::lock_guard lock(mutex_);
+      writing_ = false;
+      if (!ok) {
+        finish_locked(grpc::Status::CANCELLED);
+        return;
+      }
+      pump_locked();
+    }
+    void OnCancel() override {
+      std::lock_guard lock(mutex_);
+      finish_locked(grpc::Status::CANCELLED);
+    }
+    void OnDone() override {
+      service_.unsubscribe(subscription_);
+      delete this;
+    }
+
+   private:
+    void nudge() {
+      std::lock_guard lock(mutex_);
+      pump_locked();
+    }
+    void pump_locked() {
+      if (writing_ || finished_)
+        return;
+      const bool done_before_read = service_.finished(target_);
+      Result<std::vector<crush::v1::Event>> events = service_.events_after(target_, last_sent_, 1);
+      if (!events) {
+        finish_locked(to_grpc(events.error()));
+        return;
+      }
+      if (events->empty()) {
+        if (done_before_read || service_.draining()) {
+          finish_locked(service_.draining() && !done_before_read
+                            ? grpc::Status(grpc::StatusCode::UNAVAILABLE,
+                                           "server is shutting down; reconnect from sequence " +
+                                               std::to_string(last_sent_))
+                            : grpc::Status::OK);
+        }
+        return;  // wait for a nudge
+      }
+      current_ = std::move(events->front());
+      last_sent_ = current_.sequence();
+      writing_ = true;
+      StartWrite(&current_);
+    }
+    void finish_locked(const grpc::Status& status) {
+      if (finished_)
+        return;
+      finished_ = true;
+      Finish(status);
+    }
+
+    jobs::JobService& service_;
+    jobs::JobService::WatchTarget target_;
+    std::mutex mutex_;
+    std::int64_t last_sent_;
+    crush::v1::Event current_;
+    bool writing_ = false;
+    bool finished_ = false;
+    std::uint64_t subscription_ = 0;
+  };
+
+  grpc::ServerWriteReactor<crush::v1::Event>* watch(grpc::CallbackServerContext* context,
+                                                    const std::string& name, std::int64_t after) {
+    class Refused final : public grpc::ServerWriteReactor<crush::v1::Event> {
+     public:
+      explicit Refused(const grpc::Status& status) { Finish(status); }
+      void OnDone() override { delete this; }
+    };
+    if (grpc::Status denied = authenticate(context); !denied.ok())
+      return new Refused(denied);
+    if (after < 0) {
+      return new Refused({grpc::StatusCode::INVALID_ARGUMENT, "after_sequence: must be >= 0"});
+    }
+    Result<jobs::JobService::WatchTarget> target = service_.watch_target(name);
+    if (!target)
+      return new Refused(to_grpc(target.error()));
+    return new WatchReactor(service_, *target, after);
+  }
+
+  jobs::JobService& service_;
+  std::optional<std::string> token_;
+};
+
+Result<std::unique_ptr<Server>> Server::start(jobs::JobService& service,
+                                              const ServerOptions& options) {
+  grpc::EnableDefaultHealthCheckService(true);
+  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  std::unique_ptr<Server> server(new Server());
+  server->impl_ = std::make_unique<Impl>(service, options.bearer_token);
+  std::shared_ptr<grpc::ServerCredentials> credentials = grpc::InsecureServerCredentials();
+  if (options.tls_certificate_file || options.tls_key_file) {
+    if (!options.tls_certificate_file || !options.tls_key_file) {
+      return Error::invalid_argument("tls: both --tls-cert and --tls-key are required");
+    }
+    Result<std::string> certificate = read_file(*options.tls_certificate_file, "--tls-cert");
+    if (!certificate)
+      return certificate.error();
+    Result<std::string> key = read_file(*options.tls_key_file, "--tls-key");
+    if (!key)
+      return key.error();
+    grpc::SslServerCredentialsOptions ssl;
+    ssl.pem_key_cert_pairs.push_back({*key, *certificate});
+    credentials = grpc::SslServerCredentials(ssl);
+  }
+  grpc::ServerBuilder builder;
+  builder.AddListeningPort(options.listen_address, credentials, &server->port_);
+  builder.RegisterService(server->impl_.get());
+  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIME_MS, options.keepalive_time_ms);
+  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, options.keepalive_timeout_ms);
+  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_PERMIT_WITHOUT_CALLS, 1);
+  builder.AddChannelArgument(GRPC_ARG_HTTP2_MIN_RECV_PING_INTERVAL_WITHOUT_DATA_MS, 5000);
+  builder.SetMaxSendMessageSize(4 * 1024 * 1024);
+  server->server_ = builder.BuildAndStart();
+  if (!server->server_ || server->port_ == 0) {
+    return Error::invalid_argument("listen: cannot bind " + options.listen_address);
+  }
+  server->server_->GetHealthCheckService()->SetServingStatus(true);
+  return server;
+}
+
+void Server::shutdown() {
+  if (!server_)
+    return;
+  server_->GetHealthCheckService()->SetServingStatus(false);
+  server_->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(5));
+}
+
+void Server::wait() {
+  if (server_)
+    server_->Wait();
+}
+
+Server::~Server() {
+  shutdown();
+}
+
+}  // namespace crush::rpc

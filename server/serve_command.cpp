@@ -1,0 +1,85 @@
+#include "serve_command.h"
+
+#include <csignal>
+#include <fstream>
+#include <ostream>
+#include <pthread.h>
+#include <thread>
+
+#include "jobs/job_service.h"
+#include "rpc/grpc_service.h"
+#include "storage/store.h"
+
+namespace crush::server {
+namespace {
+
+std::optional<std::string> read_token(const std::string& path, std::ostream& err) {
+  std::ifstream file(path);
+  std::string token;
+  if (!file || !std::getline(file, token) || token.empty()) {
+    err << "crushd serve: --token-file: cannot read a token from " << path << '\n';
+    return std::nullopt;
+  }
+  return token;
+}
+
+}  // namespace
+
+int serve(const ServeOptions& options, std::ostream& out, std::ostream& err) {
+  // SIGTERM and SIGINT are taken by a dedicated thread (sigwait), never by a handler.
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGTERM);
+  sigaddset(&signals, SIGINT);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+
+  rpc::ServerOptions server_options;
+  server_options.listen_address = options.listen;
+  server_options.tls_certificate_file = options.tls_certificate;
+  server_options.tls_key_file = options.tls_key;
+  if (options.token_file) {
+    server_options.bearer_token = read_token(*options.token_file, err);
+    if (!server_options.bearer_token)
+      return 2;
+  }
+  Result<std::unique_ptr<storage::Store>> store = storage::Store::open(options.database);
+  if (!store) {
+    err << "crushd serve: --db: " << store.error().message << '\n';
+    return 2;
+  }
+  jobs::ServiceOptions service_options;
+  service_options.workers =
+      options.workers > 0 ? options.workers : std::max(1u, std::thread::hardware_concurrency());
+  Result<std::unique_ptr<jobs::JobService>> service =
+      jobs::JobService::start(**store, service_options);
+  if (!service) {
+    err << "crushd serve: " << service.error().message << '\n';
+    return 1;
+  }
+  Result<std::unique_ptr<rpc::Server>> server = rpc::Server::start(**service, server_options);
+  if (!server) {
+    err << "crushd serve: " << server.error().message << '\n';
+    return 2;
+  }
+  if (options.port_file)
+    std::ofstream(*options.port_file) << (*server)->port() << '\n';
+  out << "crushd serving on port " << (*server)->port() << " (" << options.listen << "), "
+      << service_options.workers << " workers, database " << options.database
+      << (server_options.bearer_token ? ", token required" : "")
+      << (options.tls_certificate ? ", TLS" : "") << std::endl;
+
+  int received = 0;
+  sigwait(&signals, &received);
+  out << "crushd: " << (received == SIGTERM ? "SIGTERM" : "SIGINT")
+      << ": draining (running jobs checkpoint and resume on the next start)" << std::endl;
+  (*service)->drain();    // no new work; running jobs checkpoint and stop
+  (*server)->shutdown();  // health NOT_SERVING; watches end with UNAVAILABLE
+  (*server)->wait();
+  server->reset();
+  service->reset();  // joins the workers
+  (*store)->close();
+  out << "crushd: stopped" << std::endl;
+  return 0;
+}
+
+}  // namespace crush::server

@@ -1,0 +1,22 @@
+// `crushd serve`: the long-running service (store + job service + gRPC server) until SIGTERM.
+#pragma once
+
+#include <iosfwd>
+#include <optional>
+#include <string>
+
+namespace crush::server {
+
+struct ServeOptions {
+  std::string listen = "127.0.0.1:50051";  // loopback by default; TLS and a token for remote use
+  std::string database = "crushd.sqlite";
+  int workers = 0;  // 0: one per core
+  std::optional<std::string> tls_certificate;
+  std::optional<std::string> tls_key;
+  std::optional<std::string> token_file;  // the bearer token, read from a file (never logged)
+  std::optional<std::string> port_file;   // write the bound port here (for port 0)
+};
+
+int serve(const ServeOptions& options, std::ostream& out, std::ostream& err);
+
+}  // namespace crush::server

@@ -1,0 +1,345 @@
+// crushd end to end: a real server on an ephemeral loopback port over a real SQLite file,
+// driven through the generated stubs.
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <thread>
+
+#include <google/protobuf/util/json_util.h>
+#include <grpcpp/grpcpp.h>
+#include <gtest/gtest.h>
+
+#include "crush/v1/crush_service.grpc.pb.h"
+#include "jobs/job_service.h"
+#include "rpc/grpc_service.h"
+#include "storage/store.h"
+
+namespace crush {
+namespace {
+
+using namespace std::chrono_literals;
+using crush::v1::CrushService;
+
+// A single grain crushed fast: well under a second of wall clock per job.
+constexpr const char* kFastScene = R"({
+  "grains": {"count": 1, "radius": 0.025},
+  "fracture": {"minDiameter": 0.002},
+  "container": {"cylinderRadius": 0.125},
+  "preparation": {"deposit": false, "kineticEnergyThreshold": 1e-7, "maxTime": 0.05},
+  "loading": {"displacementRate": 0.03, "stop": {"strain": 0.35}},
+  "outputs": {"seriesInterval": 0.005, "psdHeights": [0.036, 0.032, 0.029]}
+})";
+
+// A 20-grain bed that runs for many seconds: for cancelling and for killing mid-run.
+constexpr const char* kSlowScene = R"({
+  "grains": {"count": 20, "radius": 0.025},
+  "material": {"grainFriction": 0.4},
+  "fracture": {"generationLimit": 10, "minDiameter": 0.002},
+  "container": {"cylinderRadius": 0.1},
+  "preparation": {"deposit": true, "kineticEnergyThreshold": 1e-3, "maxTime": 2.0},
+  "loading": {"forceRate": 20000, "plateMass": 1, "stop": {"load": 40000}},
+  "outputs": {"seriesInterval": 0.01, "psdLoads": [20000, 40000]}
+})";
+
+crush::v1::Scene scene_from(const char* json) {
+  crush::v1::Scene scene;
+  EXPECT_TRUE(google::protobuf::util::JsonStringToMessage(json, &scene).ok());
+  return scene;
+}
+
+std::string temp_path(const std::string& stem) {
+  static std::mt19937_64 random{std::random_device{}()};
+  return (std::filesystem::temp_directory_path() /
+          (stem + "-" + std::to_string(random()) + ".sqlite"))
+      .string();
+}
+
+class ServiceFixture : public ::testing::Test {
+ protected:
+  void SetUp() override { start_server(); }
+  void TearDown() override {
+    stop_server();
+    for (const char* suffix : {"", "-wal", "-shm"})
+      std::filesystem::remove(database_ + suffix);
+  }
+
+  void start_server(std::optional<std::string> token = std::nullopt) {
+    auto store = storage::Store::open(database_);
+    ASSERT_TRUE(store.ok()) << store.error().message;
+    store_ = std::move(store).value();
+    jobs::ServiceOptions options;
+    options.workers = 2;
+    options.limits.max_realizations = 20;
+    options.limits.max_queued_jobs = 40;
+    auto service = jobs::JobService::start(*store_, options);
+    ASSERT_TRUE(service.ok()) << service.error().message;
+    service_ = std::move(service).value();
+    rpc::ServerOptions server_options;
+    server_options.bearer_token = token;
+    auto server = rpc::Server::start(*service_, server_options);
+    ASSERT_TRUE(server.ok()) << server.error().message;
+    server_ = std::move(server).value();
+    channel_ = grpc::CreateChannel("127.0.0.1:" + std::to_string(server_->port()),
+                                   grpc::InsecureChannelCredentials());
+    stub_ = CrushService::NewStub(channel_);
+  }
+
+  void stop_server() {
+    if (service_)
+      service_->drain();
+    server_.reset();
+    service_.reset();
+    if (store_)
+      store_->close();
+    store_.reset();
+  }
+
+  crush::v1::Study submit(const char* scene_json, int realizations) {
+    crush::v1::CreateStudyRequest request;
+    *request.mutable_scene() = scene_from(scene_json);
+    request.set_realizations(realizations);
+    crush::v1::Study study;
+    grpc::ClientContext context;
+    const grpc::Status status = stub_->CreateStudy(&context, request, &study);
+    EXPECT_TRUE(status.ok()) << status.error_message();
+    return study;
+  }
+
+  // Reads a watch to its end; returns its events and the final status.
+  std::pair<std::vector<crush::v1::Event>, grpc::Status> watch(const std::string& study,
+                                                               std::int64_t after = 0) {
+    grpc::ClientContext context;
+    context.set_deadline(std::chrono::system_clock::now() + 120s);
+    crush::v1::WatchStudyRequest request;
+    request.set_name(study);
+    request.set_after_sequence(after);
+    auto reader = stub_->WatchStudy(&context, request);
+    std::vector<crush::v1::Event> events;
+    crush::v1::Event event;
+    while (reader->Read(&event))
+      events.push_back(event);
+    return {events, reader->Finish()};
+  }
+
+  crush::v1::Study get(const std::string& name) {
+    crush::v1::GetStudyRequest request;
+    request.set_name(name);
+    crush::v1::Study study;
+    grpc::ClientContext context;
+    EXPECT_TRUE(stub_->GetStudy(&context, request, &study).ok());
+    return study;
+  }
+
+  std::string database_ = temp_path("crushd-test");
+  std::unique_ptr<storage::Store> store_;
+  std::unique_ptr<jobs::JobService> service_;
+  std::unique_ptr<rpc::Server> server_;
+  std::shared_ptr<grpc::Channel> channel_;
+  std::unique_ptr<CrushService::Stub> stub_;
+};
+
+TEST_F(ServiceFixture, SubmitWatchToSucceededAndQueryTheDistribution) {
+  const crush::v1::Study study = submit(kFastScene, 3);
+  ASSERT_EQ(study.job_count(), 3);
+  auto [events, status] = watch(study.name());
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  EXPECT_EQ(get(study.name()).state(), crush::v1::SUCCEEDED);
+  int samples = 0, succeeded = 0, psds = 0;
+  for (const auto& e : events) {
+    samples += e.has_sample();
+    psds += e.has_psd();
+    succeeded += e.payload_case() == crush::v1::Event::kState && e.state() == crush::v1::SUCCEEDED;
+  }
+  EXPECT_GT(samples, 10);
+  EXPECT_EQ(succeeded, 3);
+  EXPECT_EQ(psds, 9);
+  crush::v1::GetDistributionRequest request;
+  request.set_name(study.name());
+  request.set_plate_height(0.029);
+  crush::v1::Distribution distribution;
+  grpc::ClientContext context;
+  ASSERT_TRUE(stub_->GetDistribution(&context, request, &distribution).ok());
+  EXPECT_EQ(distribution.realizations(), 3);
+  ASSERT_GT(distribution.cumulative_volume_fraction_size(), 10);
+  EXPECT_DOUBLE_EQ(
+      distribution.cumulative_volume_fraction(distribution.cumulative_volume_fraction_size() - 1),
+      1.0);
+  for (int i = 1; i < distribution.cumulative_volume_fraction_size(); ++i) {
+    EXPECT_GE(distribution.cumulative_volume_fraction(i),
+              distribution.cumulative_volume_fraction(i - 1));
+  }
+}
+
+TEST_F(ServiceFixture, ReconnectingFromSequenceKYieldsExactlyTheEventsAfterK) {
+  const crush::v1::Study study = submit(kFastScene, 2);
+  auto [all, status] = watch(study.name());
+  ASSERT_TRUE(status.ok());
+  ASSERT_GT(all.size(), 20u);
+  for (std::size_t i = 0; i < all.size(); ++i) {
+    ASSERT_EQ(all[i].sequence(), static_cast<std::int64_t>(i + 1)) << "gap or repeat";
+  }
+  for (const std::size_t k : {std::size_t{1}, all.size() / 2, all.size() - 1}) {
+    auto [rest, rest_status] = watch(study.name(), static_cast<std::int64_t>(k));
+    ASSERT_TRUE(rest_status.ok());
+    ASSERT_EQ(rest.size(), all.size() - k);
+    for (std::size_t i = 0; i < rest.size(); ++i) {
+      EXPECT_EQ(rest[i].SerializeAsString(), all[k + i].SerializeAsString());
+    }
+  }
+}
+
+TEST_F(ServiceFixture, CancelMidRunEndsWithinASecondAndNothingFollows) {
+  const crush::v1::Study study = submit(kSlowScene, 1);
+  // Wait until it runs.
+  for (int i = 0; i < 200 && get(study.name()).state() != crush::v1::RUNNING; ++i) {
+    std::this_thread::sleep_for(20ms);
+  }
+  ASSERT_EQ(get(study.name()).state(), crush::v1::RUNNING);
+  std::this_thread::sleep_for(300ms);
+  crush::v1::CancelStudyRequest cancel;
+  cancel.set_name(study.name());
+  crush::v1::Study response;
+  grpc::ClientContext context;
+  ASSERT_TRUE(stub_->CancelStudy(&context, cancel, &response).ok());
+  const auto start = std::chrono::steady_clock::now();
+  while (get(study.name()).state() != crush::v1::CANCELLED &&
+         std::chrono::steady_clock::now() - start < 5s) {
+    std::this_thread::sleep_for(10ms);
+  }
+  EXPECT_LT(std::chrono::steady_clock::now() - start, 1s);
+  EXPECT_EQ(get(study.name()).state(), crush::v1::CANCELLED);
+  auto [events, status] = watch(study.name());
+  ASSERT_TRUE(status.ok());
+  ASSERT_FALSE(events.empty());
+  EXPECT_EQ(events.back().state(), crush::v1::CANCELLED);  // nothing after it
+  std::this_thread::sleep_for(200ms);
+  EXPECT_EQ(watch(study.name(), events.back().sequence()).first.size(), 0u);
+  // Cancelling a finished study is a failed precondition.
+  grpc::ClientContext again;
+  EXPECT_EQ(stub_->CancelStudy(&again, cancel, &response).error_code(),
+            grpc::StatusCode::FAILED_PRECONDITION);
+}
+
+TEST_F(ServiceFixture, FiftyWatchersOfEightStudiesAllFinishAndAStalledOneBlocksNobody) {
+  std::vector<crush::v1::Study> studies;
+  for (int s = 0; s < 8; ++s)
+    studies.push_back(submit(kFastScene, 1));
+  // A watcher that never reads: its stream fills up and stalls.
+  grpc::ClientContext stalled_context;
+  crush::v1::WatchStudyRequest stalled_request;
+  stalled_request.set_name(studies[0].name());
+  auto stalled = stub_->WatchStudy(&stalled_context, stalled_request);
+  std::vector<std::thread> watchers;
+  std::atomic<int> finished_ok{0};
+  for (int w = 0; w < 50; ++w) {
+    watchers.emplace_back([&, w] {
+      auto [events, status] = watch(studies[w % 8].name());
+      if (status.ok() && !events.empty() && events.back().state() == crush::v1::SUCCEEDED) {
+        ++finished_ok;
+      }
+    });
+  }
+  for (std::thread& t : watchers)
+    t.join();
+  EXPECT_EQ(finished_ok.load(), 50);
+  for (const auto& study : studies)
+    EXPECT_EQ(get(study.name()).state(), crush::v1::SUCCEEDED);
+  stalled_context.TryCancel();
+}
+
+TEST_F(ServiceFixture, BadRequestsGetTheRightCodesAndMessages) {
+  {  // invalid scene: the field is named
+    crush::v1::CreateStudyRequest request;
+    *request.mutable_scene() = scene_from(kFastScene);
+    request.mutable_scene()->mutable_grains()->set_vertex_count(3);
+    crush::v1::Study study;
+    grpc::ClientContext context;
+    const grpc::Status status = stub_->CreateStudy(&context, request, &study);
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_NE(status.error_message().find("grains.vertex_count"), std::string::npos)
+        << status.error_message();
+  }
+  {  // too many realizations: the limit is named
+    crush::v1::CreateStudyRequest request;
+    *request.mutable_scene() = scene_from(kFastScene);
+    request.set_realizations(21);
+    crush::v1::Study study;
+    grpc::ClientContext context;
+    const grpc::Status status = stub_->CreateStudy(&context, request, &study);
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_NE(status.error_message().find("realizations: must be in [1, 20]"), std::string::npos)
+        << status.error_message();
+  }
+  {  // queue full
+    crush::v1::CreateStudyRequest request;
+    *request.mutable_scene() = scene_from(kSlowScene);
+    request.set_realizations(20);
+    crush::v1::Study study;
+    for (int i = 0; i < 2; ++i) {
+      grpc::ClientContext context;
+      ASSERT_TRUE(stub_->CreateStudy(&context, request, &study).ok());
+    }
+    grpc::ClientContext context;
+    const grpc::Status status = stub_->CreateStudy(&context, request, &study);
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
+    EXPECT_NE(status.error_message().find("queue: at most 40"), std::string::npos)
+        << status.error_message();
+  }
+  {  // unknown names
+    crush::v1::GetStudyRequest request;
+    request.set_name("studies/doesnotexist");
+    crush::v1::Study study;
+    grpc::ClientContext context;
+    EXPECT_EQ(stub_->GetStudy(&context, request, &study).error_code(), grpc::StatusCode::NOT_FOUND);
+    crush::v1::GetJobRequest job_request;
+    job_request.set_name("studies/doesnotexist/jobs/0");
+    crush::v1::Job job;
+    grpc::ClientContext job_context;
+    EXPECT_EQ(stub_->GetJob(&job_context, job_request, &job).error_code(),
+              grpc::StatusCode::NOT_FOUND);
+    request.set_name("nonsense");
+    grpc::ClientContext bad_context;
+    EXPECT_EQ(stub_->GetStudy(&bad_context, request, &study).error_code(),
+              grpc::StatusCode::INVALID_ARGUMENT);
+  }
+}
+
+TEST_F(ServiceFixture, CreateStudyIsIdempotentByRequestId) {
+  crush::v1::CreateStudyRequest request;
+  *request.mutable_scene() = scene_from(kFastScene);
+  request.set_request_id("same-request");
+  crush::v1::Study first, second;
+  grpc::ClientContext c1, c2;
+  ASSERT_TRUE(stub_->CreateStudy(&c1, request, &first).ok());
+  ASSERT_TRUE(stub_->CreateStudy(&c2, request, &second).ok());
+  EXPECT_EQ(first.name(), second.name());
+  EXPECT_EQ(second.job_count(), 1);
+}
+
+TEST_F(ServiceFixture, WithATokenOnlyTheRightTokenIsServed) {
+  stop_server();
+  start_server("s3cret-token");
+  crush::v1::ListStudiesRequest request;
+  crush::v1::ListStudiesResponse response;
+  {
+    grpc::ClientContext context;
+    EXPECT_EQ(stub_->ListStudies(&context, request, &response).error_code(),
+              grpc::StatusCode::UNAUTHENTICATED);
+  }
+  {
+    grpc::ClientContext context;
+    context.AddMetadata("authorization", "Bearer wrong");
+    const grpc::Status status = stub_->ListStudies(&context, request, &response);
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::UNAUTHENTICATED);
+    EXPECT_EQ(status.error_message().find("s3cret"), std::string::npos);  // never echoed
+  }
+  {
+    grpc::ClientContext context;
+    context.AddMetadata("authorization", "Bearer s3cret-token");
+    EXPECT_TRUE(stub_->ListStudies(&context, request, &response).ok());
+  }
+}
+
+}  // namespace
+}  // namespace crush
