@@ -46,6 +46,10 @@ int main(int argc, char** argv) {
   serve_command->add_option("--token-file", serve.token_file,
                             "file holding the bearer token clients must send");
   serve_command->add_option("--port-file", serve.port_file, "write the bound port to this file");
+  serve_command
+      ->add_option("--checkpoint-interval", serve.checkpoint_interval,
+                   "seconds between checkpoints of a running job")
+      ->check(CLI::Range(0.05, 3600.0));
 
   CLI11_PARSE(app, argc, argv);
   if (serve_command->parsed())

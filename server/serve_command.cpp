@@ -48,6 +48,7 @@ int serve(const ServeOptions& options, std::ostream& out, std::ostream& err) {
     return 2;
   }
   jobs::ServiceOptions service_options;
+  service_options.checkpoint_interval = options.checkpoint_interval;
   service_options.workers =
       options.workers > 0 ? options.workers : std::max(1u, std::thread::hardware_concurrency());
   Result<std::unique_ptr<jobs::JobService>> service =

@@ -15,6 +15,7 @@ struct ServeOptions {
   std::optional<std::string> tls_key;
   std::optional<std::string> token_file;  // the bearer token, read from a file (never logged)
   std::optional<std::string> port_file;   // write the bound port here (for port 0)
+  double checkpoint_interval = 2.0;       // s of wall clock between checkpoints of a running job
 };
 
 int serve(const ServeOptions& options, std::ostream& out, std::ostream& err);

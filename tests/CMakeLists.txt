@@ -51,4 +51,10 @@ if(CRUSH_BUILD_SERVICE)
   crush_test(service_tests
     SOURCES service/service_test.cpp
     DEPS crush_rpc)
+
+  crush_test(restart_tests
+    SOURCES service/restart_test.cpp
+    DEPS crush::scene_io crush::proto)
+  target_compile_definitions(restart_tests PRIVATE CRUSHD_PATH="$<TARGET_FILE:crushd>")
+  add_dependencies(restart_tests crushd)
 endif()

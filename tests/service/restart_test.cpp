@@ -1,0 +1,176 @@
+// crushd killed with SIGKILL in the middle of a job and started again on the same file: the job
+// resumes from its checkpoint and completes, its events have no gap, and its result equals an
+// uninterrupted run's. SIGTERM drains and exits cleanly. Runs the real crushd binary.
+#include <chrono>
+#include <csignal>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <set>
+#include <sys/wait.h>
+#include <thread>
+#include <unistd.h>
+
+#include <google/protobuf/util/json_util.h>
+#include <grpcpp/grpcpp.h>
+#include <gtest/gtest.h>
+
+#include "crush/scene/scene_proto.h"
+#include "crush/scene/simulation.h"
+#include "crush/v1/crush_service.grpc.pb.h"
+
+namespace crush {
+namespace {
+
+using namespace std::chrono_literals;
+
+constexpr const char* kScene = R"({
+  "seed": 5,
+  "grains": {"count": 12, "radius": 0.025},
+  "material": {"grainFriction": 0.4},
+  "fracture": {"generationLimit": 10, "minDiameter": 0.002},
+  "container": {"cylinderRadius": 0.08},
+  "preparation": {"deposit": true, "kineticEnergyThreshold": 1e-3, "maxTime": 1.0},
+  "loading": {"forceRate": 20000, "plateMass": 1, "stop": {"load": 40000}},
+  "outputs": {"seriesInterval": 0.01, "psdLoads": [20000, 40000]}
+})";
+
+class Crushd {
+ public:
+  explicit Crushd(const std::string& database) : database_(database) {}
+  ~Crushd() { kill_now(); }
+
+  void start() {
+    std::filesystem::remove(port_file_);
+    pid_ = fork();
+    if (pid_ == 0) {
+      const std::string db = database_;
+      execl(CRUSHD_PATH, CRUSHD_PATH, "serve", "--listen", "127.0.0.1:0", "--db", db.c_str(),
+            "--workers", "1", "--port-file", port_file_.c_str(), "--checkpoint-interval", "0.3",
+            static_cast<char*>(nullptr));
+      _exit(127);
+    }
+    for (int i = 0; i < 200 && port() == 0; ++i)
+      std::this_thread::sleep_for(25ms);
+    ASSERT_GT(port(), 0) << "crushd did not start";
+    channel_ = grpc::CreateChannel("127.0.0.1:" + std::to_string(port()),
+                                   grpc::InsecureChannelCredentials());
+    stub_ = crush::v1::CrushService::NewStub(channel_);
+  }
+  int port() const {
+    std::ifstream file(port_file_);
+    int port = 0;
+    file >> port;
+    return port;
+  }
+  void kill_now() {
+    if (pid_ > 0) {
+      ::kill(pid_, SIGKILL);
+      waitpid(pid_, nullptr, 0);
+      pid_ = -1;
+    }
+  }
+  int terminate() {  // SIGTERM; returns the exit status
+    int status = -1;
+    ::kill(pid_, SIGTERM);
+    waitpid(pid_, &status, 0);
+    pid_ = -1;
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  }
+  crush::v1::CrushService::Stub& stub() { return *stub_; }
+
+ private:
+  std::string database_;
+  std::string port_file_ = database_ + ".port";
+  pid_t pid_ = -1;
+  std::shared_ptr<grpc::Channel> channel_;
+  std::unique_ptr<crush::v1::CrushService::Stub> stub_;
+};
+
+crush::v1::JobState job_state(crush::v1::CrushService::Stub& stub, const std::string& job) {
+  crush::v1::GetJobRequest request;
+  request.set_name(job);
+  crush::v1::Job response;
+  grpc::ClientContext context;
+  if (!stub.GetJob(&context, request, &response).ok())
+    return crush::v1::JOB_STATE_UNSPECIFIED;
+  return response.state();
+}
+
+TEST(Restart, KilledMidRunTheJobResumesAndEndsAsAnUninterruptedRun) {
+  const std::string database =
+      (std::filesystem::temp_directory_path() /
+       ("crushd-restart-" + std::to_string(std::random_device{}()) + ".sqlite"))
+          .string();
+  crush::v1::Scene scene;
+  ASSERT_TRUE(google::protobuf::util::JsonStringToMessage(kScene, &scene).ok());
+  std::string job_name;
+  std::string study_name;
+  {
+    Crushd server(database);
+    server.start();
+    crush::v1::CreateStudyRequest request;
+    *request.mutable_scene() = scene;
+    crush::v1::Study study;
+    grpc::ClientContext context;
+    ASSERT_TRUE(server.stub().CreateStudy(&context, request, &study).ok());
+    study_name = study.name();
+    job_name = study.name() + "/jobs/0";
+    for (int i = 0; i < 400 && job_state(server.stub(), job_name) != crush::v1::RUNNING; ++i) {
+      std::this_thread::sleep_for(10ms);
+    }
+    ASSERT_EQ(job_state(server.stub(), job_name), crush::v1::RUNNING);
+    std::this_thread::sleep_for(1500ms);  // several checkpoints
+    ASSERT_EQ(job_state(server.stub(), job_name), crush::v1::RUNNING) << "finished too soon";
+    server.kill_now();
+  }
+  Crushd server(database);
+  server.start();
+  // Watch from the beginning to the end.
+  grpc::ClientContext context;
+  context.set_deadline(std::chrono::system_clock::now() + 300s);
+  crush::v1::WatchStudyRequest watch;
+  watch.set_name(study_name);
+  auto reader = server.stub().WatchStudy(&context, watch);
+  std::vector<crush::v1::Event> events;
+  crush::v1::Event event;
+  while (reader->Read(&event))
+    events.push_back(event);
+  ASSERT_TRUE(reader->Finish().ok());
+  ASSERT_FALSE(events.empty());
+  EXPECT_EQ(events.back().state(), crush::v1::SUCCEEDED);
+  for (std::size_t i = 0; i < events.size(); ++i) {
+    ASSERT_EQ(events[i].sequence(), static_cast<std::int64_t>(i + 1)) << "gap in the events";
+  }
+  std::set<std::int64_t> sample_steps;  // no sample twice
+  for (const auto& e : events) {
+    if (e.has_sample()) {
+      EXPECT_TRUE(sample_steps.insert(e.sample().step()).second);
+    }
+  }
+  // The uninterrupted run, in process.
+  Result<scene::SceneSpec> spec = scene::from_proto(scene);
+  ASSERT_TRUE(spec.ok());
+  auto simulation = scene::Simulation::create(*spec).value();
+  ASSERT_TRUE(simulation->run().ok());
+  const scene::Progress expected = simulation->current();
+  crush::v1::GetSeriesRequest series_request;
+  series_request.set_job(job_name);
+  series_request.set_page_size(10000);
+  crush::v1::GetSeriesResponse series;
+  grpc::ClientContext series_context;
+  ASSERT_TRUE(server.stub().GetSeries(&series_context, series_request, &series).ok());
+  ASSERT_GT(series.samples_size(), 0);
+  const auto& last = series.samples(series.samples_size() - 1);
+  EXPECT_EQ(last.step(), expected.step);
+  EXPECT_EQ(last.fracture_area(), expected.fracture_area);  // bitwise
+  EXPECT_EQ(last.fragments(), expected.fragments);
+  EXPECT_EQ(last.plate_displacement(), expected.plate_displacement);
+  EXPECT_EQ(server.terminate(), 0);  // SIGTERM: clean exit
+  for (const char* suffix : {"", "-wal", "-shm", ".port"}) {
+    std::filesystem::remove(database + suffix);
+  }
+}
+
+}  // namespace
+}  // namespace crush
