@@ -393,8 +393,10 @@ void write_study(const v1::Study& study, const v1::ListJobsResponse& jobs, Outpu
   if (format == OutputFormat::kCsv)
     return write_csv(jobs_table(jobs), out);
   std::string seeds;
-  for (std::uint64_t seed : study.seeds())
-    seeds += (seeds.empty() ? "" : " ") + std::to_string(seed);
+  for (std::uint64_t seed : study.seeds()) {
+    if (!seeds.empty()) seeds += ' ';
+    seeds += std::to_string(seed);
+  }
   std::vector<std::pair<std::string, std::string>> lines = {
       {"name", study.name()},
       {"scene", study.scene().name()},
@@ -407,8 +409,10 @@ void write_study(const v1::Study& study, const v1::ListJobsResponse& jobs, Outpu
       {"updated", format_unix_ms(study.update_time_unix_ms())}};
   if (!study.sweep().field().empty()) {
     std::string values;
-    for (double value : study.sweep().values())
-      values += (values.empty() ? "" : " ") + format_number(value, false);
+    for (double value : study.sweep().values()) {
+      if (!values.empty()) values += ' ';
+      values += format_number(value, false);
+    }
     lines.push_back({"sweep", study.sweep().field() + " = " + values});
   }
   write_key_values(lines, out);

@@ -50,7 +50,7 @@ if(CRUSH_BUILD_SERVICE)
 
   crush_test(service_tests
     SOURCES service/service_test.cpp
-    DEPS crush_rpc)
+    DEPS crush_rpc crush_client)
 
   crush_test(restart_tests
     SOURCES service/restart_test.cpp

@@ -733,7 +733,11 @@ void JobService::run_job(const QueuedJob& queued) {
         Event event;
         *event.mutable_sample() = sample_message(*it);
         (void)emit(queued.study_id, queued.job_id, event);
-        const int fractures = it->fragments_ever;
+        // Each split turns one record into three (the parent and two children).
+        const int initial_grains = spec->grains.explicit_grains.empty()
+                                       ? spec->grains.count
+                                       : static_cast<int>(spec->grains.explicit_grains.size());
+        const int fractures = (it->fragments_ever - initial_grains) / 2;
         if (fractures != fractures_reported) {
           fractures_reported = fractures;
           Event count;

@@ -4,12 +4,14 @@
 #include <filesystem>
 #include <fstream>
 #include <random>
+#include <sstream>
 #include <thread>
 
 #include <google/protobuf/util/json_util.h>
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
 
+#include "client/cli.h"
 #include "crush/v1/crush_service.grpc.pb.h"
 #include "jobs/job_service.h"
 #include "rpc/grpc_service.h"
@@ -339,6 +341,66 @@ TEST_F(ServiceFixture, WithATokenOnlyTheRightTokenIsServed) {
     context.AddMetadata("authorization", "Bearer s3cret-token");
     EXPECT_TRUE(stub_->ListStudies(&context, request, &response).ok());
   }
+}
+
+// Runs the crush CLI in process against this server.
+int crush_cli(const std::vector<std::string>& args, std::string* out_text, std::string* err_text) {
+  std::vector<std::string> storage{"crush"};
+  storage.insert(storage.end(), args.begin(), args.end());
+  std::vector<char*> argv;
+  for (std::string& a : storage) argv.push_back(a.data());
+  std::ostringstream out, err;
+  const int code = client::run_cli(static_cast<int>(argv.size()), argv.data(), out, err);
+  if (out_text) *out_text = out.str();
+  if (err_text) *err_text = err.str();
+  return code;
+}
+
+TEST_F(ServiceFixture, TheCliSubmitsWatchesAndReadsTheDistributionAsCsvAndJson) {
+  const std::string scene_file = database_ + ".scene.json";
+  std::ofstream(scene_file) << kFastScene;
+  const std::string server = "127.0.0.1:" + std::to_string(server_->port());
+  std::string out, err;
+  ASSERT_EQ(crush_cli({"submit", scene_file, "--realizations", "2", "--watch", "--server", server},
+                      &out, &err),
+            0)
+      << err;
+  const std::string study = out.substr(0, out.find('\n'));
+  ASSERT_EQ(study.rfind("studies/", 0), 0u) << out;
+  EXPECT_EQ(get(study).state(), crush::v1::SUCCEEDED);
+
+  ASSERT_EQ(crush_cli({"psd", study, "--height", "0.029", "--format", "csv", "--server", server},
+                      &out, &err),
+            0)
+      << err;
+  // The CVF rows end at 1.
+  double last_cvf = -1.0;
+  std::istringstream rows(out);
+  std::string line;
+  while (std::getline(rows, line)) {
+    if (line.rfind("cumulative_volume_fraction,", 0) == 0) {
+      const auto second = line.find(',', line.find(',') + 1);
+      last_cvf = std::stod(line.substr(second + 1));
+    }
+  }
+  EXPECT_DOUBLE_EQ(last_cvf, 1.0) << out;
+
+  ASSERT_EQ(crush_cli({"psd", study, "--height", "0.029", "--format", "json", "--server", server},
+                      &out, &err),
+            0)
+      << err;
+  crush::v1::Distribution distribution;
+  ASSERT_TRUE(google::protobuf::util::JsonStringToMessage(out, &distribution).ok()) << out;
+  EXPECT_EQ(distribution.realizations(), 2);
+
+  // A bad scene field gets exit code 2 and the server's message naming it.
+  EXPECT_EQ(crush_cli({"submit", scene_file, "--set", "grains.vertexCount=3", "--server", server},
+                      &out, &err),
+            2);
+  EXPECT_NE(err.find("grains.vertex_count"), std::string::npos) << err;
+  // An unknown study: exit code 4.
+  EXPECT_EQ(crush_cli({"show", "studies/none", "--server", server}, &out, &err), 4);
+  std::filesystem::remove(scene_file);
 }
 
 }  // namespace
