@@ -172,5 +172,45 @@ TEST(Restart, KilledMidRunTheJobResumesAndEndsAsAnUninterruptedRun) {
   }
 }
 
+// The local runner: a quick scene to files, and a bad scene to exit code 2 naming the field.
+TEST(LocalRunner, RunsAQuickSceneToItsOutputFilesAndRejectsABadScene) {
+  const auto dir = std::filesystem::temp_directory_path() /
+                   ("crushd-run-" + std::to_string(std::random_device{}()));
+  const std::string command = std::string(CRUSHD_PATH) + " run " + CRUSH_SOURCE_DIR +
+                              "/scenes/quick/single_grain.json --out " + dir.string() +
+                              " --no-progress --no-plots > " + dir.string() + ".log 2>&1";
+  ASSERT_EQ(std::system(command.c_str()), 0);
+  for (const char* file : {"series.csv", "psd.csv", "psd_density.csv", "psd_fits.csv",
+                           "fragments.csv", "summary.json"}) {
+    EXPECT_TRUE(std::filesystem::exists(dir / file)) << file;
+  }
+  std::ifstream summary(dir / "summary.json");
+  const std::string text((std::istreambuf_iterator<char>(summary)),
+                         std::istreambuf_iterator<char>());
+  EXPECT_NE(text.find("\"stop_reason\": \"strain\""), std::string::npos) << text;
+  std::ifstream fragments(dir / "fragments.csv");
+  int rows = 0;
+  for (std::string line; std::getline(fragments, line);)
+    ++rows;
+  EXPECT_GT(rows, 3);  // header, the grain and its pieces
+
+  const auto bad = dir.string() + "-bad.json";
+  std::ofstream(bad) << R"({"grains": {"vertexCount": 3}, "loading": {"displacementRate": 0.01,
+                           "stop": {"strain": 0.5}}})";
+  const std::string bad_command = std::string(CRUSHD_PATH) + " run " + bad + " --out " +
+                                  dir.string() + " 2> " + dir.string() + ".err";
+  const int status = std::system(bad_command.c_str());
+  EXPECT_EQ(WEXITSTATUS(status), 2);
+  std::ifstream err(dir.string() + ".err");
+  const std::string message((std::istreambuf_iterator<char>(err)),
+                            std::istreambuf_iterator<char>());
+  EXPECT_NE(message.find("grains.vertex_count: must be in [4, 1000], got 3"), std::string::npos)
+      << message;
+  std::filesystem::remove_all(dir);
+  for (const std::string& f : {bad, dir.string() + ".log", dir.string() + ".err"}) {
+    std::filesystem::remove(f);
+  }
+}
+
 }  // namespace
 }  // namespace crush
