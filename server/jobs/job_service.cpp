@@ -661,19 +661,25 @@ void JobService::run_job(const QueuedJob& queued) {
       return;
     }
   }
-  if (Result<std::vector<storage::SeriesRow>> done =
-          store_.series(queued.study_id, queued.job_id, -1, 1'000'000);
-      done && !done->empty()) {
-    last_emitted_step = done->back().step;
-  }
-  if (Result<std::vector<storage::PsdRow>> psds = store_.psds(queued.study_id, queued.job_id);
-      psds) {
-    psd_emitted = psds->size();
+  // What was emitted is what the job's events say (a series row may have been written without
+  // its event when the server died in between; the row is rewritten on the way).
+  for (std::int64_t after = 0;;) {
+    Result<std::vector<storage::EventRow>> page =
+        store_.job_events_after(queued.study_id, queued.job_id, after, 10000);
+    if (!page || page->empty())
+      break;
+    for (const storage::EventRow& stored : *page) {
+      Event past;
+      if (!past.ParseFromString(stored.payload))
+        continue;
+      if (past.has_sample())
+        last_emitted_step = std::max(last_emitted_step, past.sample().step());
+      if (past.has_psd())
+        ++psd_emitted;
+      after = stored.sequence;
+    }
   }
   std::size_t series_seen = 0;
-  while (series_seen < sim.series().size() && sim.series()[series_seen].step <= last_emitted_step) {
-    ++series_seen;
-  }
 
   if (job.state != JobState::kRunning) {
     job.state = JobState::kRunning;
@@ -708,6 +714,10 @@ void JobService::run_job(const QueuedJob& queued) {
     std::vector<storage::SeriesRow> rows;
     for (; series_seen < sim.series().size(); ++series_seen) {
       const scene::Progress& p = sim.series()[series_seen];
+      // After a resume the steps between the checkpoint and the interruption run again; their
+      // samples were emitted before.
+      if (p.step <= last_emitted_step)
+        continue;
       storage::SeriesRow series_row;
       series_row.study_id = queued.study_id;
       series_row.job_id = queued.job_id;

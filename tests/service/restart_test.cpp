@@ -145,8 +145,14 @@ TEST(Restart, KilledMidRunTheJobResumesAndEndsAsAnUninterruptedRun) {
   std::set<std::int64_t> sample_steps;  // no sample twice
   for (const auto& e : events) {
     if (e.has_sample()) {
-      EXPECT_TRUE(sample_steps.insert(e.sample().step()).second);
+      EXPECT_TRUE(sample_steps.insert(e.sample().step()).second)
+          << "sample of step " << e.sample().step() << " twice, event " << e.sequence();
     }
+  }
+  // Samples every 200 steps (0.01 s at 5e-5 s), none missing, up to the final one.
+  std::vector<std::int64_t> steps(sample_steps.begin(), sample_steps.end());
+  for (std::size_t i = 1; i + 1 < steps.size(); ++i) {
+    EXPECT_EQ(steps[i] - steps[i - 1], 200) << "missing sample after step " << steps[i - 1];
   }
   // The uninterrupted run, in process.
   Result<scene::SceneSpec> spec = scene::from_proto(scene);
