@@ -66,7 +66,11 @@ class ServiceFixture : public ::testing::Test {
       std::filesystem::remove(database_ + suffix);
   }
 
-  void start_server(std::optional<std::string> token = std::nullopt) {
+  struct Tls {
+    std::string certificate_file, key_file, certificate_pem;
+  };
+  void start_server(std::optional<std::string> token = std::nullopt,
+                    std::optional<Tls> tls = std::nullopt) {
     auto store = storage::Store::open(database_);
     ASSERT_TRUE(store.ok()) << store.error().message;
     store_ = std::move(store).value();
@@ -79,11 +83,22 @@ class ServiceFixture : public ::testing::Test {
     service_ = std::move(service).value();
     rpc::ServerOptions server_options;
     server_options.bearer_token = token;
+    if (tls) {
+      server_options.tls_certificate_file = tls->certificate_file;
+      server_options.tls_key_file = tls->key_file;
+    }
     auto server = rpc::Server::start(*service_, server_options);
     ASSERT_TRUE(server.ok()) << server.error().message;
     server_ = std::move(server).value();
-    channel_ = grpc::CreateChannel("127.0.0.1:" + std::to_string(server_->port()),
-                                   grpc::InsecureChannelCredentials());
+    if (tls) {
+      grpc::SslCredentialsOptions ssl;
+      ssl.pem_root_certs = tls->certificate_pem;
+      channel_ = grpc::CreateChannel("localhost:" + std::to_string(server_->port()),
+                                     grpc::SslCredentials(ssl));
+    } else {
+      channel_ = grpc::CreateChannel("127.0.0.1:" + std::to_string(server_->port()),
+                                     grpc::InsecureChannelCredentials());
+    }
     stub_ = CrushService::NewStub(channel_);
   }
 
@@ -343,16 +358,52 @@ TEST_F(ServiceFixture, WithATokenOnlyTheRightTokenIsServed) {
   }
 }
 
+TEST_F(ServiceFixture, OverTlsWithATokenTheServiceWorksAndPlaintextIsRefused) {
+  // A self-signed certificate for localhost, made with Debian's openssl.
+  const std::string certificate = database_ + ".crt", key = database_ + ".key";
+  const std::string command =
+      "openssl req -x509 -newkey rsa:2048 -nodes -days 1 -subj /CN=localhost "
+      "-addext subjectAltName=DNS:localhost,IP:127.0.0.1 -keyout " +
+      key + " -out " + certificate + " >/dev/null 2>&1";
+  ASSERT_EQ(std::system(command.c_str()), 0) << "openssl failed";
+  std::ifstream pem_file(certificate);
+  const std::string pem((std::istreambuf_iterator<char>(pem_file)),
+                        std::istreambuf_iterator<char>());
+  stop_server();
+  start_server("tls-token", Tls{certificate, key, pem});
+  crush::v1::ListStudiesRequest request;
+  crush::v1::ListStudiesResponse response;
+  {
+    grpc::ClientContext context;
+    context.AddMetadata("authorization", "Bearer tls-token");
+    const grpc::Status status = stub_->ListStudies(&context, request, &response);
+    EXPECT_TRUE(status.ok()) << status.error_message();
+  }
+  {  // the same call without TLS does not get through
+    auto plaintext = CrushService::NewStub(grpc::CreateChannel(
+        "127.0.0.1:" + std::to_string(server_->port()), grpc::InsecureChannelCredentials()));
+    grpc::ClientContext context;
+    context.AddMetadata("authorization", "Bearer tls-token");
+    context.set_deadline(std::chrono::system_clock::now() + 2s);
+    EXPECT_FALSE(plaintext->ListStudies(&context, request, &response).ok());
+  }
+  std::filesystem::remove(certificate);
+  std::filesystem::remove(key);
+}
+
 // Runs the crush CLI in process against this server.
 int crush_cli(const std::vector<std::string>& args, std::string* out_text, std::string* err_text) {
   std::vector<std::string> storage{"crush"};
   storage.insert(storage.end(), args.begin(), args.end());
   std::vector<char*> argv;
-  for (std::string& a : storage) argv.push_back(a.data());
+  for (std::string& a : storage)
+    argv.push_back(a.data());
   std::ostringstream out, err;
   const int code = client::run_cli(static_cast<int>(argv.size()), argv.data(), out, err);
-  if (out_text) *out_text = out.str();
-  if (err_text) *err_text = err.str();
+  if (out_text)
+    *out_text = out.str();
+  if (err_text)
+    *err_text = err.str();
   return code;
 }
 
