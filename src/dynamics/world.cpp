@@ -179,7 +179,7 @@ Result<StepReport> World::step() {
   }
   {
     StageTimer timer(report.times.assemble_problem);
-    assemble_problem();
+    report.warm_started = assemble_problem();
   }
   {
     StageTimer timer(report.times.solve_contacts);
@@ -316,7 +316,8 @@ void World::free_velocities() {
   }
 }
 
-void World::assemble_problem() {
+int World::assemble_problem() {
+  int warm_started = 0;
   const double h = settings_.time_step;
   const double theta = settings_.theta;
   const int grain_count = static_cast<int>(bodies_.size());
@@ -364,6 +365,7 @@ void World::assemble_problem() {
     contact.gap_bias = (std::max(anticipated_gap, 0.0) + rotation_drift) / (theta * h);
     compute_delassus(problem_, contact);
     const auto warm = warm_start_.find(keys_[c]);
+    warm_started += warm != warm_start_.end();
     contact.impulse = warm == warm_start_.end() ? Vec3::Zero() : Vec3(contact.frame * warm->second);
     if (frictionless_ || contact.friction == 0.0)
       contact.impulse.tail<2>().setZero();
@@ -371,6 +373,7 @@ void World::assemble_problem() {
   }
   for (const SolverContact& contact : contacts)
     apply_impulse(problem_, contact, contact.impulse);
+  return warm_started;
 }
 
 SolverStats World::solve_contacts() {

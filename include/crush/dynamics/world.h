@@ -95,6 +95,7 @@ struct StepReport {
   double time = 0.0;  // after the step
   int contact_count = 0;
   int pair_candidates = 0;
+  int warm_started = 0;  // contacts that found last step's impulse (same bodies and features)
   SolverStats solver;
   double kinetic_energy = 0.0;
   std::array<Vec3, 3> wall_force;  // force each wall exerts on the grains (Wall index)
@@ -160,7 +161,7 @@ class World {
   void pose_shapes();
   void detect_contacts();
   void free_velocities();
-  void assemble_problem();
+  int assemble_problem();  // returns the number of warm-started contacts
   SolverStats solve_contacts();
   void integrate_positions();
 
