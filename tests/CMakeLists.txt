@@ -48,9 +48,11 @@ if(CRUSH_BUILD_SERVICE)
     SOURCES service/storage_test.cpp
     DEPS crush_storage)
 
+  add_subdirectory(service/proto)
+
   crush_test(service_tests
     SOURCES service/service_test.cpp
-    DEPS crush_rpc crush_client)
+    DEPS crush_rpc crush_client crush_health_proto)
 
   crush_test(restart_tests
     SOURCES service/restart_test.cpp

@@ -13,6 +13,7 @@
 
 #include "client/cli.h"
 #include "crush/v1/crush_service.grpc.pb.h"
+#include "grpc/health/v1/health.grpc.pb.h"
 #include "jobs/job_service.h"
 #include "rpc/grpc_service.h"
 #include "storage/store.h"
@@ -389,6 +390,32 @@ TEST_F(ServiceFixture, OverTlsWithATokenTheServiceWorksAndPlaintextIsRefused) {
   }
   std::filesystem::remove(certificate);
   std::filesystem::remove(key);
+}
+
+TEST_F(ServiceFixture, HealthIsServingAndTurnsNotServingOnShutdown) {
+  auto health = grpc::health::v1::Health::NewStub(channel_);
+  grpc::health::v1::HealthCheckRequest request;
+  grpc::health::v1::HealthCheckResponse response;
+  {
+    grpc::ClientContext context;
+    ASSERT_TRUE(health->Check(&context, request, &response).ok());
+    EXPECT_EQ(response.status(), grpc::health::v1::HealthCheckResponse::SERVING);
+  }
+  grpc::ClientContext watch_context;
+  watch_context.set_deadline(std::chrono::system_clock::now() + 10s);
+  auto watch = health->Watch(&watch_context, request);
+  ASSERT_TRUE(watch->Read(&response));
+  EXPECT_EQ(response.status(), grpc::health::v1::HealthCheckResponse::SERVING);
+  std::thread stopper([&] { server_->shutdown(); });
+  bool saw_not_serving = false;
+  while (watch->Read(&response)) {
+    if (response.status() == grpc::health::v1::HealthCheckResponse::NOT_SERVING) {
+      saw_not_serving = true;
+      watch_context.TryCancel();  // let the shutdown finish without waiting for this stream
+    }
+  }
+  stopper.join();
+  EXPECT_TRUE(saw_not_serving);
 }
 
 // Runs the crush CLI in process against this server.
