@@ -1,6 +1,7 @@
 #include "jobs/job_service.h"
 
 #include <algorithm>
+#include <charconv>
 #include <chrono>
 #include <cmath>
 #include <random>
@@ -119,6 +120,25 @@ crush::v1::SeriesSample sample_message(const scene::Progress& p) {
   s.set_residual(p.residual);
   s.set_steps_per_second(p.steps_per_second);
   return s;
+}
+
+// Page tokens are decimal numbers this service handed out; anything else is a bad argument.
+Result<std::int64_t> parse_page_token(const std::string& token, std::int64_t if_empty) {
+  if (token.empty())
+    return if_empty;
+  std::int64_t value = 0;
+  const auto [end, error] = std::from_chars(token.data(), token.data() + token.size(), value);
+  if (error != std::errc() || end != token.data() + token.size() || value < 0) {
+    return Error::invalid_argument("page_token: not a token from a previous page");
+  }
+  return value;
+}
+
+Result<int> page_size_of(int requested, int default_size, int maximum) {
+  if (requested < 0 || requested > maximum) {
+    return Error::invalid_argument("page_size: must be in [0, " + std::to_string(maximum) + "]");
+  }
+  return requested == 0 ? default_size : requested;
 }
 
 }  // namespace
@@ -362,15 +382,18 @@ Result<crush::v1::Study> JobService::get_study(const std::string& name) {
 
 Result<crush::v1::ListStudiesResponse> JobService::list_studies(
     const crush::v1::ListStudiesRequest& request) {
-  if (request.page_size() < 0 || request.page_size() > 1000) {
-    return Error::invalid_argument("page_size: must be in [0, 1000]");
-  }
-  const int page_size = request.page_size() == 0 ? 50 : request.page_size();
+  Result<int> size = page_size_of(request.page_size(), 50, 1000);
+  if (!size)
+    return size.error();
+  const int page_size = *size;
   crush::v1::ListStudiesResponse response;
   std::string after = request.page_token();
   // Filtering by state happens after reading: keep reading pages until this one is full.
   while (response.studies_size() < page_size) {
     Result<std::vector<storage::StudyRow>> rows = store_.list_studies(page_size, after);
+    if (!rows && rows.error().code == ErrorCode::kNotFound && !after.empty()) {
+      return Error::invalid_argument("page_token: not a token from a previous page");
+    }
     if (!rows)
       return rows.error();
     for (const storage::StudyRow& row : *rows) {
@@ -471,10 +494,15 @@ Result<crush::v1::ListJobsResponse> JobService::list_jobs(
   Result<std::vector<storage::JobRow>> rows = store_.list_jobs(parsed->first);
   if (!rows)
     return rows.error();
-  const int page_size = request.page_size() <= 0 ? 1000 : std::min(request.page_size(), 10000);
-  const std::size_t start = request.page_token().empty() ? 0 : std::stoul(request.page_token());
+  Result<int> page_size = page_size_of(request.page_size(), 1000, 10000);
+  if (!page_size)
+    return page_size.error();
+  Result<std::int64_t> token = parse_page_token(request.page_token(), 0);
+  if (!token)
+    return token.error();
+  const std::size_t start = static_cast<std::size_t>(*token);
   crush::v1::ListJobsResponse response;
-  for (std::size_t i = start; i < rows->size() && response.jobs_size() < page_size; ++i) {
+  for (std::size_t i = start; i < rows->size() && response.jobs_size() < *page_size; ++i) {
     *response.add_jobs() = job_message((*rows)[i]);
   }
   if (start + static_cast<std::size_t>(response.jobs_size()) < rows->size()) {
@@ -813,22 +841,34 @@ void JobService::drain() {
   work_available_.notify_all();
 }
 
-Result<crush::v1::GetSeriesResponse> JobService::get_series(
-    const crush::v1::GetSeriesRequest& request) {
-  Result<std::pair<std::string, std::string>> parsed = parse_name(request.job());
+Result<JobService::JobPage> JobService::job_page(const std::string& job_name, int page_size,
+                                                 const std::string& page_token,
+                                                 std::int64_t token_if_empty) {
+  Result<std::pair<std::string, std::string>> parsed = parse_name(job_name);
   if (!parsed || parsed->second.empty()) {
-    return Error::invalid_argument("job: must be studies/{study}/jobs/{job}");
+    return Error::invalid_argument("job: must be studies/{study}/jobs/{job}, got '" + job_name +
+                                   "'");
   }
   if (Result<storage::JobRow> job = store_.get_job(parsed->first, parsed->second); !job) {
     return job.error();
   }
-  if (request.page_size() < 0 || request.page_size() > 10000) {
-    return Error::invalid_argument("page_size: must be in [0, 10000]");
-  }
-  const int page_size = request.page_size() == 0 ? 1000 : request.page_size();
-  const std::int64_t after = request.page_token().empty() ? -1 : std::stoll(request.page_token());
+  Result<int> size = page_size_of(page_size, 1000, 10000);
+  if (!size)
+    return size.error();
+  Result<std::int64_t> after = parse_page_token(page_token, token_if_empty);
+  if (!after)
+    return after.error();
+  return JobPage{parsed->first, parsed->second, *size, *after};
+}
+
+Result<crush::v1::GetSeriesResponse> JobService::get_series(
+    const crush::v1::GetSeriesRequest& request) {
+  Result<JobPage> page = job_page(request.job(), request.page_size(), request.page_token(), -1);
+  if (!page)
+    return page.error();
+  const int page_size = page->page_size;
   Result<std::vector<storage::SeriesRow>> rows =
-      store_.series(parsed->first, parsed->second, after, page_size);
+      store_.series(page->study_id, page->job_id, page->after, page_size);
   if (!rows)
     return rows.error();
   crush::v1::GetSeriesResponse response;
@@ -855,20 +895,12 @@ Result<crush::v1::GetSeriesResponse> JobService::get_series(
 
 Result<crush::v1::GetFragmentsResponse> JobService::get_fragments(
     const crush::v1::GetFragmentsRequest& request) {
-  Result<std::pair<std::string, std::string>> parsed = parse_name(request.job());
-  if (!parsed || parsed->second.empty()) {
-    return Error::invalid_argument("job: must be studies/{study}/jobs/{job}");
-  }
-  if (Result<storage::JobRow> job = store_.get_job(parsed->first, parsed->second); !job) {
-    return job.error();
-  }
-  if (request.page_size() < 0 || request.page_size() > 10000) {
-    return Error::invalid_argument("page_size: must be in [0, 10000]");
-  }
-  const int page_size = request.page_size() == 0 ? 1000 : request.page_size();
-  const std::uint64_t after = request.page_token().empty() ? 0 : std::stoull(request.page_token());
-  Result<std::vector<storage::FragmentRow>> rows =
-      store_.fragments(parsed->first, parsed->second, after, page_size);
+  Result<JobPage> page = job_page(request.job(), request.page_size(), request.page_token(), 0);
+  if (!page)
+    return page.error();
+  const int page_size = page->page_size;
+  Result<std::vector<storage::FragmentRow>> rows = store_.fragments(
+      page->study_id, page->job_id, static_cast<std::uint64_t>(page->after), page_size);
   if (!rows)
     return rows.error();
   crush::v1::GetFragmentsResponse response;

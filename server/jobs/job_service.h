@@ -94,7 +94,17 @@ class JobService {
     std::atomic<bool> stop_for_drain{false};
   };
 
+  struct JobPage {
+    std::string study_id, job_id;
+    int page_size;
+    std::int64_t after;  // from the page token
+  };
+
   JobService(storage::Store& store, ServiceOptions options);
+  // Checks a job name, that the job exists, a page size (default 1000, at most 10000) and a
+  // page token (a number from an earlier page; `token_if_empty` when absent).
+  Result<JobPage> job_page(const std::string& job_name, int page_size,
+                           const std::string& page_token, std::int64_t token_if_empty);
   Status recover();
   void worker_loop();
   void run_job(const QueuedJob& queued);

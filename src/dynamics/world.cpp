@@ -114,6 +114,16 @@ World::World(WorldSettings settings, Container container)
   }
 }
 
+double World::highest_grain_point() const {
+  double highest = -INFINITY;
+  for (const Body& body : bodies_) {
+    const Eigen::Isometry3d pose = body.pose();
+    for (const Vec3& v : body.shape->polyhedron.vertices())
+      highest = std::max(highest, (pose * v).z());
+  }
+  return highest;
+}
+
 int World::add_body(Body body) {
   body.id = next_body_id_++;
   bodies_.push_back(std::move(body));

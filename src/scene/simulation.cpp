@@ -21,16 +21,6 @@ double wall_seconds() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
 
-double highest_vertex(const dynamics::World& world) {
-  double highest = -INFINITY;
-  for (const dynamics::Body& body : world.bodies()) {
-    const Eigen::Isometry3d pose = body.pose();
-    for (const auto& v : body.shape->polyhedron.vertices())
-      highest = std::max(highest, (pose * v).z());
-  }
-  return highest;
-}
-
 void put_progress_vector(ByteWriter& out, const std::vector<Progress>& values) {
   out.put_vector(values);
 }
@@ -205,7 +195,7 @@ Status Simulation::build() {
 
 Status Simulation::start_loading() {
   const double a_max = scene_.grains.radius * (1.0 + scene_.grains.size_spread) / units::kLength;
-  const double bed_top = highest_vertex(*world_);
+  const double bed_top = world_->highest_grain_point();
   double height = bed_top + 0.01 * a_max;
   if (scene_.container.plate_height) {
     height = *scene_.container.plate_height / units::kLength;

@@ -304,6 +304,32 @@ TEST_F(ServiceFixture, BadRequestsGetTheRightCodesAndMessages) {
     EXPECT_NE(status.error_message().find("queue: at most 40"), std::string::npos)
         << status.error_message();
   }
+  {  // page tokens that this server did not hand out
+    crush::v1::GetSeriesRequest series;
+    series.set_job("studies/x/jobs/0");
+    crush::v1::GetSeriesResponse series_response;
+    grpc::ClientContext c1;
+    EXPECT_EQ(stub_->GetSeries(&c1, series, &series_response).error_code(),
+              grpc::StatusCode::NOT_FOUND);
+    const crush::v1::Study study = submit(kFastScene, 1);
+    series.set_job(study.name() + "/jobs/0");
+    series.set_page_token("not-a-number");
+    grpc::ClientContext c2;
+    const grpc::Status status = stub_->GetSeries(&c2, series, &series_response);
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_NE(status.error_message().find("page_token"), std::string::npos);
+    crush::v1::ListStudiesRequest list;
+    list.set_page_token("no-such-study");
+    crush::v1::ListStudiesResponse list_response;
+    grpc::ClientContext c3;
+    EXPECT_EQ(stub_->ListStudies(&c3, list, &list_response).error_code(),
+              grpc::StatusCode::INVALID_ARGUMENT);
+    list.set_page_token("");
+    list.set_page_size(5000);
+    grpc::ClientContext c4;
+    EXPECT_EQ(stub_->ListStudies(&c4, list, &list_response).error_code(),
+              grpc::StatusCode::INVALID_ARGUMENT);
+  }
   {  // unknown names
     crush::v1::GetStudyRequest request;
     request.set_name("studies/doesnotexist");

@@ -32,13 +32,7 @@ void add_lattice_of_grains(dynamics::World& world, int count, double radius, std
 }
 
 double highest_vertex(const dynamics::World& world) {
-  double highest = -INFINITY;
-  for (const dynamics::Body& body : world.bodies()) {
-    const Eigen::Isometry3d pose = body.pose();
-    for (const auto& v : body.shape->polyhedron.vertices())
-      highest = std::max(highest, (pose * v).z());
-  }
-  return highest;
+  return world.highest_grain_point();
 }
 
 }  // namespace crush::testing

@@ -127,6 +127,9 @@ class World {
   // loading after a deposition with an open top. Error if the height is not above the bottom.
   Status place_top_plate(const TopPlate& plate);
 
+  // Highest z of any grain vertex (-inf without grains): where a top plate can be placed.
+  double highest_grain_point() const;
+
   double time() const { return time_; }
   std::int64_t step_count() const { return step_count_; }
   double top_plate_height() const { return top_height_; }
