@@ -95,6 +95,8 @@ class Simulation {
                          const std::atomic<bool>* cancel = nullptr);
 
   Phase phase() const { return phase_; }
+  // The engine's report of the last step (engine units; per-stage wall-clock times).
+  const dynamics::StepReport& last_report() const { return last_report_; }
   Progress current() const;
   const std::vector<Progress>& series() const { return series_; }
   const std::vector<PsdSnapshot>& psd_snapshots() const { return psd_snapshots_; }
