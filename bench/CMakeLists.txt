@@ -19,3 +19,7 @@ crush_target_warnings(critical_strength_study)
 add_executable(scene_study scene_study.cpp)
 target_link_libraries(scene_study PRIVATE crush::scene_io crush::analysis)
 crush_target_warnings(scene_study)
+
+add_executable(accuracy_study accuracy_study.cpp)
+target_link_libraries(accuracy_study PRIVATE crush_test_support)
+crush_target_warnings(accuracy_study)

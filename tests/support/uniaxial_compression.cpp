@@ -9,9 +9,9 @@ namespace crush::testing {
 
 FirstBreak compress_until_first_break(const geometry::EllipsoidGrainSpec& spec, std::uint64_t seed,
                                       const fracture::FractureSettings& fracture_settings,
-                                      int ramp_steps) {
+                                      int ramp_steps, double time_step) {
   dynamics::WorldSettings settings;
-  settings.time_step = kPaperTimeStep;
+  settings.time_step = time_step;
   settings.grain_friction = 0.3;
   settings.wall_friction = 0.0;
   dynamics::World world(settings, dynamics::Container{});
@@ -28,7 +28,8 @@ FirstBreak compress_until_first_break(const geometry::EllipsoidGrainSpec& spec, 
   }
   body.position = dynamics::Vec3(0.0, 0.0, -lowest + 1e-3 * spec.a);
   world.add_body(std::move(body));
-  for (int step = 0; step < 1500; ++step) {
+  const int settle_steps = static_cast<int>(1500 * kPaperTimeStep / time_step);
+  for (int step = 0; step < settle_steps; ++step) {
     if (!world.step().ok())
       return {};
   }

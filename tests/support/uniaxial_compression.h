@@ -6,6 +6,7 @@
 
 #include "crush/fracture/fracture.h"
 #include "crush/geometry/grain_generator.h"
+#include "grain_lattice.h"
 
 namespace crush::testing {
 
@@ -24,6 +25,7 @@ struct FirstBreak {
 // `ramp_steps` steps; runs until the first split or 3 ramp lengths.
 FirstBreak compress_until_first_break(const geometry::EllipsoidGrainSpec& grain, std::uint64_t seed,
                                       const fracture::FractureSettings& fracture_settings,
-                                      int ramp_steps = 2000);
+                                      int ramp_steps = 2000,
+                                      double time_step = kPaperTimeStep);
 
 }  // namespace crush::testing
