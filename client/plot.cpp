@@ -105,7 +105,7 @@ std::string series_plot_script(const PlotFiles& files, const std::string& title)
          "set ytics nomirror\nset y2tics\n"
          "plot " +
          gnuplot_quoted(files.data) +
-         " skip 1 using ($3*100):($5/1000) with lines title 'F', "
+         " skip 1 using ($3*100):($6/1000) with lines title 'F (peak per sample)', "
          "'' skip 1 using ($3*100):($7*1e4) axes x1y2 with lines title 'A'\n";
 }
 

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Builds the bench preset and runs every benchmark with JSON output into out/bench/ (compare
-# runs with Google Benchmark's tools/compare.py or by reading the counters). Takes a few
-# minutes; the 500-grain scenario dominates.
+# runs with Google Benchmark's tools/compare.py or by reading the counters). Takes about half an
+# hour on 2 cores: the 500-grain scenario alone runs about 20 minutes.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash deploy/bootstrap.sh
@@ -13,3 +13,4 @@ for program in geometry_bench collision_bench dynamics_bench; do
     --benchmark_out_format=json "$@"
 done
 ./build/bench/bench/critical_strength_study 10 | tee out/bench/critical_strength.md
+./build/bench/bench/accuracy_study | tee out/bench/accuracy.md
