@@ -24,6 +24,10 @@ crush_test(dynamics_tests
   SOURCES unit/dynamics/nsgs_test.cpp physics/contact_dynamics_test.cpp physics/packing_test.cpp
   DEPS crush::dynamics crush_test_support)
 
+crush_test(stability_tests
+  SOURCES stability/stability_test.cpp
+  DEPS crush::dynamics crush_test_support)
+
 crush_test(fracture_tests
   SOURCES unit/fracture/criterion_test.cpp physics/fracture_test.cpp
   DEPS crush::fracture crush_test_support)

@@ -170,6 +170,11 @@ SolverStats solve_nsgs(ContactProblem& problem, const SolverSettings& settings, 
       SolverContact& contact = contacts[c];
       Vec3 q = local_velocity(problem, contact) - contact.delassus * contact.impulse;
       q.x() += contact.gap_bias;
+      if (!q.allFinite()) {  // max(0, NaN) would silently read as "no impulse"
+        stats.failed_contact = static_cast<int>(c);
+        stats.sweeps = sweep;
+        return stats;
+      }
       Vec3 next;
       if (frictionless || contact.friction == 0.0) {
         next = solve_normal_only(contact.delassus, q);

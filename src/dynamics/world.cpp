@@ -202,6 +202,13 @@ Result<StepReport> World::step() {
                            std::to_string(bad.body_a) + " and " + std::to_string(bad.body_b) +
                            " at step " + std::to_string(step_count_));
   }
+  for (std::size_t i = 0; i < bodies_.size(); ++i) {  // bodies without contacts too
+    const SolverBody& solved = problem_.bodies[i];
+    if (!solved.velocity.allFinite() || !solved.angular_velocity.allFinite()) {
+      return Error::internal("non-finite velocity of body " + std::to_string(i) + " at step " +
+                             std::to_string(step_count_) + " (no contact involved)");
+    }
+  }
   {
     StageTimer timer(report.times.integrate_positions);
     integrate_positions();
