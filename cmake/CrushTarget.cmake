@@ -16,3 +16,21 @@ function(crush_module name)
   target_link_libraries(crush_${name} PUBLIC ${ARG_PUBLIC_DEPS} PRIVATE ${ARG_PRIVATE_DEPS})
   crush_target_warnings(crush_${name})
 endfunction()
+
+# A library of protobuf messages and gRPC stubs generated from .proto files in the calling
+# directory (paths relative to it become include paths: crush/v1/scene.proto ->
+# "crush/v1/scene.pb.h").
+function(crush_grpc_library target)
+  add_library(${target} ${ARGN})
+  target_link_libraries(${target} PUBLIC protobuf::libprotobuf gRPC::grpc++)
+  target_include_directories(${target} PUBLIC ${CMAKE_CURRENT_BINARY_DIR})
+  protobuf_generate(TARGET ${target} LANGUAGE cpp
+                    IMPORT_DIRS ${CMAKE_CURRENT_SOURCE_DIR}
+                    PROTOC_OUT_DIR ${CMAKE_CURRENT_BINARY_DIR})
+  get_target_property(grpc_plugin gRPC::grpc_cpp_plugin LOCATION)
+  protobuf_generate(TARGET ${target} LANGUAGE grpc
+                    GENERATE_EXTENSIONS .grpc.pb.h .grpc.pb.cc
+                    PLUGIN "protoc-gen-grpc=${grpc_plugin}"
+                    IMPORT_DIRS ${CMAKE_CURRENT_SOURCE_DIR}
+                    PROTOC_OUT_DIR ${CMAKE_CURRENT_BINARY_DIR})
+endfunction()

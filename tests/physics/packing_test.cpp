@@ -106,8 +106,10 @@ TEST(Packing, ForceControlledPlateCarriesTheAppliedLoadAndNeverPassesThroughAGra
       carried_impulse += -report->wall_force[kTopPlate].z() * settings.time_step;
     }
   }
-  // Over the last third the plate creeps: the bed carried the applied load and the plate's
-  // weight (the plate's momentum change over the window is negligible).
+  // The load really grew past five bed weights, and over the last third the plate has come to
+  // rest on the bed (the test's main claims are this and the pass-through check above). Given
+  // the plate's equation of motion, carried = applied - M dv over the window; the ratio below
+  // checks that the plate's momentum change there is negligible, i.e. the bed carries the load.
   EXPECT_GT(applied_impulse / (loading_steps / 3 * settings.time_step), 5.0 * bed_weight);
   EXPECT_LT(std::abs(world.top_plate_velocity()), 1e-2);
   EXPECT_NEAR(carried_impulse / applied_impulse, 1.0, 1e-4);
