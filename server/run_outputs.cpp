@@ -111,6 +111,7 @@ Status write_summary(const scene::Simulation& sim, const scene::SceneSpec& spec,
     << ",\n  \"time_s\": " << p.time << ",\n  \"u_z_m\": " << p.plate_displacement
     << ",\n  \"force_N\": " << p.plate_force << ",\n  \"fracture_area_m2\": " << p.fracture_area
     << ",\n  \"fragments\": " << p.fragments << ",\n  \"fragments_ever\": " << p.fragments_ever
+    << ",\n  \"sweep_cap_steps\": " << sim.sweep_cap_steps()
     << ",\n  \"psd_snapshots\": " << sim.psd_snapshots().size()
     << ",\n  \"network_snapshots\": " << sim.network_snapshots().size() << ",\n  \"state_hash\": \""
     << std::hex << sim.state_hash() << std::dec << "\"\n}\n";

@@ -14,7 +14,7 @@ crush_module(collision
   PUBLIC_DEPS crush::geometry)
 
 crush_module(dynamics
-  SOURCES dynamics/body.cpp dynamics/contact_problem.cpp dynamics/nsgs.cpp dynamics/world.cpp
+  SOURCES dynamics/body.cpp dynamics/contact_problem.cpp dynamics/nsgs.cpp dynamics/thread_team.cpp dynamics/world.cpp
   PUBLIC_DEPS crush::collision)
 
 crush_module(fracture

@@ -22,6 +22,7 @@ crush_test(collision_tests
 
 crush_test(dynamics_tests
   SOURCES unit/dynamics/nsgs_test.cpp physics/contact_dynamics_test.cpp physics/packing_test.cpp
+          physics/solver_variants_test.cpp
   DEPS crush::dynamics crush_test_support)
 
 crush_test(stability_tests

@@ -1,7 +1,9 @@
 #include "crush/dynamics/nsgs.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
+#include <cstdint>
 
 #include <Eigen/LU>
 
@@ -12,8 +14,8 @@ namespace {
 Vec3 project_on_cone(const Vec3& r, double mu) {
   const double rn = r.x();
   const double rt = std::hypot(r.y(), r.z());
-  if (rt <= mu * rn)
-    return r;  // inside
+  if (rn >= 0.0 && rt <= mu * rn)
+    return r;  // inside (with mu = 0 the cone is the half-line r_t = 0, r_n >= 0)
   if (mu * rt <= -rn)
     return Vec3::Zero();  // inside the polar cone
   const double normal = (rn + mu * rt) / (1.0 + mu * mu);
@@ -152,74 +154,328 @@ Vec3 solve_coulomb_contact(const Mat3& W, const Vec3& q, double mu, const Vec3& 
   return de_saxce_projection(W, q, mu, project_on_cone(r, mu), equations.rho_n);
 }
 
-SolverStats solve_nsgs(ContactProblem& problem, const SolverSettings& settings, bool frictionless) {
+namespace {
+
+// The order of one sweep. Sequentially it is the contacts' own order, as one chunk. In
+// parallel, the contacts are grouped by body pair (the points of one manifold share both bodies
+// and stay together), the groups are coloured greedily so that no two groups of one colour move
+// the same body, and every colour is cut into one chunk per member at group boundaries. Members
+// sweep their chunks of a colour at the same time and meet at a barrier before the next colour.
+// Bodies that never move (zero inverse mass: the plates, the side wall) constrain no colour.
+// Within a colour the groups are independent, so the result does not depend on the number of
+// members, only on the colouring, which depends on the problem alone.
+struct SweepPlan {
+  std::vector<int> order;      // contact indices, colour after colour
+  std::vector<int> bounds;     // chunk c of member m in colour k: order[bounds[i] .. bounds[i+1])
+  int colours = 1;             // with i = k * members + m
+  int members = 1;
+
+  int begin(int colour, int member) const { return bounds[colour * members + member]; }
+  int end(int colour, int member) const { return bounds[colour * members + member + 1]; }
+};
+
+SweepPlan sequential_plan(std::size_t contacts) {
+  SweepPlan plan;
+  plan.order.resize(contacts);
+  for (std::size_t c = 0; c < contacts; ++c)
+    plan.order[c] = static_cast<int>(c);
+  plan.bounds = {0, static_cast<int>(contacts)};
+  return plan;
+}
+
+bool moves(const SolverBody& body) {
+  return body.inverse_mass != Vec3::Zero() || body.inverse_inertia != Mat3::Zero();
+}
+
+SweepPlan coloured_plan(const ContactProblem& problem, int members) {
+  const auto& contacts = problem.contacts;
+  // Groups: runs of consecutive contacts between the same two bodies.
+  std::vector<int> group_start;
+  for (std::size_t c = 0; c < contacts.size(); ++c) {
+    if (c == 0 || contacts[c].body_a != contacts[c - 1].body_a ||
+        contacts[c].body_b != contacts[c - 1].body_b) {
+      group_start.push_back(static_cast<int>(c));
+    }
+  }
+  group_start.push_back(static_cast<int>(contacts.size()));
+  const std::size_t groups = group_start.size() - 1;
+  // Greedy colouring: the lowest colour free at both moving bodies, as 64-bit masks per body.
+  std::vector<std::vector<std::uint64_t>> used(problem.bodies.size());
+  std::vector<int> colour_of(groups);
+  int colours = 0;
+  for (std::size_t g = 0; g < groups; ++g) {
+    const SolverContact& first = contacts[group_start[g]];
+    std::vector<std::uint64_t>* masks[2] = {nullptr, nullptr};
+    if (moves(problem.bodies[first.body_a]))
+      masks[0] = &used[first.body_a];
+    if (moves(problem.bodies[first.body_b]))
+      masks[1] = &used[first.body_b];
+    int colour = 0;
+    for (;; ++colour) {
+      const std::size_t word = static_cast<std::size_t>(colour) / 64;
+      const std::uint64_t bit = std::uint64_t{1} << (colour % 64);
+      bool taken = false;
+      for (const auto* m : masks)
+        taken = taken || (m && word < m->size() && ((*m)[word] & bit));
+      if (!taken)
+        break;
+    }
+    for (auto* m : masks) {
+      if (!m)
+        continue;
+      const std::size_t word = static_cast<std::size_t>(colour) / 64;
+      if (m->size() <= word)
+        m->resize(word + 1, 0);
+      (*m)[word] |= std::uint64_t{1} << (colour % 64);
+    }
+    colour_of[g] = colour;
+    colours = std::max(colours, colour + 1);
+  }
+  // Groups of each colour in their original order, then chunks balanced by contact count.
+  std::vector<std::vector<int>> by_colour(colours);
+  for (std::size_t g = 0; g < groups; ++g)
+    by_colour[colour_of[g]].push_back(static_cast<int>(g));
+  SweepPlan plan;
+  plan.colours = std::max(colours, 1);
+  plan.members = members;
+  plan.bounds.push_back(0);
+  for (int k = 0; k < colours; ++k) {
+    int total = 0;
+    for (int g : by_colour[k])
+      total += group_start[g + 1] - group_start[g];
+    int member = 0, done = 0;
+    for (int g : by_colour[k]) {
+      for (int c = group_start[g]; c < group_start[g + 1]; ++c)
+        plan.order.push_back(c);
+      done += group_start[g + 1] - group_start[g];
+      // Close this member's chunk once it holds its share of the colour.
+      while (member < members - 1 && done * members >= total * (member + 1)) {
+        plan.bounds.push_back(static_cast<int>(plan.order.size()));
+        ++member;
+      }
+    }
+    for (; member < members; ++member)
+      plan.bounds.push_back(static_cast<int>(plan.order.size()));
+  }
+  if (colours == 0)
+    plan.bounds.assign(static_cast<std::size_t>(members) + 1, 0);
+  return plan;
+}
+
+// Gauss-Seidel over order[begin, end): each contact solved exactly for the current velocities of
+// the others, then over-relaxed, r <- P_K(r + omega (r_local - r)). False if an impulse became
+// non-finite; stats.failed_contact names it.
+bool sweep_chunk(ContactProblem& problem, const SweepPlan& plan, int begin, int end,
+                 const SolverSettings& settings, bool frictionless, SolverStats& stats) {
+  const double omega = settings.relaxation;
+  for (int i = begin; i < end; ++i) {
+    const int c = plan.order[i];
+    SolverContact& contact = problem.contacts[c];
+    Vec3 q = local_velocity(problem, contact) - contact.delassus * contact.impulse;
+    q.x() += contact.gap_bias;
+    if (!q.allFinite()) {  // max(0, NaN) would silently read as "no impulse"
+      stats.failed_contact = c;
+      return false;
+    }
+    const bool normal_only = frictionless || contact.friction == 0.0;
+    Vec3 next;
+    if (normal_only) {
+      next = solve_normal_only(contact.delassus, q);
+    } else {
+      bool fallback = false;
+      next = solve_coulomb_contact(contact.delassus, q, contact.friction, contact.impulse,
+                                   &fallback);
+      ++stats.cone_solves;
+      if (fallback)
+        ++stats.newton_fallbacks;
+    }
+    if (omega != 1.0) {
+      next = contact.impulse + omega * (next - contact.impulse);
+      next = normal_only ? Vec3(std::max(next.x(), 0.0), 0.0, 0.0)
+                         : project_on_cone(next, contact.friction);
+    }
+    if (!next.allFinite()) {
+      stats.failed_contact = c;
+      return false;
+    }
+    apply_impulse(problem, contact, next - contact.impulse);
+    contact.impulse = next;
+  }
+  stats.contact_updates += end - begin;
+  return true;
+}
+
+// W_nn times the natural-map residual of one contact: the velocity error it still has.
+double velocity_error(const ContactProblem& problem, const SolverContact& contact,
+                      bool frictionless) {
+  Vec3 u = local_velocity(problem, contact);
+  u.x() += contact.gap_bias;
+  const double mu = frictionless ? 0.0 : contact.friction;
+  return contact.delassus(0, 0) * natural_map_residual(contact.delassus, u, mu, contact.impulse);
+}
+
+}  // namespace
+
+SolverStats solve_nsgs(ContactProblem& problem, const SolverSettings& settings, bool frictionless,
+                       ThreadTeam* team) {
   SolverStats stats;
   auto& contacts = problem.contacts;
   if (contacts.empty()) {
     stats.converged = true;
     return stats;
   }
-  std::vector<Vec3> previous(contacts.size());
-  for (int sweep = 1; sweep <= settings.max_sweeps; ++sweep) {
-    const bool check = sweep % settings.check_interval == 0 || sweep == settings.max_sweeps;
-    if (check) {
-      for (std::size_t c = 0; c < contacts.size(); ++c)
-        previous[c] = contacts[c].impulse;
+  const std::size_t n = contacts.size();
+  // Below a few hundred contacts per member the barriers cost more than the sweep; the
+  // caller then sweeps the same coloured order alone, with the same result.
+  constexpr std::size_t kContactsPerMember = 512;
+  if (team && n < kContactsPerMember * static_cast<std::size_t>(team->size()))
+    team = nullptr;
+  const int members = team ? team->size() : 1;
+  const SweepPlan plan =
+      settings.threads > 1 ? coloured_plan(problem, members) : sequential_plan(n);
+  const bool accelerated =
+      settings.acceleration == SolverAcceleration::kNonsmoothConjugateGradient;
+  // Per contact, so that every sum below is taken in contact order whatever the team size.
+  std::vector<Vec3> before(n);      // impulses before the sweep
+  std::vector<Vec3> direction(n);   // conjugate direction p (accelerated only)
+  std::vector<double> per_contact(n);   // squared impulse change of the sweep
+  std::vector<double> per_contact_error(n);  // squared velocity error (at checks)
+  std::vector<SolverStats> member_stats(members);
+  std::atomic<bool> failed{false};
+  struct Shared {  // written by member 0 between barriers
+    bool stop = false;
+    double previous_step_norm = 0.0;  // ||g_k-1||^2
+    double beta = 0.0;                // this sweep's conjugate-gradient weight (or < 0: restart)
+  } shared;
+
+  // Runs body(c) over this member's chunks of every colour, colour after colour, with a barrier
+  // between colours: the same contacts for any pass, so passes never race.
+  auto for_my_contacts = [&](int member, auto&& body, bool between_colours) {
+    for (int k = 0; k < plan.colours; ++k) {
+      for (int i = plan.begin(k, member); i < plan.end(k, member); ++i)
+        body(plan.order[i]);
+      if (between_colours && team)
+        team->barrier();
     }
-    for (std::size_t c = 0; c < contacts.size(); ++c) {
-      SolverContact& contact = contacts[c];
-      Vec3 q = local_velocity(problem, contact) - contact.delassus * contact.impulse;
-      q.x() += contact.gap_bias;
-      if (!q.allFinite()) {  // max(0, NaN) would silently read as "no impulse"
-        stats.failed_contact = static_cast<int>(c);
+  };
+  auto region = [&](int member) {
+    SolverStats& mine = member_stats[member];
+    for (int sweep = 1; sweep <= settings.max_sweeps; ++sweep) {
+      const bool check = sweep % settings.check_interval == 0 || sweep == settings.max_sweeps;
+      if (check || accelerated)
+        for_my_contacts(member, [&](int c) { before[c] = contacts[c].impulse; }, false);
+      bool ok = true;
+      for (int k = 0; k < plan.colours; ++k) {
+        ok = ok && sweep_chunk(problem, plan, plan.begin(k, member), plan.end(k, member),
+                               settings, frictionless, mine);
+        if (team)
+          team->barrier();
+      }
+      if (!ok)
+        failed.store(true, std::memory_order_relaxed);
+      if (team)
+        team->barrier();
+      if (failed.load(std::memory_order_relaxed)) {
+        mine.sweeps = sweep;
+        return;
+      }
+      const bool residual_check =
+          check && settings.criterion == ConvergenceCriterion::kVelocityResidual;
+      if (check || accelerated) {
+        for_my_contacts(
+            member,
+            [&](int c) {
+              per_contact[c] = (contacts[c].impulse - before[c]).squaredNorm();
+              if (residual_check)
+                per_contact_error[c] = std::pow(velocity_error(problem, contacts[c], frictionless), 2);
+            },
+            false);
+      }
+      if (team)
+        team->barrier();
+      if (member == 0) {
+        double step_norm = 0.0;
+        if (check || accelerated) {
+          for (double x : per_contact)
+            step_norm += x;
+        }
         stats.sweeps = sweep;
-        return stats;
+        if (check) {
+          double magnitude = 0.0;
+          for (const SolverContact& contact : contacts)
+            magnitude += contact.impulse.squaredNorm();
+          stats.change = magnitude > 0.0 ? std::sqrt(step_norm / magnitude) : 0.0;
+          double measure = stats.change;
+          if (residual_check) {
+            double sum = 0.0;
+            for (double x : per_contact_error)
+              sum += x;
+            measure = std::sqrt(sum / static_cast<double>(n)) / problem.velocity_scale;
+          }
+          if (measure <= settings.tolerance) {
+            stats.converged = true;
+            shared.stop = true;
+          }
+        }
+        if (accelerated) {
+          // Nonsmooth nonlinear conjugate gradient (Silcowitz, Niebe & Erleben, The Visual
+          // Computer 26 (2010)): the sweep's step g_k = GS(r) - r is the descent direction;
+          // p_k = g_k + beta p_k-1 with Fletcher-Reeves beta = ||g_k||^2 / ||g_k-1||^2,
+          // restarted from p = g_k when beta > 1 (the sweeps stopped contracting). The extra
+          // beta p_k-1 is applied to impulses and velocities; the next sweep's local solves
+          // bring every contact back into its cone.
+          const double beta =
+              shared.previous_step_norm > 0.0 ? step_norm / shared.previous_step_norm : 0.0;
+          shared.previous_step_norm = step_norm;
+          shared.beta = sweep == 1 || beta > 1.0 ? -1.0 : beta;
+        }
+        if (sweep == settings.max_sweeps)
+          shared.stop = true;
       }
-      Vec3 next;
-      if (frictionless || contact.friction == 0.0) {
-        next = solve_normal_only(contact.delassus, q);
-      } else {
-        bool fallback = false;
-        next = solve_coulomb_contact(contact.delassus, q, contact.friction, contact.impulse,
-                                     &fallback);
-        ++stats.cone_solves;
-        if (fallback)
-          ++stats.newton_fallbacks;
+      if (team)
+        team->barrier();
+      if (shared.stop)
+        return;
+      if (accelerated) {
+        const double beta = shared.beta;
+        for_my_contacts(
+            member,
+            [&](int c) {
+              SolverContact& contact = contacts[c];
+              if (beta < 0.0) {
+                direction[c] = contact.impulse - before[c];
+                return;
+              }
+              const Vec3 extra = beta * direction[c];
+              apply_impulse(problem, contact, extra);
+              direction[c] = contact.impulse - before[c] + extra;
+              contact.impulse += extra;
+            },
+            true);
       }
-      if (!next.allFinite()) {
-        stats.failed_contact = static_cast<int>(c);
-        stats.sweeps = sweep;
-        return stats;
-      }
-      apply_impulse(problem, contact, next - contact.impulse);
-      contact.impulse = next;
     }
-    stats.contact_updates += static_cast<std::int64_t>(contacts.size());
-    stats.sweeps = sweep;
-    if (check) {
-      double change = 0.0;
-      double magnitude = 0.0;
-      for (std::size_t c = 0; c < contacts.size(); ++c) {
-        change += (contacts[c].impulse - previous[c]).squaredNorm();
-        magnitude += contacts[c].impulse.squaredNorm();
-      }
-      stats.change = magnitude > 0.0 ? std::sqrt(change / magnitude) : 0.0;
-      if (stats.change <= settings.tolerance) {
-        stats.converged = true;
-        break;
-      }
+  };
+  if (team)
+    team->run(region);
+  else
+    region(0);
+
+  for (const SolverStats& m : member_stats) {
+    stats.contact_updates += m.contact_updates;
+    stats.cone_solves += m.cone_solves;
+    stats.newton_fallbacks += m.newton_fallbacks;
+    if (m.failed_contact >= 0 &&
+        (stats.failed_contact < 0 || m.failed_contact < stats.failed_contact)) {
+      stats.failed_contact = m.failed_contact;
     }
+    stats.sweeps = std::max(stats.sweeps, m.sweeps);
   }
-  double residual = 0.0;
-  double magnitude = 0.0;
-  for (const SolverContact& contact : contacts) {
-    Vec3 u = local_velocity(problem, contact);
-    u.x() += contact.gap_bias;
-    const double mu = frictionless ? 0.0 : contact.friction;
-    residual += std::pow(natural_map_residual(contact.delassus, u, mu, contact.impulse), 2);
-    magnitude += contact.impulse.squaredNorm();
-  }
-  stats.residual = magnitude > 0.0 ? std::sqrt(residual / magnitude) : std::sqrt(residual);
+  if (stats.failed_contact >= 0)
+    return stats;
+  double sum = 0.0;
+  for (const SolverContact& contact : contacts)
+    sum += std::pow(velocity_error(problem, contact, frictionless), 2);
+  stats.residual = std::sqrt(sum / static_cast<double>(n)) / problem.velocity_scale;
   return stats;
 }
 

@@ -87,6 +87,11 @@ Status validate(const WorldSettings& s) {
   if (s.solver.check_interval < 1) {
     return Error::invalid_argument("solver.check_interval: must be >= 1");
   }
+  if (s.solver.threads < 1 || s.solver.threads > 64)
+    return Error::invalid_argument("solver.threads: must be in [1, 64]");
+  if (!(s.solver.relaxation > 0.0 && s.solver.relaxation < 2.0)) {
+    return Error::invalid_argument("solver.relaxation: must be in (0, 2)");
+  }
   if (!(s.narrow_phase.alert_fraction > 0.0 && s.narrow_phase.alert_fraction <= 1.0)) {
     return Error::invalid_argument("narrow_phase.alert_fraction: must be in (0, 1]");
   }
@@ -106,11 +111,13 @@ World::World(WorldSettings settings, Container container)
   assert(validate(settings_).ok());
   frictionless_ = settings_.grain_friction == 0.0 && settings_.wall_friction == 0.0;
   has_gravity_ = settings_.gravity != Vec3::Zero();
+  if (settings_.solver.threads > 1)
+    team_ = std::make_unique<ThreadTeam>(settings_.solver.threads);
   if (container_.top_plate) {
     top_height_ = container_.top_plate->height;
-    top_velocity_ = container_.top_plate->mode == TopPlateMode::kKinematic
-                        ? container_.top_plate->velocity
-                        : 0.0;
+    top_velocity_ = container_.top_plate->mode == TopPlateMode::kForce
+                        ? 0.0
+                        : container_.top_plate->velocity;
   }
 }
 
@@ -154,6 +161,11 @@ double World::alert_distance(double radius) const {
   return settings_.narrow_phase.alert_fraction * radius;
 }
 
+double World::crosshead_height(double t) const {
+  const TopPlate& plate = *container_.top_plate;
+  return plate.height + plate.velocity * (t - top_placed_time_);
+}
+
 double World::top_plate_force(double t) const {
   const TopPlate& plate = *container_.top_plate;
   return plate.force_at_start + plate.force_rate * (t - top_placed_time_);
@@ -166,9 +178,16 @@ Status World::place_top_plate(const TopPlate& plate) {
   if (plate.mode == TopPlateMode::kForce && !(plate.mass > 0.0 && std::isfinite(plate.mass))) {
     return Error::invalid_argument("top_plate.mass: must be finite and > 0");
   }
+  if (plate.mode == TopPlateMode::kDriven && !(plate.mass >= 0.0 && std::isfinite(plate.mass))) {
+    return Error::invalid_argument("top_plate.mass: must be finite and >= 0");
+  }
+  if (plate.mode == TopPlateMode::kDriven &&
+      !(plate.machine_stiffness > 0.0 && std::isfinite(plate.machine_stiffness))) {
+    return Error::invalid_argument("top_plate.machine_stiffness: must be finite and > 0");
+  }
   container_.top_plate = plate;
   top_height_ = plate.height;
-  top_velocity_ = plate.mode == TopPlateMode::kKinematic ? plate.velocity : 0.0;
+  top_velocity_ = plate.mode == TopPlateMode::kForce ? 0.0 : plate.velocity;
   top_placed_time_ = time_;
   return Status::Ok();
 }
@@ -319,11 +338,26 @@ void World::free_velocities() {
   }
   for (int wall = 0; wall < 3; ++wall)
     problem_.bodies[grain_count + wall] = SolverBody{};
+  double squared_speeds = 0.0;
+  for (const Body& body : bodies_)
+    squared_speeds += body.velocity.squaredNorm();
+  problem_.velocity_scale = std::max({settings_.gravity.norm() * h, std::abs(top_velocity_),
+                                      std::sqrt(squared_speeds / std::max(grain_count, 1)),
+                                      1e-300});
   if (container_.top_plate) {
     const TopPlate& plate = *container_.top_plate;
     SolverBody& top = problem_.bodies[wall_body(kTopPlate)];
     if (plate.mode == TopPlateMode::kKinematic) {
       top.velocity = Vec3(0.0, 0.0, plate.velocity);
+    } else if (plate.mode == TopPlateMode::kDriven) {
+      const double theta = settings_.theta;
+      const double k = plate.machine_stiffness;
+      problem_.velocity_scale = std::max(problem_.velocity_scale, std::abs(plate.velocity));
+      const double lag = crosshead_height(time_ + theta * h) - top_height_ -
+                         theta * (1.0 - theta) * h * top_velocity_;
+      const double effective_mass = plate.mass + theta * theta * h * h * k;
+      top.velocity = Vec3(0.0, 0.0, (plate.mass * top_velocity_ + h * k * lag) / effective_mass);
+      top.inverse_mass = Vec3(0.0, 0.0, 1.0 / effective_mass);
     } else {
       const double force = top_plate_force(time_ + settings_.theta * h);
       const double acceleration = settings_.gravity.z() - force / plate.mass;
@@ -394,7 +428,7 @@ int World::assemble_problem() {
 }
 
 SolverStats World::solve_contacts() {
-  return solve_nsgs(problem_, settings_.solver, frictionless_);
+  return solve_nsgs(problem_, settings_.solver, frictionless_, team_.get());
 }
 
 void World::integrate_positions() {
@@ -468,7 +502,7 @@ std::uint64_t World::state_hash() const {
 namespace crush::dynamics {
 namespace {
 
-constexpr std::uint32_t kWorldCheckpointVersion = 1;
+constexpr std::uint32_t kWorldCheckpointVersion = 2;  // 2: TopPlate gained machine_stiffness
 
 void save_shape(ByteWriter& out, const GrainShape& shape) {
   out.put_vector(shape.polyhedron.vertices());

@@ -97,6 +97,8 @@ Result<SceneSpec> from_proto(const crush::v1::Scene& p) {
   }
   if (l.has_plate_mass())
     s.loading.plate_mass = l.plate_mass();
+  if (l.has_machine_stiffness())
+    s.loading.machine_stiffness = l.machine_stiffness();
   const auto& stop = l.stop();
   if (stop.has_height())
     s.loading.stop.height = stop.height();
@@ -115,6 +117,23 @@ Result<SceneSpec> from_proto(const crush::v1::Scene& p) {
     s.solver.tolerance = solver.tolerance();
   if (solver.has_max_sweeps()) {
     s.solver.max_sweeps = static_cast<int>(std::min<std::uint32_t>(solver.max_sweeps(), 1u << 30));
+  }
+  if (solver.has_threads())
+    s.solver.threads = static_cast<int>(std::min<std::uint32_t>(solver.threads(), 1u << 30));
+  if (solver.has_relaxation())
+    s.solver.relaxation = solver.relaxation();
+  if (solver.has_acceleration()) {
+    switch (solver.acceleration()) {
+      case crush::v1::SOLVER_ACCELERATION_NONE:
+        s.solver.acceleration = SolverAccelerationSpec::kNone;
+        break;
+      case crush::v1::SOLVER_ACCELERATION_UNSPECIFIED:
+      case crush::v1::SOLVER_ACCELERATION_NNCG:
+        s.solver.acceleration = SolverAccelerationSpec::kNonsmoothConjugateGradient;
+        break;
+      default:
+        return Error::invalid_argument("solver.acceleration: must be NONE or NNCG");
+    }
   }
   const auto& o = p.outputs();
   if (o.has_series_interval())

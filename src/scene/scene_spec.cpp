@@ -29,6 +29,12 @@ Status check_range(const char* field, double x, double lo, double hi, bool open_
 
 }  // namespace
 
+double plate_mass_or_default(const LoadingSpec& loading) {
+  if (loading.plate_mass)
+    return *loading.plate_mass;
+  return loading.mode == LoadMode::kDisplacement ? 0.1 : 1.0;
+}
+
 Status validate(const SceneSpec& s) {
   const GrainsSpec& g = s.grains;
   if (g.explicit_grains.empty()) {
@@ -93,9 +99,13 @@ Status validate(const SceneSpec& s) {
   const LoadingSpec& l = s.loading;
   if (l.mode == LoadMode::kDisplacement) {
     CRUSH_CHECK(check_range("loading.displacement_rate", l.rate, 0.0, 10.0, true));
+    CRUSH_CHECK(check_range("loading.machine_stiffness", l.machine_stiffness, 1e3, 1e12, false));
   } else {
     CRUSH_CHECK(check_range("loading.force_rate", l.rate, 0.0, 1e9, true));
-    CRUSH_CHECK(check_range("loading.plate_mass", l.plate_mass, 0.0, 1e6, true));
+  }
+  if (l.plate_mass) {
+    CRUSH_CHECK(check_range("loading.plate_mass", *l.plate_mass, 0.0, 1e6,
+                            l.mode == LoadMode::kForce));
   }
   const StopSpec& stop = l.stop;
   if (!stop.height && !stop.load && !stop.strain && !stop.time) {
@@ -125,6 +135,11 @@ Status validate(const SceneSpec& s) {
   CRUSH_CHECK(check_range("solver.theta", s.solver.theta, 0.5, 1.0, false));
   CRUSH_CHECK(check_range("solver.tolerance", s.solver.tolerance, 1e-12, 0.1, false));
   CRUSH_CHECK(check_range("solver.max_sweeps", s.solver.max_sweeps, 1, 100000, false));
+  CRUSH_CHECK(check_range("solver.threads", s.solver.threads, 1, 64, false));
+  if (!(s.solver.relaxation > 0.0 && s.solver.relaxation < 2.0)) {
+    return Error::invalid_argument("solver.relaxation: must be in (0, 2), got " +
+                                   format(s.solver.relaxation));
+  }
   if (s.outputs.series_interval) {
     CRUSH_CHECK(check_range("outputs.series_interval", *s.outputs.series_interval, 0.0, 1e5, true));
   }

@@ -15,7 +15,7 @@ namespace {
 using Vec3 = Eigen::Vector3d;
 
 constexpr double kGravity = 9.81;  // m/s^2
-constexpr std::uint32_t kCheckpointVersion = 1;
+constexpr std::uint32_t kCheckpointVersion = 2;  // 2: sweep-cap step count
 
 double wall_seconds() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
@@ -97,6 +97,12 @@ Status Simulation::build() {
   settings.wall_friction = scene_.material.wall_friction;
   settings.solver.tolerance = scene_.solver.tolerance;
   settings.solver.max_sweeps = scene_.solver.max_sweeps;
+  settings.solver.relaxation = scene_.solver.relaxation;
+  settings.solver.threads = scene_.solver.threads;
+  settings.solver.acceleration =
+      scene_.solver.acceleration == SolverAccelerationSpec::kNone
+          ? dynamics::SolverAcceleration::kNone
+          : dynamics::SolverAcceleration::kNonsmoothConjugateGradient;
   dynamics::Container container;
   const double radius = scene_.container.cylinder_radius / units::kLength;
   if (radius > 0.0)
@@ -206,12 +212,13 @@ Status Simulation::start_loading() {
   }
   dynamics::TopPlate plate;
   plate.height = height;
+  plate.mass = plate_mass_or_default(scene_.loading) / units::kMass;
   if (scene_.loading.mode == LoadMode::kDisplacement) {
-    plate.mode = dynamics::TopPlateMode::kKinematic;
+    plate.mode = dynamics::TopPlateMode::kDriven;
     plate.velocity = -scene_.loading.rate / units::kVelocity;
+    plate.machine_stiffness = scene_.loading.machine_stiffness / units::kStiffness;
   } else {
     plate.mode = dynamics::TopPlateMode::kForce;
-    plate.mass = scene_.loading.plate_mass / units::kMass;
     plate.force_rate = scene_.loading.rate / units::kForceRate;
   }
   if (Status placed = world_->place_top_plate(plate); !placed)
@@ -230,6 +237,7 @@ Result<Phase> Simulation::advance() {
     return report.error();
   last_report_ = *report;
   cone_solves_ += report->solver.cone_solves;
+  sweep_cap_steps_ += !report->solver.converged;
   plate_force_ = phase_ == Phase::kLoading ? -report->wall_force[dynamics::kTopPlate].z() : 0.0;
   if (phase_ == Phase::kPreparation) {
     // Relaxed once the kinetic energy has fallen below the threshold after the grains got
@@ -434,6 +442,7 @@ std::vector<std::uint8_t> Simulation::checkpoint() const {
   out.put(peak_kinetic_energy_);
   out.put(peak_force_since_sample_);
   out.put(cone_solves_);
+  out.put(sweep_cap_steps_);
   out.put_vector(psd_height_done_);
   out.put_vector(psd_load_done_);
   out.put_vector(network_done_);
@@ -466,6 +475,7 @@ Status Simulation::restore(const std::vector<std::uint8_t>& bytes) {
   const double peak_kinetic_energy = in.get<double>();
   const double peak_force = in.get<double>();
   const auto cone_solves = in.get<std::int64_t>();
+  const auto sweep_cap_steps = in.get<std::int64_t>();
   auto height_done = in.get_vector<std::uint8_t>();
   auto load_done = in.get_vector<std::uint8_t>();
   auto network_done = in.get_vector<std::uint8_t>();
@@ -508,6 +518,7 @@ Status Simulation::restore(const std::vector<std::uint8_t>& bytes) {
   peak_kinetic_energy_ = peak_kinetic_energy;
   peak_force_since_sample_ = peak_force;
   cone_solves_ = cone_solves;
+  sweep_cap_steps_ = sweep_cap_steps;
   psd_height_done_ = std::move(height_done);
   psd_load_done_ = std::move(load_done);
   network_done_ = std::move(network_done);

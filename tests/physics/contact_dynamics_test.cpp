@@ -31,6 +31,15 @@ WorldSettings settings_with(double wall_friction, double grain_friction) {
   return settings;
 }
 
+double highest_point(const World& world) {
+  double top = -INFINITY;
+  for (const Body& body : world.bodies()) {
+    for (const Vec3& v : body.shape->polyhedron.vertices())
+      top = std::max(top, (body.pose() * v).z());
+  }
+  return top;
+}
+
 double lowest_gap(const World& world) {
   double lowest = INFINITY;
   for (const ContactRecord& c : world.contacts())
@@ -193,6 +202,70 @@ TEST(ContactDynamics, GrainUnderDisplacementControlTransmitsThePlateForceQuasiSt
     }
   }
   EXPECT_GT(loaded_steps, 300);
+}
+
+TEST(ContactDynamics, DrivenPlateFollowsItsCrossheadWhenNothingResists) {
+  World world(settings_with(0.0, 0.3), Container{});
+  TopPlate plate;
+  plate.mode = TopPlateMode::kDriven;
+  plate.height = 5.0;
+  plate.velocity = -0.2;
+  plate.mass = 25.0;
+  plate.machine_stiffness = 1e8 / (0.38281 / 0.025);  // 1e8 N/m in F_c / l_c
+  ASSERT_TRUE(world.place_top_plate(plate).ok());
+  for (int step = 0; step < 2000; ++step)
+    ASSERT_TRUE(world.step().ok());
+  // The crosshead carries the plate's weight, so the spring never stretches.
+  EXPECT_NEAR(world.top_plate_height(), 5.0 - 0.2 * world.time(), 1e-10);
+  EXPECT_NEAR(world.top_plate_velocity(), -0.2, 1e-10);
+}
+
+// A rigid grain squeezed between the bottom plate and a plate that must move has no finite
+// contact impulse; through the machine's spring it has one, and the force grows at k |v|.
+TEST(ContactDynamics, DrivenPlateOnAJammedGrainBuildsForceAtTheMachineStiffness) {
+  const double stiffness = 1e8 / (0.38281 / 0.025);  // 1e8 N/m in F_c / l_c
+  const double speed = 2.5e-4 / 0.025 * 0.050508;    // the paper's 2.5e-4 m/s in l_c / t_c
+  for (const TopPlateMode mode : {TopPlateMode::kKinematic, TopPlateMode::kDriven}) {
+    WorldSettings settings = settings_with(0.3, 0.3);  // friction: the grain cannot slip out
+    if (mode == TopPlateMode::kKinematic)
+      settings.solver.max_sweeps = 300;  // it can only end there: spare the time
+    World world(settings, Container{});
+    world.add_body(box_body(1.0, 1.0, 1.0, Vec3(0, 0, 0.5 + 1e-4)));
+    for (int step = 0; step < 300; ++step)
+      ASSERT_TRUE(world.step().ok());  // settle
+    TopPlate plate;
+    plate.mode = mode;
+    plate.velocity = -speed;
+    plate.height = highest_point(world) + 1e-6;
+    plate.mass = 25.0;
+    plate.machine_stiffness = stiffness;
+    ASSERT_TRUE(world.place_top_plate(plate).ok());
+    const double weight = world.bodies()[0].mass;
+    int capped = 0;
+    double first_loaded_time = -1.0, first_force = 0.0, force = 0.0, time = 0.0;
+    for (int step = 0; step < 400; ++step) {
+      Result<StepReport> report = world.step();
+      ASSERT_TRUE(report.ok()) << report.error().message;
+      capped += !report->solver.converged;
+      force = -report->wall_force[kTopPlate].z();
+      time = report->time;
+      if (first_loaded_time < 0.0 && force > 10.0 * weight) {
+        first_loaded_time = time;
+        first_force = force;
+      }
+      if (mode == TopPlateMode::kDriven && force > 10.0 * weight) {
+        ASSERT_NEAR((report->wall_force[kBottomPlate].z() - weight) / force, 1.0, 1e-3);
+      }
+    }
+    if (mode == TopPlateMode::kKinematic) {
+      EXPECT_GT(capped, 300) << "a rigid plate on a rigid column should jam";
+    } else {
+      EXPECT_EQ(capped, 0);
+      ASSERT_GT(first_loaded_time, 0.0);
+      const double rate = (force - first_force) / (time - first_loaded_time);
+      EXPECT_NEAR(rate / (stiffness * speed), 1.0, 0.02);
+    }
+  }
 }
 
 TEST(ContactDynamics, FrictionlessScenesNeverEnterTheConeSolver) {

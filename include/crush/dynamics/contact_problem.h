@@ -52,6 +52,9 @@ struct SolverContact {
 struct ContactProblem {
   std::vector<SolverBody> bodies;
   std::vector<SolverContact> contacts;
+  // The speed against which velocity errors are judged (velocity; > 0): the largest of the
+  // speed gravity adds in one step, the top plate's speed and the bodies' rms speed.
+  double velocity_scale = 1.0;
 };
 
 // Local relative velocity of contact c for the current body velocities.

@@ -11,30 +11,57 @@
 //    it falls back to De Saxce's projection iteration r <- P_K(r - rho (u + mu ||u_t|| n))
 //    (De Saxce & Feng 1991).
 // The impulse change is applied to both bodies at once, so later contacts in the sweep see it.
-// Convergence (after LMGC90's "Quad" criterion): every `check_interval` sweeps, the quadratic
-// mean of the impulse change over the last sweep relative to the quadratic mean impulse is
-// compared with the tolerance. The reported residual is the normalised natural-map residual
-// ||r - P_K(r - rho (u + b + mu ||u_t|| n))|| / ||r|| over all contacts after the last sweep.
+// Convergence, checked every `check_interval` sweeps. The default criterion is the velocity
+// residual: the natural-map residual of each contact, W_nn ||r - P_K(r - (u + b + mu ||u_t|| n)
+// / W_nn)||, is the velocity error the contact still has (how fast it still sinks or slips
+// against its law); its quadratic mean over the contacts, divided by the problem's velocity
+// scale (contact_problem.h: gravity times h, the plate speed, the bodies' speeds), must fall
+// below the tolerance. The older criterion (after LMGC90's "Quad"), the quadratic-mean impulse
+// change of one sweep relative to the quadratic-mean impulse, is kept for comparison: it is not
+// honest under load. A heavily loaded contact makes the mean impulse large, so a relative change
+// of 1e-4 still lets a light grain under it sink at 1e-4 of impulse over mass, a good fraction of
+// the plate speed; and where no finite impulse exists (a rigid plate on a locked column) the
+// impulses grow without bound, their relative change shrinks, and the jam passes as converged.
+// The velocity residual sees both. `stats.residual` is that relative velocity residual after
+// the last sweep, `stats.change` the last relative impulse change, whichever criterion stopped.
 #pragma once
 
 #include <cstdint>
 #include <string>
 
 #include "crush/dynamics/contact_problem.h"
+#include "crush/dynamics/thread_team.h"
 
 namespace crush::dynamics {
 
+enum class SolverAcceleration {
+  kNone,                        // plain (over-relaxed) Gauss-Seidel
+  kNonsmoothConjugateGradient,  // NNCG on top of the sweeps (Silcowitz et al. 2010)
+};
+
+enum class ConvergenceCriterion {
+  kVelocityResidual,  // rms velocity residual / velocity scale <= tolerance
+  kImpulseChange,     // rms impulse change of a sweep / rms impulse <= tolerance
+};
+
 struct SolverSettings {
-  double tolerance = 1e-4;  // relative quadratic-mean impulse change; (0, 1)
+  double tolerance = 1e-4;  // of the convergence criterion (relative, see above); (0, 1)
   int max_sweeps = 1000;    // iteration cap, >= 1
   int check_interval = 5;   // sweeps between convergence checks, >= 1
+  double relaxation = 1.0;  // over-relaxation omega of each local update, (0, 2)
+  SolverAcceleration acceleration = SolverAcceleration::kNone;
+  ConvergenceCriterion criterion = ConvergenceCriterion::kVelocityResidual;
+  // Members of the sweep, >= 1. With 1 the contacts are swept in their own order; with more
+  // they are swept colour by colour (see nsgs.cpp, SweepPlan), and the result is the same for
+  // any number of threads above 1, but not the same as with 1.
+  int threads = 1;
 };
 
 struct SolverStats {
   int sweeps = 0;
   bool converged = false;
   double change = 0.0;    // last checked relative impulse change
-  double residual = 0.0;  // final normalised natural-map residual
+  double residual = 0.0;  // final rms velocity residual over the velocity scale
   std::int64_t contact_updates = 0;
   std::int64_t cone_solves = 0;  // frictional local solves (zero on the frictionless path)
   std::int64_t newton_fallbacks = 0;
@@ -42,8 +69,11 @@ struct SolverStats {
 };
 
 // Solves in place (impulses and body velocities). `frictionless` selects the normal-only local
-// solver for every contact (all friction coefficients zero).
-SolverStats solve_nsgs(ContactProblem& problem, const SolverSettings& settings, bool frictionless);
+// solver for every contact (all friction coefficients zero). With settings.threads > 1 the
+// sweep is coloured and runs on `team` (its size need not equal settings.threads; without a
+// team the coloured sweep runs on the caller alone, with the same result).
+SolverStats solve_nsgs(ContactProblem& problem, const SolverSettings& settings, bool frictionless,
+                       ThreadTeam* team = nullptr);
 
 // The local solution for one contact (exposed for tests): W the Delassus block, q the local
 // velocity without this contact's impulse plus b_n on the normal, mu the friction coefficient,

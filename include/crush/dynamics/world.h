@@ -17,6 +17,22 @@
 // so R1 I w1 = R0 I w0 with R1 = R0 cay(h w). With theta = 0.5 (default) positions follow the
 // same midpoint velocities; theta > 0.5 adds numerical dissipation.
 //
+// The driven plate. A kinematic plate that presses a rigid, locked column of grains onto the
+// bottom plate poses a contact problem with no finite solution: no impulse can stop a plate
+// that must move. A real press is not rigid. Its frame, load cell and platens deflect, a few
+// micrometres per kilonewton, and the force on the sample grows as the crosshead advances
+// (ASTM E4 / ISO 7500 machines; Dieterich 1979 and Gu et al. 1984 model the machine as a
+// spring in series with the sample). So under displacement control the plate is a body of mass
+// m moving along z, pushed by a spring of stiffness k from a crosshead at z_c(t) = z_0 + v t:
+//   m dv/dt = k (z_c(t) - z) + contact forces,
+// the crosshead carrying the plate's weight. The spring is integrated with the same theta rule
+// as the positions, z_theta = z + theta h ((1 - theta) v + theta v+), which makes it implicit:
+//   (m + theta^2 h^2 k) v+ = m v + h k (z_c(t + theta h) - z - theta (1 - theta) h v) + r_z.
+// The plate enters the contact problem with that effective mass, so every problem has a finite
+// solution and the force builds as k times the lag behind the crosshead. For theta = 1/2 the
+// free plate-spring oscillator conserves its energy exactly. As k grows, the plate tends to the
+// kinematic one, and the jam returns.
+//
 // Only what the settings call for is run: no cylinder tests without a side wall, no cone
 // projection when every friction coefficient is zero, no gravity term when gravity is zero.
 #pragma once
@@ -24,6 +40,7 @@
 #include <array>
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <optional>
 #include <unordered_map>
 #include <vector>
@@ -40,15 +57,21 @@
 namespace crush::dynamics {
 
 enum class TopPlateMode {
-  kKinematic,  // moves at a prescribed velocity (displacement control)
+  kKinematic,  // moves at a prescribed velocity, whatever it meets (an ideal, rigid machine)
+  kDriven,     // displacement control through the loading machine: a body of its own mass
+               // moving along z, tied by a spring of stiffness machine_stiffness to a
+               // crosshead that descends at `velocity` (see "The driven plate" above)
   kForce,      // a body of its own mass moving along z, pushed down by F(t) (force control)
 };
 
 struct TopPlate {
   TopPlateMode mode = TopPlateMode::kKinematic;
   double height = 1.0;    // initial z of the plate (length), above the bottom plate
-  double velocity = 0.0;  // kinematic: prescribed dz/dt (length/time; < 0 descends)
-  double mass = 1.0;      // force: plate mass (> 0)
+  double velocity = 0.0;  // kinematic, driven: prescribed (crosshead) dz/dt (length/time; < 0
+                          // descends)
+  double mass = 1.0;      // force: plate mass (> 0); driven: (>= 0, 0: a massless platen)
+  double machine_stiffness = 0.0;  // driven: spring between crosshead and plate (force/length,
+                                   // > 0)
   // force: F(t) = force_at_start + force_rate (t - t_placed), pushing down; t_placed is when
   // the plate was placed (construction or place_top_plate).
   double force_at_start = 0.0;  // force
@@ -172,6 +195,7 @@ class World {
   std::uint64_t id_of(int solver_body) const;
   double alert_distance(double radius) const;
   double top_plate_force(double t) const;
+  double crosshead_height(double t) const;  // driven plate: z_c(t)
 
   WorldSettings settings_;
   Container container_;
@@ -196,6 +220,7 @@ class World {
   ContactProblem problem_;
   std::vector<ContactRecord> records_;
   collision::BroadPhase broad_phase_;
+  std::unique_ptr<ThreadTeam> team_;  // settings_.solver.threads > 1 only
   std::unordered_map<ContactKey, Vec3, ContactKeyHash> warm_start_;        // world impulses
   std::unordered_map<ContactKey, Vec3, ContactKeyHash> previous_normals_;  // by id pair
 };

@@ -69,15 +69,22 @@ struct StopSpec {
 struct LoadingSpec {
   LoadMode mode = LoadMode::kDisplacement;
   double rate = 2.5e-4;     // m/s (displacement) or N/s (force)
-  double plate_mass = 1.0;  // kg
+  // kg; none: the mode's default (plate_mass_or_default). Displacement [0, 1e6], force (0, 1e6].
+  std::optional<double> plate_mass;
+  double machine_stiffness = 1e8;  // N/m, [1e3, 1e12]; displacement control
   StopSpec stop;
 };
 
+enum class SolverAccelerationSpec { kNone, kNonsmoothConjugateGradient };
+
 struct SolverSpec {
-  double time_step = 5e-5;  // s
-  double theta = 0.5;
-  double tolerance = 1e-4;
-  int max_sweeps = 1000;
+  double time_step = 5e-5;  // s, (0, 1e-2]
+  double theta = 0.5;       // [0.5, 1]
+  double tolerance = 1e-4;  // relative velocity residual, [1e-12, 0.1]
+  int max_sweeps = 1000;    // [1, 100000]
+  double relaxation = 1.0;  // (0, 2)
+  int threads = 1;          // [1, 64]
+  SolverAccelerationSpec acceleration = SolverAccelerationSpec::kNonsmoothConjugateGradient;
 };
 
 struct OutputsSpec {
@@ -101,6 +108,10 @@ struct SceneSpec {
   SolverSpec solver;
   OutputsSpec outputs;
 };
+
+// The top plate's mass, kg: as given, or 0.1 under displacement control (a light platen; see
+// docs/contact_dynamics.md, "The loading machine") and 1 under force control.
+double plate_mass_or_default(const LoadingSpec& loading);
 
 // Every range of the schema; the first violation, as "field.path: must be ..., got ...".
 Status validate(const SceneSpec& scene);

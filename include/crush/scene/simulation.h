@@ -111,6 +111,8 @@ class Simulation {
   std::int64_t fracture_passes() const { return fracture_passes_; }
   // Frictional local solves so far (zero when every friction coefficient is zero).
   std::int64_t cone_solves() const { return cone_solves_; }
+  // Steps whose contact solve ended at solver.max_sweeps without converging.
+  std::int64_t sweep_cap_steps() const { return sweep_cap_steps_; }
   std::uint64_t state_hash() const;
 
   std::vector<std::uint8_t> checkpoint() const;
@@ -138,6 +140,7 @@ class Simulation {
   double peak_kinetic_energy_ = 0.0;      // J, during preparation
   double peak_force_since_sample_ = 0.0;  // N
   std::int64_t cone_solves_ = 0;
+  std::int64_t sweep_cap_steps_ = 0;
   std::vector<std::uint8_t> psd_height_done_, psd_load_done_, network_done_;
   std::vector<Progress> series_;
   std::vector<PsdSnapshot> psd_snapshots_;

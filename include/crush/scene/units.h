@@ -17,5 +17,6 @@ inline constexpr double kStress = kDensity * kAcceleration * kLength;    // Pa
 inline constexpr double kEnergy = kForce * kLength;                      // J
 inline const double kVelocity = kLength / kTime;                         // m/s
 inline const double kForceRate = kForce / kTime;                         // N/s
+inline constexpr double kStiffness = kForce / kLength;                   // N/m
 
 }  // namespace crush::scene::units

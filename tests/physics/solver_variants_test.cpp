@@ -1,0 +1,137 @@
+// The contact-dynamics invariants again, for every solver path: plain Gauss-Seidel, NNCG, and
+// the coloured parallel sweep at 2 threads. Units: the paper's non-dimensional ones (g = 1).
+#include <algorithm>
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "crush/dynamics/world.h"
+#include "support/grain_lattice.h"
+
+namespace crush::dynamics {
+namespace {
+
+struct SolverPath {
+  std::string name;
+  SolverAcceleration acceleration;
+  int threads;
+};
+
+class SolverPaths : public ::testing::TestWithParam<SolverPath> {
+ protected:
+  WorldSettings settings(double mu) const {
+    WorldSettings s;
+    s.time_step = testing::kPaperTimeStep;
+    s.grain_friction = mu;
+    s.wall_friction = mu;
+    s.solver.acceleration = GetParam().acceleration;
+    s.solver.threads = GetParam().threads;
+    return s;
+  }
+};
+
+Body box_body(double lx, double ly, double lz, const Vec3& center) {
+  auto box = geometry::ConvexPolyhedron::box(lx, ly, lz).value();
+  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+  pose.translation() = center;
+  return make_grain(box.transformed(pose), 1.0).value();
+}
+
+TEST_P(SolverPaths, ColumnOfBoxesCarriesTheWeightAboveEachInterface) {
+  World world(settings(0.3), Container{});
+  for (int k = 0; k < 5; ++k)
+    world.add_body(box_body(1.0, 1.0, 1.0, Vec3(0, 0, 0.5 + k * (1.0 + 1e-4) + 1e-4)));
+  const double weight = world.bodies()[0].mass;
+  for (int step = 0; step < 3000; ++step)
+    ASSERT_TRUE(world.step().ok());
+  std::vector<double> carried(5, 0.0);
+  for (const ContactRecord& c : world.contacts()) {
+    if (c.normal.z() > 0.5)
+      carried[c.body_b] += c.impulse.z() / world.settings().time_step;
+  }
+  for (int k = 0; k < 5; ++k)
+    EXPECT_NEAR(carried[k] / (weight * (5 - k)), 1.0, 1e-4) << "interface below box " << k;
+}
+
+TEST_P(SolverPaths, FrictionHoldsBelowMuMgAndSlidesAboveIt) {
+  const double mu = 0.3;
+  for (const double load : {0.2, 0.5}) {
+    World world(settings(mu), Container{});
+    world.add_body(box_body(1.0, 1.0, 0.5, Vec3(0, 0, 0.25)));
+    for (int step = 0; step < 100; ++step)
+      ASSERT_TRUE(world.step().ok());
+    world.bodies()[0].applied_force = Vec3(load * world.bodies()[0].mass, 0, 0);
+    const double x0 = world.bodies()[0].position.x();
+    const double v0 = world.bodies()[0].velocity.x();
+    const int steps = 2000;
+    for (int step = 0; step < steps; ++step)
+      ASSERT_TRUE(world.step().ok());
+    if (load < mu) {
+      EXPECT_LT(std::abs(world.bodies()[0].position.x() - x0), 1e-9);
+    } else {
+      const double acceleration =
+          (world.bodies()[0].velocity.x() - v0) / (steps * world.settings().time_step);
+      EXPECT_NEAR(acceleration / (load - mu), 1.0, 0.01);
+    }
+  }
+}
+
+// A pour of 60 grains, three layers in the paper's cylinder: the energy (kinetic + potential)
+// never grows, the grains land and lose their energy, and every step converges.
+TEST_P(SolverPaths, PouredGrainsNeverGainEnergyAndEveryStepConverges) {
+  World world(settings(0.4), Container{0.0, std::nullopt, collision::CylinderWall{0, 0, 7.0}});
+  testing::add_lattice_of_grains(world, 60, 7.0, 3);
+  auto energy = [&] {
+    double e = 0.0;
+    for (const Body& b : world.bodies())
+      e += b.kinetic_energy() + b.mass * b.position.z();  // g = 1
+    return e;
+  };
+  double previous = energy();
+  const double start = previous;
+  double peak_kinetic = 0.0, kinetic = 0.0;
+  int capped = 0;
+  for (int step = 0; step < 3000; ++step) {
+    Result<StepReport> report = world.step();
+    ASSERT_TRUE(report.ok()) << report.error().message;
+    capped += !report->solver.converged;
+    const double now = energy();
+    ASSERT_LT(now, previous + 1e-6 * start) << "step " << step;
+    previous = now;
+    kinetic = report->kinetic_energy;
+    peak_kinetic = std::max(peak_kinetic, kinetic);
+  }
+  EXPECT_LT(kinetic, 0.5 * peak_kinetic);  // landed and losing its energy
+  EXPECT_EQ(capped, 0);
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    AllPaths, SolverPaths,
+    ::testing::Values(SolverPath{"GaussSeidel", SolverAcceleration::kNone, 1},
+                      SolverPath{"Nncg", SolverAcceleration::kNonsmoothConjugateGradient, 1},
+                      SolverPath{"NncgTwoThreads",
+                                 SolverAcceleration::kNonsmoothConjugateGradient, 2}),
+    [](const ::testing::TestParamInfo<SolverPath>& path) { return path.param.name; });
+
+// The coloured sweep gives the same state for any thread count from 2 up.
+TEST(ColouredSweep, TwoAndThreeThreadsGiveTheSameStateHash) {
+  std::vector<std::uint64_t> hashes;
+  for (const int threads : {2, 3}) {
+    WorldSettings s;
+    s.time_step = testing::kPaperTimeStep;
+    s.grain_friction = 0.4;
+    s.solver.threads = threads;
+    s.solver.acceleration = SolverAcceleration::kNonsmoothConjugateGradient;
+    World world(s, Container{0.0, std::nullopt, collision::CylinderWall{0, 0, 4.0}});
+    testing::add_lattice_of_grains(world, 40, 4.0, 5);
+    for (int step = 0; step < 1500; ++step)
+      ASSERT_TRUE(world.step().ok());
+    hashes.push_back(world.state_hash());
+  }
+  EXPECT_EQ(hashes[0], hashes[1]);
+}
+
+}  // namespace
+}  // namespace crush::dynamics
