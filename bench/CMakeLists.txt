@@ -23,3 +23,11 @@ crush_target_warnings(scene_study)
 add_executable(accuracy_study accuracy_study.cpp)
 target_link_libraries(accuracy_study PRIVATE crush_test_support)
 crush_target_warnings(accuracy_study)
+
+add_executable(solver_study solver_study.cpp)
+target_link_libraries(solver_study PRIVATE crush_test_support)
+crush_target_warnings(solver_study)
+
+add_executable(scene_bench scene_bench.cpp)
+target_link_libraries(scene_bench PRIVATE crush::scene_io)
+crush_target_warnings(scene_bench)

@@ -1,0 +1,137 @@
+// A scene run as a benchmark: wall time, steps, fragments, steps that ended at the sweep cap,
+// and the step rate against the fragment count, as one JSON object per realization.
+//   ./build/bench/bench/scene_bench SCENE [realizations=1] [phase=all|preparation]
+// With phase "preparation" each realization stops when loading would begin (deposition
+// benchmarks) and reports the settled bed's packing fraction and coordination number.
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "crush/scene/scene_file.h"
+#include "crush/scene/simulation.h"
+#include "crush/scene/units.h"
+
+using namespace crush;
+
+namespace {
+
+double seconds_since(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+// Grain volume over the volume of the cylinder up to the highest grain point (engine units).
+double packing_fraction(const dynamics::World& world) {
+  const auto& wall = world.container().side_wall;
+  if (!wall)
+    return 0.0;
+  double volume = 0.0;
+  for (const dynamics::Body& body : world.bodies())
+    volume += body.shape->volume;
+  const double height = world.highest_grain_point() - world.container().bottom_height;
+  return volume / (M_PI * wall->radius * wall->radius * height);
+}
+
+// Mean number of grain-grain contact pairs per grain (pairs with a positive normal impulse).
+double coordination_number(const dynamics::World& world) {
+  std::map<std::pair<int, int>, bool> pairs;
+  for (const dynamics::ContactRecord& c : world.contacts()) {
+    if (c.body_a >= 0 && c.impulse.dot(c.normal) > 0.0)
+      pairs[{c.body_a, c.body_b}] = true;
+  }
+  return world.bodies().empty() ? 0.0
+                                : 2.0 * static_cast<double>(pairs.size()) /
+                                      static_cast<double>(world.bodies().size());
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 2) {
+    std::fprintf(stderr, "usage: scene_bench SCENE [realizations] [all|preparation]\n");
+    return 2;
+  }
+  const int realizations = argc > 2 ? std::atoi(argv[2]) : 1;
+  const bool preparation_only = argc > 3 && std::string(argv[3]) == "preparation";
+  if (realizations < 1 || realizations > 10000) {
+    std::fprintf(stderr, "realizations: must be in [1, 10000]\n");
+    return 2;
+  }
+  Result<scene::SceneSpec> spec = scene::load_scene_file(argv[1]);
+  if (!spec) {
+    std::fprintf(stderr, "%s\n", spec.error().message.c_str());
+    return 2;
+  }
+  std::printf("[\n");
+  for (int r = 0; r < realizations; ++r) {
+    scene::SceneSpec scene = *spec;
+    scene.seed = spec->seed + static_cast<std::uint64_t>(r);
+    const auto start = std::chrono::steady_clock::now();
+    auto created = scene::Simulation::create(scene);
+    if (!created) {
+      std::fprintf(stderr, "%s\n", created.error().message.c_str());
+      return 2;
+    }
+    scene::Simulation& simulation = **created;
+    // Step rate by fragment count: buckets 1, 2-3, 4-7, ... (powers of two).
+    std::map<int, std::pair<double, std::int64_t>> by_fragments;  // bucket -> (seconds, steps)
+    std::int64_t sweeps = 0, steps = 0;
+    double last_report = 0.0;
+    while (simulation.phase() != scene::Phase::kDone) {
+      if (preparation_only && simulation.phase() == scene::Phase::kLoading)
+        break;
+      const auto step_start = std::chrono::steady_clock::now();
+      Result<scene::Phase> phase = simulation.advance();
+      if (!phase) {
+        std::fprintf(stderr, "realization %d: %s\n", r, phase.error().message.c_str());
+        return 1;
+      }
+      const double step_seconds = seconds_since(step_start);
+      const int fragments = static_cast<int>(simulation.world().bodies().size());
+      const int bucket = 1 << static_cast<int>(std::floor(std::log2(std::max(fragments, 1))));
+      by_fragments[bucket].first += step_seconds;
+      ++by_fragments[bucket].second;
+      sweeps += simulation.last_report().solver.sweeps;
+      ++steps;
+      const double elapsed = seconds_since(start);
+      if (elapsed - last_report > 10.0) {
+        last_report = elapsed;
+        const scene::Progress p = simulation.current();
+        std::fprintf(stderr, "  %.0f s: t %.3f s, h %.4f m, F %.0f N, %d pieces, %d contacts, "
+                             "%d sweeps, capped %lld\n",
+                     elapsed, p.time, p.plate_height, p.plate_force, p.fragments, p.contacts,
+                     p.sweeps, static_cast<long long>(simulation.sweep_cap_steps()));
+      }
+    }
+    const double wall = seconds_since(start);
+    const scene::Progress p = simulation.current();
+    std::printf("%s  {\"scene\": \"%s\", \"seed\": %llu, \"wall_s\": %.2f, \"steps\": %lld, "
+                "\"simulated_s\": %.4f, \"fragments\": %d, \"fragment_records\": %d, "
+                "\"sweep_cap_steps\": %lld, \"sweeps_per_step\": %.1f, \"plate_height_m\": %.5f, "
+                "\"stop\": \"%s\"",
+                r ? ",\n" : "", argv[1], static_cast<unsigned long long>(scene.seed), wall,
+                static_cast<long long>(steps), p.time, p.fragments, p.fragments_ever,
+                static_cast<long long>(simulation.sweep_cap_steps()),
+                steps ? static_cast<double>(sweeps) / static_cast<double>(steps) : 0.0, p.plate_height,
+                preparation_only ? simulation.preparation_end().c_str()
+                                 : simulation.stop_reason().c_str());
+    if (preparation_only) {
+      std::printf(", \"packing_fraction\": %.4f, \"coordination\": %.3f",
+                  packing_fraction(simulation.world()), coordination_number(simulation.world()));
+    }
+    std::printf(", \"steps_per_s_by_pieces\": {");
+    bool first = true;
+    for (const auto& [bucket, totals] : by_fragments) {
+      std::printf("%s\"%d\": %.1f", first ? "" : ", ", bucket,
+                  static_cast<double>(totals.second) / totals.first);
+      first = false;
+    }
+    std::printf("}}");
+    std::fflush(stdout);
+  }
+  std::printf("\n]\n");
+  return 0;
+}
