@@ -3,6 +3,7 @@
 #include <cstdlib>
 #include <fstream>
 #include <sstream>
+#include <string_view>
 
 #include <grpcpp/create_channel.h>
 #include <grpcpp/security/credentials.h>
@@ -23,6 +24,16 @@ std::optional<std::string> non_empty(const std::optional<std::string>& value) {
   return value;
 }
 
+// Surrounding whitespace goes ($(cat token.txt) on a CRLF file leaves "\r").
+std::string trimmed(std::string_view raw) {
+  const auto space = [](char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\n'; };
+  while (!raw.empty() && space(raw.front()))
+    raw.remove_prefix(1);
+  while (!raw.empty() && space(raw.back()))
+    raw.remove_suffix(1);
+  return std::string(raw);
+}
+
 }  // namespace
 
 Environment Environment::from_process() {
@@ -37,9 +48,9 @@ ConnectionSettings resolve_connection(const GlobalFlags& flags, const Environmen
     settings.server = *server;
   }
   if (flags.token) {
-    settings.token = *flags.token;
+    settings.token = trimmed(*flags.token);
   } else if (auto token = non_empty(environment.token)) {
-    settings.token = *token;
+    settings.token = trimmed(*token);
   }
   settings.tls_ca_path = flags.tls_ca_path;
   settings.timeout = std::chrono::milliseconds(static_cast<long>(flags.timeout_seconds * 1000.0));
@@ -48,6 +59,15 @@ ConnectionSettings resolve_connection(const GlobalFlags& flags, const Environmen
 
 grpc::Status make_channel(const ConnectionSettings& settings,
                           std::shared_ptr<grpc::Channel>* channel) {
+  // A header value with a control byte makes gRPC abort the process: refuse it here, and
+  // never echo the token.
+  for (char c : settings.token) {
+    if (c < 0x21 || c > 0x7e) {
+      return {grpc::StatusCode::INVALID_ARGUMENT,
+              "token (--token or CRUSH_TOKEN): must be printable ASCII without spaces; the "
+              "token is not shown"};
+    }
+  }
   std::shared_ptr<grpc::ChannelCredentials> credentials;
   if (settings.tls_ca_path.empty()) {
     credentials = grpc::InsecureChannelCredentials();

@@ -45,11 +45,17 @@ int main(int argc, char** argv) {
   serve_command->add_option("--tls-key", serve.tls_key, "PEM private key");
   serve_command->add_option("--token-file", serve.token_file,
                             "file holding the bearer token clients must send");
+  serve_command->add_flag("--insecure", serve.insecure,
+                          "serve a non-loopback --listen without TLS and a token (logged)");
   serve_command->add_option("--port-file", serve.port_file, "write the bound port to this file");
   serve_command
       ->add_option("--checkpoint-interval", serve.checkpoint_interval,
                    "seconds between checkpoints of a running job")
       ->check(CLI::Range(0.05, 3600.0));
+  serve_command
+      ->add_option("--job-wall-limit", serve.job_wall_limit,
+                   "seconds of wall clock a job may run before it is FAILED (default one day)")
+      ->check(CLI::Range(1.0, 1e8));
 
   CLI11_PARSE(app, argc, argv);
   if (serve_command->parsed())

@@ -5,6 +5,9 @@
 #include <fstream>
 #include <iomanip>
 #include <ostream>
+#include <atomic>
+#include <csignal>
+#include <new>
 #include <unistd.h>
 
 #include "crush/scene/scene_file.h"
@@ -12,6 +15,37 @@
 #include "run_outputs.h"
 
 namespace crush::server {
+namespace {
+
+// Set by SIGINT/SIGTERM during a run; the run loop stops between steps (or grains while
+// building) and everything so far is written, marked interrupted. Lock-free, so a handler may
+// store to it.
+std::atomic<bool> interrupted{false};
+static_assert(std::atomic<bool>::is_always_lock_free);
+
+extern "C" void on_interrupt(int) { interrupted.store(true); }
+
+// Installs the handlers for the lifetime of a run and restores the previous ones after.
+class InterruptScope {
+ public:
+  InterruptScope() {
+    interrupted.store(false);
+    previous_int_ = std::signal(SIGINT, on_interrupt);
+    previous_term_ = std::signal(SIGTERM, on_interrupt);
+  }
+  ~InterruptScope() {
+    std::signal(SIGINT, previous_int_);
+    std::signal(SIGTERM, previous_term_);
+  }
+  InterruptScope(const InterruptScope&) = delete;
+  InterruptScope& operator=(const InterruptScope&) = delete;
+
+ private:
+  void (*previous_int_)(int) = SIG_DFL;
+  void (*previous_term_)(int) = SIG_DFL;
+};
+
+}  // namespace
 
 int run_scene(const RunOptions& options, std::ostream& out, std::ostream& err) {
   Result<scene::SceneSpec> spec = scene::load_scene_file(options.scene_path);
@@ -21,10 +55,14 @@ int run_scene(const RunOptions& options, std::ostream& out, std::ostream& err) {
   }
   if (options.seed)
     spec->seed = *options.seed;
-  Result<std::unique_ptr<scene::Simulation>> simulation = scene::Simulation::create(*spec);
+  InterruptScope interrupt_scope;
+  Result<std::unique_ptr<scene::Simulation>> simulation =
+      scene::Simulation::create(*spec, [] { return interrupted.load(); });
   if (!simulation) {
-    err << "crushd run: " << simulation.error().message << '\n';
-    return 2;
+    err << "crushd run: " << (interrupted ? "interrupted while building the scene"
+                                          : simulation.error().message)
+        << '\n';
+    return interrupted ? 130 : 2;
   }
   std::error_code ec;
   std::filesystem::create_directories(options.out_dir, ec);
@@ -45,14 +83,22 @@ int run_scene(const RunOptions& options, std::ostream& out, std::ostream& err) {
         << " cm2  fragments " << p.fragments << "  " << std::setprecision(0) << p.steps_per_second
         << " steps/s   " << std::flush;
   };
-  Result<scene::RunSummary> summary = sim.run(progress);
+  Result<scene::RunSummary> summary = Error::internal("");
+  try {
+    summary = sim.run(progress, &interrupted);
+  } catch (const std::bad_alloc&) {
+    summary = Error{ErrorCode::kResourceExhausted, "out of memory while stepping"};
+  }
   if (draw_bar)
     err << '\n';
   if (!summary) {
     err << "crushd run: " << summary.error().message << '\n';
     return 1;
   }
-  Status written = write_run_outputs(sim, *spec, options.out_dir, options.plots, out);
+  if (summary->cancelled)
+    summary->stop_reason = "interrupted";
+  Status written = write_run_outputs(sim, *spec, options.out_dir, options.plots, out,
+                                     summary->stop_reason);
   if (!written) {
     err << "crushd run: " << written.error().message << '\n';
     return 1;
@@ -62,7 +108,7 @@ int run_scene(const RunOptions& options, std::ostream& out, std::ostream& err) {
       << 100.0 * last.plate_displacement << " cm, F " << last.plate_force / 1000.0 << " kN, "
       << last.fragments << " fragments (" << last.fragments_ever << " ever), A "
       << 1e4 * last.fracture_area << " cm2\noutputs in " << options.out_dir << '\n';
-  return 0;
+  return summary->cancelled ? 130 : 0;
 }
 
 }  // namespace crush::server

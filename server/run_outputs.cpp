@@ -100,14 +100,15 @@ Status write_networks(const scene::Simulation& sim, const std::string& path) {
 }
 
 Status write_summary(const scene::Simulation& sim, const scene::SceneSpec& spec,
-                     const std::string& path) {
+                     const std::string& path, const std::string& stop_reason) {
   std::ofstream f(path);
   if (!f)
     return Error::invalid_argument("cannot write " + path);
   const scene::Progress p = sim.current();
   f.precision(10);
   f << "{\n  \"scene\": \"" << spec.name << "\",\n  \"seed\": " << spec.seed
-    << ",\n  \"stop_reason\": \"" << sim.stop_reason() << "\",\n  \"steps\": " << p.step
+    << ",\n  \"stop_reason\": \"" << stop_reason << "\",\n  \"interrupted\": "
+    << (stop_reason == "interrupted" ? "true" : "false") << ",\n  \"steps\": " << p.step
     << ",\n  \"time_s\": " << p.time << ",\n  \"u_z_m\": " << p.plate_displacement
     << ",\n  \"force_N\": " << p.plate_force << ",\n  \"fracture_area_m2\": " << p.fracture_area
     << ",\n  \"fragments\": " << p.fragments << ",\n  \"fragments_ever\": " << p.fragments_ever
@@ -310,7 +311,8 @@ void plot(const std::string& dir, bool sim_has_networks, std::ostream& log) {
 }  // namespace
 
 Status write_run_outputs(const scene::Simulation& sim, const scene::SceneSpec& spec,
-                         const std::string& dir, bool plots, std::ostream& log) {
+                         const std::string& dir, bool plots, std::ostream& log,
+                         const std::string& stop_reason) {
   if (Status s = write_series(sim, path_in(dir, "series.csv")); !s)
     return s;
   if (Status s = write_psd(sim, path_in(dir, "psd.csv")); !s)
@@ -331,7 +333,7 @@ Status write_run_outputs(const scene::Simulation& sim, const scene::SceneSpec& s
       !s) {
     return s;
   }
-  if (Status s = write_summary(sim, spec, path_in(dir, "summary.json")); !s)
+  if (Status s = write_summary(sim, spec, path_in(dir, "summary.json"), stop_reason); !s)
     return s;
   if (plots) {
     if (have_gnuplot()) {

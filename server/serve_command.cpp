@@ -15,10 +15,15 @@ namespace {
 
 std::optional<std::string> read_token(const std::string& path, std::ostream& err) {
   std::ifstream file(path);
-  std::string token;
-  if (!file || !std::getline(file, token) || token.empty()) {
+  std::string line;
+  if (!file || !std::getline(file, line)) {
     err << "crushd serve: --token-file: cannot read a token from " << path << '\n';
     return std::nullopt;
+  }
+  std::optional<std::string> token = rpc::normalized_token(line);  // "tok\r" from a CRLF file
+  if (!token) {
+    err << "crushd serve: --token-file: " << path
+        << ": the first line must hold the token, printable ASCII without spaces (not shown)\n";
   }
   return token;
 }
@@ -37,6 +42,14 @@ int serve(const ServeOptions& options, std::ostream& out, std::ostream& err) {
   server_options.listen_address = options.listen;
   server_options.tls_certificate_file = options.tls_certificate;
   server_options.tls_key_file = options.tls_key;
+  server_options.insecure = options.insecure;
+  if (options.insecure && !rpc::is_loopback_address(options.listen) &&
+      !(options.tls_certificate && options.token_file)) {
+    err << "crushd serve: WARNING: --insecure: serving " << options.listen
+        << (options.tls_certificate ? " with TLS" : " without TLS")
+        << (options.token_file ? " with a token" : " without a token")
+        << "; anyone who reaches the port can use it" << std::endl;
+  }
   if (options.token_file) {
     server_options.bearer_token = read_token(*options.token_file, err);
     if (!server_options.bearer_token)
@@ -49,6 +62,7 @@ int serve(const ServeOptions& options, std::ostream& out, std::ostream& err) {
   }
   jobs::ServiceOptions service_options;
   service_options.checkpoint_interval = options.checkpoint_interval;
+  service_options.job_wall_limit = options.job_wall_limit;
   service_options.workers =
       options.workers > 0 ? options.workers : std::max(1u, std::thread::hardware_concurrency());
   Result<std::unique_ptr<jobs::JobService>> service =

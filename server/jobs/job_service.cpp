@@ -4,6 +4,7 @@
 #include <charconv>
 #include <chrono>
 #include <cmath>
+#include <new>
 #include <random>
 #include <sstream>
 
@@ -204,10 +205,25 @@ Status JobService::recover() {
 Result<crush::v1::Study> JobService::create_study(const crush::v1::CreateStudyRequest& request) {
   if (draining_)
     return Error{ErrorCode::kFailedPrecondition, "server is shutting down"};
+  const ServiceLimits& limits = options_.limits;
+  // Cheap checks first: the job count needs only the request's sizes, the scene a validation
+  // (explicit grains are hulled), and every sweep value a full copy of the scene.
+  {
+    const std::size_t seed_count =
+        request.seeds_size() > 0
+            ? static_cast<std::size_t>(request.seeds_size())
+            : static_cast<std::size_t>(std::max(1, request.realizations()));
+    const std::size_t count =
+        seed_count * std::max<std::size_t>(1, static_cast<std::size_t>(request.sweep().values_size()));
+    if (count > static_cast<std::size_t>(limits.max_jobs_per_study)) {
+      return Error::invalid_argument("jobs per study: at most " +
+                                     std::to_string(limits.max_jobs_per_study) + ", asked for " +
+                                     std::to_string(count));
+    }
+  }
   Result<scene::SceneSpec> spec = scene::from_proto(request.scene());
   if (!spec)
-    return Error::invalid_argument("scene." + spec.error().message);
-  const ServiceLimits& limits = options_.limits;
+    return Error{spec.error().code, "scene." + spec.error().message};
   if (spec->grains.count > limits.max_grains) {
     return Error{ErrorCode::kResourceExhausted, "scene.grains.count: this server runs at most " +
                                                     std::to_string(limits.max_grains) + " grains"};
@@ -236,8 +252,8 @@ Result<crush::v1::Study> JobService::create_study(const crush::v1::CreateStudyRe
       return swept.error();
     Result<scene::SceneSpec> swept_spec = scene::from_proto(*swept);
     if (!swept_spec) {
-      return Error::invalid_argument("sweep value " + std::to_string(value) + ": scene." +
-                                     swept_spec.error().message);
+      return Error{swept_spec.error().code, "sweep value " + std::to_string(value) + ": scene." +
+                                                swept_spec.error().message};
     }
   }
   const std::size_t job_count = seeds.size() * std::max<std::size_t>(1, sweep_values.size());
@@ -667,11 +683,33 @@ void JobService::run_job(const QueuedJob& queued) {
     scene_message = *swept;
   }
   Result<scene::SceneSpec> spec = scene::from_proto(scene_message);
+  if (!spec) {
+    finish(job, JobState::kFailed, spec.error().message);
+    forget();
+    return;
+  }
+  // RUNNING before the grains are built: building takes seconds for a large scene, and a
+  // cancel or a drain must reach it there (checked between grains).
+  if (job.state != JobState::kRunning) {
+    job.state = JobState::kRunning;
+    job.update_time_ms = now_ms();
+    (void)store_.update_job(job);
+    Event event;
+    event.set_state(crush::v1::RUNNING);
+    (void)emit(queued.study_id, queued.job_id, event);
+  }
+  const auto stop_requested = [&running] {
+    return running->cancel.load(std::memory_order_relaxed) ||
+           running->stop_for_drain.load(std::memory_order_relaxed);
+  };
   Result<std::unique_ptr<scene::Simulation>> simulation =
-      spec ? scene::Simulation::create(*spec)
-           : Result<std::unique_ptr<scene::Simulation>>(spec.error());
+      scene::Simulation::create(*spec, stop_requested);
   if (!simulation) {
-    finish(job, JobState::kFailed, simulation.error().message);
+    if (running->cancel) {
+      finish(job, JobState::kCancelled, "");
+    } else if (!running->stop_for_drain) {  // a drained build stays RUNNING and runs again
+      finish(job, JobState::kFailed, simulation.error().message);
+    }
     forget();
     return;
   }
@@ -709,16 +747,8 @@ void JobService::run_job(const QueuedJob& queued) {
   }
   std::size_t series_seen = 0;
 
-  if (job.state != JobState::kRunning) {
-    job.state = JobState::kRunning;
-    job.update_time_ms = now_ms();
-    (void)store_.update_job(job);
-    Event event;
-    event.set_state(crush::v1::RUNNING);
-    (void)emit(queued.study_id, queued.job_id, event);
-  }
-
-  double last_checkpoint = wall_seconds();
+  const double started = wall_seconds();
+  double last_checkpoint = started;
   int fractures_reported = -1;
   while (sim.phase() != scene::Phase::kDone) {
     if (running->cancel) {
@@ -732,8 +762,23 @@ void JobService::run_job(const QueuedJob& queued) {
       forget();
       return;  // stays RUNNING in the store; resumed on the next start
     }
-    Result<scene::Phase> phase = sim.advance();
+    if (wall_seconds() - started > options_.job_wall_limit) {
+      job.step = sim.current().step;
+      job.stop_reason = "wall_time_limit";
+      finish(job, JobState::kFailed,
+             "wall-clock limit: the job ran longer than the server's --job-wall-limit of " +
+                 std::to_string(options_.job_wall_limit) + " s");
+      forget();
+      return;
+    }
+    Result<scene::Phase> phase = Error::internal("");
+    try {
+      phase = sim.advance();
+    } catch (const std::bad_alloc&) {  // the job fails; the server and its other jobs go on
+      phase = Error{ErrorCode::kResourceExhausted, "out of memory while stepping"};
+    }
     if (!phase) {
+      job.step = sim.current().step;
       finish(job, JobState::kFailed, phase.error().message);
       forget();
       return;

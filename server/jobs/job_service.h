@@ -41,6 +41,9 @@ struct ServiceLimits {
 struct ServiceOptions {
   int workers = 2;                   // simulations running at once, >= 1
   double checkpoint_interval = 2.0;  // wall-clock seconds between checkpoints of a running job
+  // Wall-clock seconds one job may run on a worker since it was (re)started; past it the job is
+  // FAILED with stop_reason "wall_time_limit". Default one day; > 0.
+  double job_wall_limit = 86400.0;
   ServiceLimits limits;
 };
 

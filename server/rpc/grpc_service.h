@@ -8,6 +8,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <string_view>
 
 #include <grpcpp/grpcpp.h>
 
@@ -24,9 +25,20 @@ struct ServerOptions {
   std::optional<std::string> tls_certificate_file;  // PEM; with tls_key_file enables TLS
   std::optional<std::string> tls_key_file;
   std::optional<std::string> bearer_token;  // required as "authorization: Bearer <token>"
+  // A listener on a non-loopback address needs TLS and a token; `insecure` (crushd serve
+  // --insecure) accepts the risk explicitly.
+  bool insecure = false;
   int keepalive_time_ms = 20000;            // pings on long watch streams
   int keepalive_timeout_ms = 10000;
 };
+
+// True for 127.0.0.0/8, ::1 and localhost (with or without a port).
+bool is_loopback_address(const std::string& host_port);
+
+// A bearer token as a header value allows: printable ASCII without spaces (RFC 6750's
+// b64token and more), at least one character. Trims surrounding whitespace (a token file or
+// $(cat file) on a CRLF file ends in "\r\n"); nullopt when what remains is not a valid token.
+std::optional<std::string> normalized_token(std::string_view raw);
 
 class Server {
  public:

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <new>
 
 #include "crush/common/random.h"
 #include "crush/geometry/grain_generator.h"
@@ -79,16 +80,25 @@ const char* to_string(Phase phase) {
 
 Simulation::Simulation(SceneSpec scene) : scene_(std::move(scene)) {}
 
-Result<std::unique_ptr<Simulation>> Simulation::create(const SceneSpec& scene) {
+Result<std::unique_ptr<Simulation>> Simulation::create(const SceneSpec& scene,
+                                                      const StopRequested& stop_requested) {
   if (Status valid = validate(scene); !valid)
     return valid.error();
-  std::unique_ptr<Simulation> simulation(new Simulation(scene));
-  if (Status built = simulation->build(); !built)
-    return built.error();
-  return simulation;
+  try {
+    std::unique_ptr<Simulation> simulation(new Simulation(scene));
+    if (Status built = simulation->build(stop_requested); !built)
+      return built.error();
+    return simulation;
+  } catch (const std::bad_alloc&) {
+    // The budgets should make this unreachable; if memory runs out anyway the job fails, the
+    // process does not.
+    return Error{ErrorCode::kResourceExhausted, "grains: out of memory while building the scene"};
+  }
 }
 
-Status Simulation::build() {
+Status Simulation::build(const StopRequested& stop_requested) {
+  const auto stopped = [&] { return stop_requested && stop_requested(); };
+  const Error cancelled{ErrorCode::kFailedPrecondition, "cancelled while building the scene"};
   dynamics::WorldSettings settings;
   settings.gravity = Vec3(0.0, 0.0, -kGravity / units::kAcceleration);
   settings.time_step = scene_.solver.time_step / units::kTime;
@@ -109,6 +119,8 @@ Status Simulation::build() {
   const GrainsSpec& g = scene_.grains;
   if (!g.explicit_grains.empty()) {
     for (std::size_t i = 0; i < g.explicit_grains.size(); ++i) {
+      if (stopped())
+        return cancelled;
       std::vector<Vec3> points;
       const auto& xyz = g.explicit_grains[i];
       for (std::size_t k = 0; k + 2 < xyz.size(); k += 3) {
@@ -128,22 +140,31 @@ Status Simulation::build() {
   } else {
     const double a_max = g.radius * (1.0 + g.size_spread) / units::kLength;
     const double spacing = 2.3 * a_max;
+    // Lattice sites in the order x, y, layer, up to the first g.count of them; validate() has
+    // bounded the cells per layer (budget::kMaxPlacementCells).
+    const auto wanted = static_cast<std::size_t>(g.count);
     std::vector<Vec3> sites;
+    sites.reserve(wanted);
     const double extent = radius > 0.0 ? radius : 0.5 * spacing * std::ceil(std::sqrt(g.count));
-    for (int layer = 0; static_cast<int>(sites.size()) < g.count; ++layer) {
-      for (double x = -extent; x <= extent; x += spacing) {
-        for (double y = -extent; y <= extent; y += spacing) {
+    for (int layer = 0; sites.size() < wanted; ++layer) {
+      const std::size_t before = sites.size();
+      for (double x = -extent; x <= extent && sites.size() < wanted; x += spacing) {
+        if (stopped())
+          return cancelled;
+        for (double y = -extent; y <= extent && sites.size() < wanted; y += spacing) {
           const bool inside = radius > 0.0 ? std::hypot(x, y) + 1.2 * a_max < radius
                                            : std::max(std::abs(x), std::abs(y)) <= extent;
           if (inside)
             sites.emplace_back(x, y, 1.2 * a_max + layer * spacing);
         }
       }
-      if (layer == 0 && sites.empty()) {
+      if (sites.size() == before) {
         return Error::invalid_argument("container.cylinder_radius: too small for one grain");
       }
     }
     for (int i = 0; i < g.count; ++i) {
+      if (stopped())
+        return cancelled;
       const double a = g.radius * (1.0 + g.size_spread * rng.uniform(-1.0, 1.0)) / units::kLength;
       Result<geometry::ConvexPolyhedron> shape =
           geometry::random_ellipsoid_grain({a, g.ratio_b * a, g.ratio_c * a, g.vertex_count}, rng);
@@ -167,19 +188,7 @@ Status Simulation::build() {
   }
 
   if (scene_.fracture) {
-    const FractureSpec& f = *scene_.fracture;
-    fracture::FractureSettings fs;
-    fs.compressive_strength = f.compressive_strength / units::kStress;
-    fs.tensile_strength = f.tensile_strength / units::kStress;
-    fs.shear_strength = f.shear_strength / units::kStress;
-    fs.failure_probability = f.failure_probability;
-    fs.draw_failure_probability = f.draw_failure_probability;
-    fs.reference_diameter = f.reference_diameter / units::kLength;
-    fs.weibull_modulus = f.weibull_modulus;
-    fs.beta = f.beta;
-    fs.generation_limit = f.generation_limit;
-    fs.min_diameter = f.min_diameter / units::kLength;
-    fs.seed = scene_.seed ^ 0x5deece66dULL;
+    const fracture::FractureSettings fs = fracture_settings(scene_);
     fracture_ = std::make_unique<fracture::Fracture>(fs, *world_);
   }
   series_every_ = scene_.outputs.series_interval
@@ -257,8 +266,54 @@ Result<Phase> Simulation::advance() {
       phase_ = Phase::kDone;
     }
   }
+  if (phase_ != Phase::kDone) {
+    if (auto reason = policy_limit_reached()) {
+      stop_reason_ = *reason;
+      phase_ = Phase::kDone;
+    }
+  }
+  if (Status within = check_budgets(*report); !within)
+    return within.error();
   record_outputs(*report);
   return phase_;
+}
+
+std::optional<std::string> Simulation::policy_limit_reached() const {
+  const StopSpec& stop = scene_.loading.stop;
+  if (world_->step_count() >= stop.max_steps)
+    return "max_steps";
+  if (world_->time() * units::kTime >= stop.max_simulated_time)
+    return "max_simulated_time";
+  return std::nullopt;
+}
+
+Status Simulation::check_budgets(const dynamics::StepReport& report) const {
+  const auto over = [](const char* what, std::int64_t value, std::int64_t limit,
+                       const char* remedy) {
+    return Error{ErrorCode::kResourceExhausted,
+                 std::string(what) + ": " + std::to_string(value) + " exceeds the budget of " +
+                     std::to_string(limit) + " (" + remedy + ")"};
+  };
+  const auto bodies = static_cast<std::int64_t>(world_->bodies().size());
+  if (bodies > budget::kMaxBodies) {
+    return over("grains in the simulation", bodies, budget::kMaxBodies,
+                "fracture.min_diameter and fracture.generation_limit bound the fragments");
+  }
+  const auto records = fracture_ ? static_cast<std::int64_t>(fracture_->records().size()) : 0;
+  if (records > budget::kMaxFragmentRecords) {
+    return over("fragment records", records, budget::kMaxFragmentRecords,
+                "fracture.min_diameter and fracture.generation_limit bound the fragments");
+  }
+  if (report.contact_count > budget::kMaxContacts) {
+    return over("contacts in one step", report.contact_count, budget::kMaxContacts,
+                "fewer grains or fragments");
+  }
+  const auto samples = static_cast<std::int64_t>(series_.size());
+  if (samples > budget::kMaxSeriesSamples) {
+    return over("series samples", samples, budget::kMaxSeriesSamples,
+                "raise outputs.series_interval or lower loading.stop.max_steps");
+  }
+  return Status::Ok();
 }
 
 std::optional<std::string> Simulation::stop_condition_met() const {
@@ -274,6 +329,12 @@ std::optional<std::string> Simulation::stop_condition_met() const {
   }
   if (stop.time && (world_->time() - loading_start_time_) * units::kTime >= *stop.time)
     return "time";
+  // The physical ends: nothing left to load, or the plate met the bottom plate (a kinematic
+  // plate passes through grains; a force-driven one falls once every fragment has left).
+  if (world_->bodies().empty())
+    return "no_grains";
+  if (height <= 0.0)
+    return "plate_at_bottom";
   return std::nullopt;
 }
 
@@ -282,7 +343,7 @@ Progress Simulation::current() const {
   p.step = world_->step_count();
   p.phase = phase_;
   p.time = world_->time() * units::kTime;
-  if (phase_ != Phase::kPreparation) {
+  if (phase_ != Phase::kPreparation && !preparation_end_.empty()) {  // the plate is placed
     p.plate_height = world_->top_plate_height() * units::kLength;
     p.plate_displacement = (initial_plate_height_ - world_->top_plate_height()) * units::kLength;
     p.plate_force = plate_force_ * units::kForce;
@@ -311,8 +372,8 @@ void Simulation::record_outputs(const dynamics::StepReport& report) {
     last_progress_step_ = world_->step_count();
     series_.push_back(p);
   }
-  if (phase_ == Phase::kPreparation)
-    return;
+  if (phase_ == Phase::kPreparation || preparation_end_.empty())
+    return;  // no top plate yet
   const double height = world_->top_plate_height() * units::kLength;
   const double load = plate_force_ * units::kForce;
   for (std::size_t k = 0; k < psd_height_done_.size(); ++k) {

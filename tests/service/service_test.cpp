@@ -79,6 +79,7 @@ class ServiceFixture : public ::testing::Test {
     options.workers = 2;
     options.limits.max_realizations = 20;
     options.limits.max_queued_jobs = 40;
+    options.job_wall_limit = job_wall_limit_;
     auto service = jobs::JobService::start(*store_, options);
     ASSERT_TRUE(service.ok()) << service.error().message;
     service_ = std::move(service).value();
@@ -149,6 +150,7 @@ class ServiceFixture : public ::testing::Test {
     return study;
   }
 
+  double job_wall_limit_ = 86400.0;  // s
   std::string database_ = temp_path("crushd-test");
   std::unique_ptr<storage::Store> store_;
   std::unique_ptr<jobs::JobService> service_;
@@ -237,6 +239,99 @@ TEST_F(ServiceFixture, CancelMidRunEndsWithinASecondAndNothingFollows) {
   grpc::ClientContext again;
   EXPECT_EQ(stub_->CancelStudy(&again, cancel, &response).error_code(),
             grpc::StatusCode::FAILED_PRECONDITION);
+}
+
+// Issue 11, observed 1: in range, yet its placement grid took the server down with bad_alloc.
+TEST_F(ServiceFixture, AnOverBudgetSceneIsRefusedAtCreateStudyWithResourceExhausted) {
+  crush::v1::CreateStudyRequest request;
+  *request.mutable_scene() = scene_from(kFastScene);
+  request.mutable_scene()->mutable_grains()->set_radius(1e-6);
+  crush::v1::Study study;
+  grpc::ClientContext context;
+  const grpc::Status status = stub_->CreateStudy(&context, request, &study);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
+  EXPECT_NE(status.error_message().find("scene.grains.radius"), std::string::npos)
+      << status.error_message();
+  // The server is still there.
+  EXPECT_EQ(submit(kFastScene, 1).job_count(), 1);
+}
+
+// Issue 11, observed 7: accepted here, refused by `crushd run` at once.
+TEST_F(ServiceFixture, ADegenerateExplicitGrainIsRefusedAtCreateStudy) {
+  crush::v1::CreateStudyRequest request;
+  *request.mutable_scene() = scene_from(kFastScene);
+  auto* grain = request.mutable_scene()->mutable_grains()->add_explicit_grains();
+  for (double x : {0.0, 0.0, 0.01, 0.01, 0.0, 0.01, 0.0, 0.01, 0.01, 0.01, 0.01, 0.01})
+    grain->add_xyz(x);  // four coplanar points
+  request.mutable_scene()->clear_fracture();
+  request.mutable_scene()->mutable_outputs()->clear_psd_heights();
+  crush::v1::Study study;
+  grpc::ClientContext context;
+  const grpc::Status status = stub_->CreateStudy(&context, request, &study);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(status.error_message().find("scene.grains.explicit_grains[0]"), std::string::npos)
+      << status.error_message();
+}
+
+// Issue 11, observed 7: a 400 000-value sweep cost 110 s before the job limit refused it.
+TEST_F(ServiceFixture, TheJobLimitIsCheckedBeforeTheSweepIsExpanded) {
+  crush::v1::CreateStudyRequest request;
+  *request.mutable_scene() = scene_from(kFastScene);
+  request.mutable_sweep()->set_field("material.grainFriction");
+  for (int v = 0; v < 40000; ++v)
+    request.mutable_sweep()->add_values(0.3);
+  crush::v1::Study study;
+  grpc::ClientContext context;
+  const auto start = std::chrono::steady_clock::now();
+  const grpc::Status status = stub_->CreateStudy(&context, request, &study);
+  EXPECT_LT(std::chrono::steady_clock::now() - start, 500ms);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(status.error_message().find("jobs per study: at most 10000"), std::string::npos)
+      << status.error_message();
+}
+
+// Issue 11, observed 2: cancellation was checked only between steps, never while building.
+TEST_F(ServiceFixture, CancelWhileTheGrainsAreBuiltEndsWithinASecond) {
+  constexpr const char* kHugeBuild = R"({
+    "grains": {"count": 100000, "radius": 0.025},
+    "container": {"cylinderRadius": 0},
+    "loading": {"displacementRate": 0.03, "stop": {"strain": 0.35}}
+  })";
+  const crush::v1::Study study = submit(kHugeBuild, 1);
+  for (int i = 0; i < 200 && get(study.name()).state() != crush::v1::RUNNING; ++i)
+    std::this_thread::sleep_for(10ms);
+  ASSERT_EQ(get(study.name()).state(), crush::v1::RUNNING);  // RUNNING while it builds
+  std::this_thread::sleep_for(200ms);
+  crush::v1::CancelStudyRequest cancel;
+  cancel.set_name(study.name());
+  crush::v1::Study response;
+  grpc::ClientContext context;
+  ASSERT_TRUE(stub_->CancelStudy(&context, cancel, &response).ok());
+  const auto start = std::chrono::steady_clock::now();
+  while (get(study.name()).state() != crush::v1::CANCELLED &&
+         std::chrono::steady_clock::now() - start < 10s) {
+    std::this_thread::sleep_for(10ms);
+  }
+  EXPECT_LT(std::chrono::steady_clock::now() - start, 1s);
+  EXPECT_EQ(get(study.name()).state(), crush::v1::CANCELLED);
+}
+
+// Issue 11, deliver 1: the server has a wall-clock limit per job.
+TEST_F(ServiceFixture, AJobPastTheWallClockLimitFailsWithItsOwnStopReason) {
+  stop_server();
+  job_wall_limit_ = 0.3;
+  start_server();
+  const crush::v1::Study study = submit(kSlowScene, 1);
+  auto [events, status] = watch(study.name());
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  crush::v1::GetJobRequest request;
+  request.set_name(study.name() + "/jobs/0");
+  crush::v1::Job job;
+  grpc::ClientContext context;
+  ASSERT_TRUE(stub_->GetJob(&context, request, &job).ok());
+  EXPECT_EQ(job.state(), crush::v1::FAILED);
+  EXPECT_EQ(job.stop_reason(), "wall_time_limit");
+  EXPECT_NE(job.error().find("--job-wall-limit"), std::string::npos) << job.error();
 }
 
 TEST_F(ServiceFixture, FiftyWatchersOfEightStudiesAllFinishAndAStalledOneBlocksNobody) {

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "crush/common/result.h"
+#include "crush/fracture/fracture.h"
 
 namespace crush::scene {
 
@@ -64,6 +65,10 @@ struct StopSpec {
   std::optional<double> load;    // N
   std::optional<double> strain;  // u_z / h0
   std::optional<double> time;    // s of loading
+  // Policy limits that end every run, whatever the physics does. A scene may raise them within
+  // their ranges but never remove them (docs/reliability.md).
+  std::int64_t max_steps = 10'000'000;  // steps, preparation included; [1, 1e9]
+  double max_simulated_time = 1000.0;   // s since the start, preparation included; (0, 1e5]
 };
 
 struct LoadingSpec {
@@ -102,7 +107,37 @@ struct SceneSpec {
   OutputsSpec outputs;
 };
 
+// Resource budgets: what a scene may ask for before anything is allocated (validate() refuses
+// a scene over one with RESOURCE_EXHAUSTED naming the field), and what a run may grow to (the
+// run loop ends a run over one with RESOURCE_EXHAUSTED). docs/reliability.md lists them with
+// the tests that show them.
+namespace budget {
+// grains.count x grains.vertex_count: points drawn and hulled while the scene is built.
+inline constexpr std::int64_t kMaxGrainVertices = 2'000'000;
+// Cells per layer of the lattice the grains are placed on, (2 R / (2.3 a_max) + 1)^2 with R the
+// cylinder radius (or the square the grains need without a side wall) and a_max the largest
+// half-axis: bounds the placement's time and memory.
+inline constexpr std::int64_t kMaxPlacementCells = 1'000'000;
+// Explicit grains: total points given.
+inline constexpr std::int64_t kMaxExplicitPoints = 2'000'000;
+// While running: grains in the simulation at once, fragment records ever, contacts in a step.
+inline constexpr std::int64_t kMaxBodies = 200'000;
+inline constexpr std::int64_t kMaxFragmentRecords = 1'000'000;
+inline constexpr std::int64_t kMaxContacts = 4'000'000;
+// Series samples kept in memory (and stored) per run.
+inline constexpr std::int64_t kMaxSeriesSamples = 1'000'000;
+}  // namespace budget
+
+// The placement lattice's cells per layer for generated grains (see budget::kMaxPlacementCells);
+// +inf when the spacing underflows. 0 for explicit grains.
+double placement_cells_per_layer(const SceneSpec& scene);
+
+// The fracture stage's settings in engine units (units.h) for a scene with a fracture block:
+// the one place the scene's strengths and sizes are converted.
+fracture::FractureSettings fracture_settings(const SceneSpec& scene);
+
 // Every range of the schema; the first violation, as "field.path: must be ..., got ...".
+// Ranges are INVALID_ARGUMENT, budgets RESOURCE_EXHAUSTED; cheap checks run before costly ones.
 Status validate(const SceneSpec& scene);
 
 }  // namespace crush::scene

@@ -75,17 +75,31 @@ struct NetworkSnapshot {
   std::vector<double> positions;  // m, x y z per grain
 };
 
+// Why a run ended (RunSummary::stop_reason, Simulation::stop_reason, the Job's stop_reason):
+//   "height" "load" "strain" "time"  the scene's loading.stop condition of that name
+//   "max_steps" "max_simulated_time"  the policy limits of loading.stop (always on)
+//   "plate_at_bottom"                 the top plate reached the bottom plate
+//   "no_grains"                       nothing left between the plates (every fragment left)
+//   "cancelled"                       run() saw its cancel flag (not a Simulation state)
 struct RunSummary {
   Progress final_state;
-  std::string stop_reason;  // which stop condition ended the run, or "cancelled"
+  std::string stop_reason;
   bool cancelled = false;
 };
 
 class Simulation {
  public:
-  static Result<std::unique_ptr<Simulation>> create(const SceneSpec& scene);
+  // Asked between grains while the scene is built (and by run() between steps): true ends the
+  // building with FAILED_PRECONDITION "cancelled while building". Must be cheap and thread-safe.
+  using StopRequested = std::function<bool()>;
 
-  // One step. Returns the phase after it; an error if the solver broke down.
+  // Validates, budgets (scene_spec.h) and builds. Never throws for a valid scene: allocation
+  // failure comes back as RESOURCE_EXHAUSTED.
+  static Result<std::unique_ptr<Simulation>> create(const SceneSpec& scene,
+                                                    const StopRequested& stop_requested = {});
+
+  // One step. Returns the phase after it; an error if the solver broke down or the run outgrew
+  // a budget (RESOURCE_EXHAUSTED naming it).
   Result<Phase> advance();
 
   using ProgressCallback = std::function<void(const Progress&)>;
@@ -118,10 +132,12 @@ class Simulation {
 
  private:
   explicit Simulation(SceneSpec scene);
-  Status build();
+  Status build(const StopRequested& stop_requested);
+  Status check_budgets(const dynamics::StepReport& report) const;
   Status start_loading();
   void record_outputs(const dynamics::StepReport& report);
   std::optional<std::string> stop_condition_met() const;
+  std::optional<std::string> policy_limit_reached() const;
   PsdSnapshot psd_now(const std::string& trigger, double target) const;
   NetworkSnapshot network_now(double target_load) const;
 

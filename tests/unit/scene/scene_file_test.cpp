@@ -41,7 +41,7 @@ TEST(SceneFile, AValidSceneGetsTheDocumentedDefaults) {
 }
 
 TEST(SceneFile, MalformedJsonIsRejected) {
-  expect_rejected(R"({"grains": {"count": 1,)", "scene JSON");
+  expect_rejected(R"({"grains": {"count": 1,)", "grains: trailing comma");
 }
 
 TEST(SceneFile, UnknownFieldIsRejectedByName) {
@@ -50,7 +50,7 @@ TEST(SceneFile, UnknownFieldIsRejectedByName) {
 }
 
 TEST(SceneFile, WrongTypeIsRejected) {
-  expect_rejected(replaced(kValid, R"("count": 1)", R"("count": "many")"), "scene JSON");
+  expect_rejected(replaced(kValid, R"("count": 1)", R"("count": "many")"), "grains.count: ");
 }
 
 TEST(SceneFile, NegativeRadiusNamesTheFieldAndRange) {
@@ -65,9 +65,9 @@ TEST(SceneFile, VertexCountBelowFourNamesTheFieldAndRange) {
 
 TEST(SceneFile, ZeroRatesAreRejected) {
   expect_rejected(replaced(kValid, R"("displacementRate": 0.01)", R"("displacementRate": 0)"),
-                  "loading.displacement_rate: must be in (0, 10], got 0");
+                  "loading.displacement_rate: must be in [1e-09, 10], got 0");
   expect_rejected(replaced(kValid, R"("displacementRate": 0.01)", R"("forceRate": 0)"),
-                  "loading.force_rate: must be in (0, 1e+09], got 0");
+                  "loading.force_rate: must be in [1e-06, 1e+09], got 0");
   expect_rejected(replaced(kValid, R"("displacementRate": 0.01, )", ""),
                   "loading: one of displacement_rate");
 }
