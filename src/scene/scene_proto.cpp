@@ -210,21 +210,25 @@ class StrictJson {
 // Protobuf's messages read "(grains.count): invalid value ..." or "(loading) stop: ...":
 // rewritten to lead with the field path, like every other scene error.
 std::string field_first(std::string message) {
-  if (message.empty() || message.front() != '(')
-    return message;
-  const std::size_t close = message.find(')');
-  if (close == std::string::npos)
-    return message;
-  std::string path = message.substr(1, close - 1);
-  std::string rest = message.substr(close + 1);
-  while (!rest.empty() && rest.front() == ' ')
+  std::string path;
+  std::string rest = message;
+  if (!rest.empty() && rest.front() == '(') {
+    const std::size_t close = rest.find(')');
+    if (close != std::string::npos) {
+      path = rest.substr(1, close - 1);
+      rest.erase(0, close + 1);
+    }
+  }
+  while (!rest.empty() && (rest.front() == ' ' || rest.front() == ':'))
     rest.erase(0, 1);
-  if (rest.rfind(": ", 0) == 0)
-    rest.erase(0, 2);
+  const auto is_name = [](const std::string& word) {
+    return !word.empty() && std::all_of(word.begin(), word.end(), [](char c) {
+      return std::isalnum(static_cast<unsigned char>(c)) || c == '_';
+    });
+  };
+  // "(loading) stop: Proto field is not repeating": the field is named after the parent.
   const std::size_t colon = rest.find(": ");
-  if (colon != std::string::npos && colon > 0 &&
-      std::all_of(rest.begin(), rest.begin() + static_cast<long>(colon),
-                  [](char c) { return std::isalnum(static_cast<unsigned char>(c)) || c == '_'; })) {
+  if (colon != std::string::npos && is_name(rest.substr(0, colon))) {
     path += (path.empty() ? "" : ".") + rest.substr(0, colon);
     rest.erase(0, colon + 2);
   }
@@ -233,13 +237,10 @@ std::string field_first(std::string message) {
   const std::size_t named = rest.rfind(for_type);
   if (named != std::string::npos) {
     const std::string field = rest.substr(named + for_type.size());
-    if (!field.empty() && std::all_of(field.begin(), field.end(), [](char c) {
-          return std::islower(static_cast<unsigned char>(c)) || c == '_';
-        })) {
+    if (is_name(field) && std::islower(static_cast<unsigned char>(field.front())))
       path += (path.empty() ? "" : ".") + field;
-    }
   }
-  return path.empty() ? rest : path + ": " + rest;
+  return path.empty() ? "scene JSON: " + rest : path + ": " + rest;
 }
 
 }  // namespace

@@ -74,7 +74,7 @@ Status validate(const SceneSpec& s) {
   const GrainsSpec& g = s.grains;
   if (g.explicit_grains.empty()) {
     CRUSH_CHECK(check_range("grains.count", g.count, 1, 100000, false));
-    CRUSH_CHECK(check_range("grains.radius", g.radius, 0.0, 1.0, true));
+    CRUSH_CHECK(check_range("grains.radius", g.radius, 1e-6, 1.0, false));
     CRUSH_CHECK(check_range("grains.ratio_b", g.ratio_b, 0.0, 1.0, true));
     CRUSH_CHECK(check_range("grains.ratio_c", g.ratio_c, 0.0, g.ratio_b, true));
     CRUSH_CHECK(check_range("grains.vertex_count", g.vertex_count, 4, 1000, false));
@@ -129,6 +129,7 @@ Status validate(const SceneSpec& s) {
                        " m, grains.radius must be at least " + format(smallest) + " m, got " +
                        format(g.radius));
     }
+  }
   CRUSH_CHECK(check_range("material.density", s.material.density, 0.0, 1e5, true));
   CRUSH_CHECK(check_range("material.grain_friction", s.material.grain_friction, 0.0, 2.0, false));
   CRUSH_CHECK(check_range("material.wall_friction", s.material.wall_friction, 0.0, 2.0, false));
@@ -166,7 +167,6 @@ Status validate(const SceneSpec& s) {
         "container.cylinder_radius: must be 0 (no wall) or larger than "
         "the grains, at least " +
         format(1.2 * g.radius * (1.0 + g.size_spread)) + " m");
-  }
   }
   if (s.container.plate_height) {
     CRUSH_CHECK(check_range("container.plate_height", *s.container.plate_height, 0.0, 100.0, true));

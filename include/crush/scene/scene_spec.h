@@ -20,7 +20,7 @@ namespace crush::scene {
 
 struct GrainsSpec {
   int count = 1;                                     // [1, 100000]
-  double radius = 0.025;                             // m, (0, 1]
+  double radius = 0.025;                             // m, [1e-6, 1]
   double ratio_b = 0.9;                              // (0, 1]
   double ratio_c = 0.85;                             // (0, ratio_b]
   int vertex_count = 20;                             // [4, 1000]

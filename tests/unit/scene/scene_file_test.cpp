@@ -41,7 +41,21 @@ TEST(SceneFile, AValidSceneGetsTheDocumentedDefaults) {
 }
 
 TEST(SceneFile, MalformedJsonIsRejected) {
-  expect_rejected(R"({"grains": {"count": 1,)", "grains: trailing comma");
+  expect_rejected(R"({"grains": {"count": 1,)", "grains: expected a key in double quotes");
+}
+
+TEST(SceneFile, StrictJsonRefusesTrailingCommasSingleQuotesAndDuplicateKeys) {
+  // Issue 11, observed 8: protobuf's JSON parser took all three.
+  expect_rejected(replaced(kValid, R"("vertexCount": 20)", R"("vertexCount": 20,)"),
+                  "grains: trailing comma before '}'");
+  expect_rejected(replaced(kValid, R"("vertexCount": 20)", R"('vertexCount': 20)"),
+                  "grains: single quotes are not JSON");
+  expect_rejected(replaced(kValid, R"("vertexCount": 20)", R"("vertexCount": 20, "vertexCount": 30)"),
+                  "grains.vertexCount: duplicate key");
+  expect_rejected(replaced(kValid, R"("strain": 0.5)", R"("strain": 0.5} ,)"),
+                  "loading: trailing comma");
+  std::string deep(200, '[');
+  expect_rejected(R"({"name": )" + deep, "nested more than 64 deep");
 }
 
 TEST(SceneFile, UnknownFieldIsRejectedByName) {
@@ -55,7 +69,7 @@ TEST(SceneFile, WrongTypeIsRejected) {
 
 TEST(SceneFile, NegativeRadiusNamesTheFieldAndRange) {
   expect_rejected(replaced(kValid, R"("radius": 0.025)", R"("radius": -0.01)"),
-                  "grains.radius: must be in (0, 1], got -0.01");
+                  "grains.radius: must be in [1e-06, 1], got -0.01");
 }
 
 TEST(SceneFile, VertexCountBelowFourNamesTheFieldAndRange) {

@@ -6,6 +6,7 @@
 #include <cctype>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <cstdint>
 #include <fstream>
 #include <random>
@@ -142,7 +143,7 @@ bool names_a_field(const std::string& message, const std::string& key) {
   const std::string head = message.substr(0, colon);
   // A field path: lower-case words, dots, [index] and the " x " of a product of fields.
   return std::all_of(head.begin(), head.end(), [](char c) {
-    return std::islower(static_cast<unsigned char>(c)) || std::isdigit(static_cast<unsigned char>(c)) ||
+    return std::isalnum(static_cast<unsigned char>(c)) ||
            c == '_' || c == '.' || c == '[' || c == ']' || c == ' ';
   }) && head.find("scene json") == std::string::npos;
 }
@@ -172,6 +173,8 @@ TEST(SceneFuzz, EveryMutantIsRefusedNamingAFieldOrRunsWithinItsBudgets) {
       key = mutate(root, random);
     std::string json;
     ASSERT_TRUE(google::protobuf::util::MessageToJsonString(root.struct_value(), &json).ok());
+    if (std::getenv("CRUSH_FUZZ_TRACE"))
+      std::fprintf(stderr, "mutant %d: %s\n", i, json.c_str());
     Result<SceneSpec> spec = parse_scene_json(json);
     if (!spec) {
       ++refused;

@@ -43,11 +43,15 @@ TEST(SceneBudgets, AMicronGrainInTheQuickCylinderIsRefusedNamingTheRadius) {
 
 TEST(SceneBudgets, ADenormalRadiusIsRefusedInsteadOfLoopingForever) {
   // Issue 11, observed 2: x += 5e-324 never advanced the lattice.
-  SceneSpec scene = quick_single_grain();
-  scene.grains.radius = 5e-324;
-  EXPECT_EQ(rejection(scene).code, ErrorCode::kResourceExhausted);
-  scene.container.cylinder_radius = 0.0;  // without a side wall the lattice is sized by count
-  EXPECT_EQ(rejection(scene).code, ErrorCode::kResourceExhausted);
+  for (const double cylinder : {0.125, 0.0}) {
+    SceneSpec scene = quick_single_grain();
+    scene.grains.radius = 5e-324;
+    scene.container.cylinder_radius = cylinder;
+    const Error error = rejection(scene);
+    EXPECT_NE(error.message.find("grains.radius: must be in [1e-06, 1]"), std::string::npos)
+        << error.message;
+    EXPECT_FALSE(Simulation::create(scene).ok());
+  }
 }
 
 TEST(SceneBudgets, TheSmallestRadiusTheMessageNamesIsAccepted) {
@@ -77,6 +81,16 @@ TEST(SceneBudgets, GrainCountTimesVertexCountIsBudgeted) {
   EXPECT_NE(error.message.find("grains.count x grains.vertex_count"), std::string::npos);
   scene.grains.vertex_count = 20;  // 2e6 vertices: the budget exactly
   EXPECT_TRUE(validate(scene)) << rejection(scene).message;
+}
+
+TEST(SceneValidation, AStrengthThatUnderflowsInEngineUnitsIsRefusedNotAsserted) {
+  // Found by the fuzzer: 5e-324 Pa is in (0, 1e10] but 0 in engine units, and the fracture
+  // stage asserted on it (issue 11, observed 2: tensileStrength = 5e-324).
+  SceneSpec scene = quick_single_grain();
+  scene.fracture->tensile_strength = 5e-324;
+  EXPECT_NE(rejection(scene).message.find("fracture.tensile_strength"), std::string::npos)
+      << rejection(scene).message;
+  EXPECT_FALSE(Simulation::create(scene).ok());
 }
 
 TEST(SceneValidation, DegenerateRatesAndStepsAreRefusedWithTheirRanges) {
