@@ -38,8 +38,14 @@ std::string read_file(const std::string& path) {
 void collect(Value* value, const std::string& key, std::vector<std::pair<Value*, std::string>>& out) {
   out.emplace_back(value, key);
   if (value->has_struct_value()) {
-    for (auto& [child_key, child] : *value->mutable_struct_value()->mutable_fields())
-      collect(&child, child_key, out);
+    // In key order: a protobuf Map iterates in an order that changes from run to run.
+    auto* fields = value->mutable_struct_value()->mutable_fields();
+    std::vector<std::string> keys;
+    for (const auto& field : *fields)
+      keys.push_back(field.first);
+    std::sort(keys.begin(), keys.end());
+    for (const std::string& child_key : keys)
+      collect(&(*fields)[child_key], child_key, out);
   } else if (value->has_list_value()) {
     for (Value& item : *value->mutable_list_value()->mutable_values())
       collect(&item, key, out);
