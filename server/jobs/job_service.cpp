@@ -4,6 +4,8 @@
 #include <charconv>
 #include <chrono>
 #include <cmath>
+#include <iomanip>
+#include <iostream>
 #include <new>
 #include <random>
 #include <sstream>
@@ -36,7 +38,8 @@ std::string new_study_id() {
   static std::mt19937_64 generator{std::random_device{}()};
   std::lock_guard lock(mutex);
   std::ostringstream id;
-  id << std::hex << (generator() & 0xffffffffffffULL);
+  // Always 12 hex digits (a leading zero digit made 1 id in 16 shorter).
+  id << std::hex << std::setw(12) << std::setfill('0') << (generator() & 0xffffffffffffULL);
   return id.str();
 }
 
@@ -144,11 +147,18 @@ Result<int> page_size_of(int requested, int default_size, int maximum) {
 
 }  // namespace
 
+// A caller's name as echoed in an error: at most 64 characters, so a huge name cannot make
+// the reply exceed the metadata limit.
+std::string shown(const std::string& name) {
+  return name.size() <= 64 ? name : name.substr(0, 64) + "... (" + std::to_string(name.size()) +
+                                        " characters)";
+}
+
 Result<std::pair<std::string, std::string>> parse_name(const std::string& name) {
   const std::string prefix = "studies/";
   if (name.rfind(prefix, 0) != 0 || name.size() == prefix.size()) {
     return Error::invalid_argument(
-        "name: must be studies/{study} or studies/{study}/jobs/{job}, got '" + name + "'");
+        "name: must be studies/{study} or studies/{study}/jobs/{job}, got '" + shown(name) + "'");
   }
   const std::string rest = name.substr(prefix.size());
   const std::size_t slash = rest.find('/');
@@ -157,7 +167,8 @@ Result<std::pair<std::string, std::string>> parse_name(const std::string& name) 
   const std::string jobs = "/jobs/";
   if (rest.compare(slash, jobs.size(), jobs) != 0 || rest.size() == slash + jobs.size() ||
       rest.find('/', slash + jobs.size()) != std::string::npos) {
-    return Error::invalid_argument("name: must be studies/{study}/jobs/{job}, got '" + name + "'");
+    return Error::invalid_argument("name: must be studies/{study}/jobs/{job}, got '" +
+                                   shown(name) + "'");
   }
   return std::pair{rest.substr(0, slash), rest.substr(slash + jobs.size())};
 }
@@ -505,6 +516,9 @@ Result<crush::v1::ListJobsResponse> JobService::list_jobs(
   Result<std::pair<std::string, std::string>> parsed = parse_name(request.parent());
   if (!parsed)
     return Error::invalid_argument("parent: " + parsed.error().message);
+  if (!parsed->second.empty()) {
+    return Error::invalid_argument("parent: must be studies/{study}, got a job name");
+  }
   if (Result<storage::StudyRow> study = store_.get_study(parsed->first); !study)
     return study.error();
   Result<std::vector<storage::JobRow>> rows = store_.list_jobs(parsed->first);
@@ -612,6 +626,45 @@ Status JobService::emit(const std::string& study_id, const std::string& job_id, 
   return Status::Ok();
 }
 
+std::optional<std::string> JobService::store_fault() const {
+  std::lock_guard lock(fault_mutex_);
+  return store_fault_;
+}
+
+bool JobService::persist(const RunningJob& running, bool final,
+                         const std::function<Status()>& write) {
+  for (bool waited = false;; waited = true) {
+    const Status written = write();
+    if (written) {
+      if (waited) {
+        std::lock_guard lock(fault_mutex_);
+        if (store_fault_) {
+          std::clog << "crushd: the store writes again; paused jobs resume" << std::endl;
+          store_fault_.reset();
+        }
+      }
+      return true;
+    }
+    {
+      std::lock_guard lock(fault_mutex_);
+      if (!store_fault_) {
+        std::clog << "crushd: store write failed (" << written.error().message
+                  << "); running jobs pause and retry every " << kStoreRetrySeconds
+                  << " s, health is NOT_SERVING until it writes again" << std::endl;
+      }
+      store_fault_ = written.error().message;
+    }
+    // Wait, still answering a drain (and, for writes that are not final, a cancel) promptly.
+    const auto until = std::chrono::steady_clock::now() +
+                       std::chrono::duration<double>(kStoreRetrySeconds);
+    while (std::chrono::steady_clock::now() < until) {
+      if (running.stop_for_drain || (!final && running.cancel))
+        return false;
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+  }
+}
+
 void JobService::worker_loop() {
   while (true) {
     QueuedJob job;
@@ -637,20 +690,29 @@ void JobService::run_job(const QueuedJob& queued) {
   auto finish = [&](storage::JobRow job, JobState state, const std::string& error) {
     // The final events are persisted before the job row says it is final: a watcher ends its
     // stream once the job is final and it has sent every event, so the order matters.
+    // Final writes wait out a store fault (see persist); only a drain gives up on them, and
+    // then the job resumes on the next start.
     Event event;
     if (!error.empty()) {
       event.set_error(error);
-      (void)emit(queued.study_id, queued.job_id, event);
+      if (!persist(*running, true, [&] { return emit(queued.study_id, queued.job_id, event); }))
+        return;
     }
     event.set_state(static_cast<crush::v1::JobState>(state));
-    (void)emit(queued.study_id, queued.job_id, event);
+    if (!persist(*running, true, [&] { return emit(queued.study_id, queued.job_id, event); }))
+      return;
     job.state = state;
     job.error = error;
     job.update_time_ms = now_ms();
     if (state == JobState::kSucceeded)
       job.progress = 1.0;
-    (void)store_.update_job(job);
+    (void)persist(*running, true, [&] { return store_.update_job(job); });
     notify(queued.study_id);
+  };
+  // A write that did not happen because the job was drained or cancelled meanwhile.
+  auto stop_now = [&](storage::JobRow& current) {
+    if (running->cancel && !running->stop_for_drain)
+      finish(current, JobState::kCancelled, "");
   };
   auto forget = [&] {
     std::lock_guard lock(mutex_);
@@ -693,10 +755,14 @@ void JobService::run_job(const QueuedJob& queued) {
   if (job.state != JobState::kRunning) {
     job.state = JobState::kRunning;
     job.update_time_ms = now_ms();
-    (void)store_.update_job(job);
     Event event;
     event.set_state(crush::v1::RUNNING);
-    (void)emit(queued.study_id, queued.job_id, event);
+    if (!persist(*running, false, [&] { return store_.update_job(job); }) ||
+        !persist(*running, false, [&] { return emit(queued.study_id, queued.job_id, event); })) {
+      stop_now(job);
+      forget();
+      return;
+    }
   }
   const auto stop_requested = [&running] {
     return running->cancel.load(std::memory_order_relaxed) ||
@@ -757,6 +823,7 @@ void JobService::run_job(const QueuedJob& queued) {
       return;
     }
     if (running->stop_for_drain) {
+      // Best effort: without it the job resumes from its previous checkpoint.
       (void)store_.save_checkpoint(queued.study_id, queued.job_id, sim.current().step,
                                    sim.checkpoint());
       forget();
@@ -809,13 +876,21 @@ void JobService::run_job(const QueuedJob& queued) {
       rows.push_back(series_row);
     }
     if (!rows.empty()) {
-      (void)store_.append_series(rows);
+      if (!persist(*running, false, [&] { return store_.append_series(rows); })) {
+        stop_now(job);
+        forget();
+        return;
+      }
       for (const storage::SeriesRow& r : rows) {
         const auto it = std::find_if(sim.series().begin(), sim.series().end(),
                                      [&](const scene::Progress& p) { return p.step == r.step; });
         Event event;
         *event.mutable_sample() = sample_message(*it);
-        (void)emit(queued.study_id, queued.job_id, event);
+        if (!persist(*running, false, [&] { return emit(queued.study_id, queued.job_id, event); })) {
+          stop_now(job);
+          forget();
+          return;
+        }
         // Each split turns one record into three (the parent and two children).
         const int initial_grains = spec->grains.explicit_grains.empty()
                                        ? spec->grains.count
@@ -825,14 +900,23 @@ void JobService::run_job(const QueuedJob& queued) {
           fractures_reported = fractures;
           Event count;
           count.set_fracture_count(fractures);
-          (void)emit(queued.study_id, queued.job_id, count);
+          if (!persist(*running, false,
+                       [&] { return emit(queued.study_id, queued.job_id, count); })) {
+            stop_now(job);
+            forget();
+            return;
+          }
         }
       }
       if (!running->cancel) {  // a cancel has already written CANCELLING; do not undo it
         job.step = sim.current().step;
         job.progress = job_progress(*spec, sim.current());
         job.update_time_ms = now_ms();
-        (void)store_.update_job(job);
+        if (!persist(*running, false, [&] { return store_.update_job(job); })) {
+          stop_now(job);
+          forget();
+          return;
+        }
       }
     }
     for (; psd_emitted < sim.psd_snapshots().size(); ++psd_emitted) {
@@ -847,7 +931,11 @@ void JobService::run_job(const QueuedJob& queued) {
       psd_row.plate_force = psd.at.plate_force;
       psd_row.diameters = psd.diameters;
       psd_row.volumes = psd.volumes;
-      (void)store_.save_psd(psd_row);
+      if (!persist(*running, false, [&] { return store_.save_psd(psd_row); })) {
+        stop_now(job);
+        forget();
+        return;
+      }
       Event event;
       auto* snapshot = event.mutable_psd();
       snapshot->set_trigger(psd.trigger);
@@ -855,11 +943,22 @@ void JobService::run_job(const QueuedJob& queued) {
       snapshot->set_plate_height(psd.at.plate_height);
       snapshot->set_plate_force(psd.at.plate_force);
       snapshot->set_fragments(static_cast<int>(psd.diameters.size()));
-      (void)emit(queued.study_id, queued.job_id, event);
+      if (!persist(*running, false, [&] { return emit(queued.study_id, queued.job_id, event); })) {
+        stop_now(job);
+        forget();
+        return;
+      }
     }
     if (wall_seconds() - last_checkpoint > options_.checkpoint_interval) {
-      (void)store_.save_checkpoint(queued.study_id, queued.job_id, sim.current().step,
-                                   sim.checkpoint());
+      const std::vector<std::uint8_t> bytes = sim.checkpoint();
+      const std::int64_t step = sim.current().step;
+      if (!persist(*running, false, [&] {
+            return store_.save_checkpoint(queued.study_id, queued.job_id, step, bytes);
+          })) {
+        stop_now(job);
+        forget();
+        return;
+      }
       last_checkpoint = wall_seconds();
     }
   }
@@ -870,7 +969,11 @@ void JobService::run_job(const QueuedJob& queued) {
                          r.birth.plate_load, r.volume, r.diameter, r.death_step,
                          fracture::to_string(r.death)});
   }
-  (void)store_.save_fragments(queued.study_id, queued.job_id, fragments);
+  if (!persist(*running, true,
+               [&] { return store_.save_fragments(queued.study_id, queued.job_id, fragments); })) {
+    forget();
+    return;
+  }
   job.step = sim.current().step;
   job.stop_reason = sim.stop_reason();
   finish(job, JobState::kSucceeded, "");
@@ -891,7 +994,8 @@ Result<JobService::JobPage> JobService::job_page(const std::string& job_name, in
                                                  std::int64_t token_if_empty) {
   Result<std::pair<std::string, std::string>> parsed = parse_name(job_name);
   if (!parsed || parsed->second.empty()) {
-    return Error::invalid_argument("job: must be studies/{study}/jobs/{job}, got '" + job_name +
+    return Error::invalid_argument("job: must be studies/{study}/jobs/{job}, got '" +
+                                   shown(job_name) +
                                    "'");
   }
   if (Result<storage::JobRow> job = store_.get_job(parsed->first, parsed->second); !job) {
@@ -986,6 +1090,11 @@ Result<crush::v1::Distribution> JobService::get_distribution(
     return rows.error();
   const bool by_height = request.at_case() == crush::v1::GetDistributionRequest::kPlateHeight;
   const double target = by_height ? request.plate_height() : request.plate_load();
+  if (!std::isfinite(target) || target <= 0.0) {
+    return Error::invalid_argument(std::string(by_height ? "plate_height: must be > 0 m"
+                                                         : "plate_load: must be > 0 N") +
+                                   " and finite, got " + std::to_string(target));
+  }
   // Per job, the snapshot of the right kind whose target is nearest the requested one.
   std::map<std::string, const storage::PsdRow*> chosen;
   for (const storage::PsdRow& row : *rows) {

@@ -87,6 +87,11 @@ class JobService {
   void drain();
   bool draining() const { return draining_.load(); }
 
+  // The cause of the last store write that failed, while the store cannot write (disk full,
+  // read-only file); nullopt once a write succeeds again. Running jobs pause meanwhile and
+  // resume by themselves; the RPC layer reports health NOT_SERVING.
+  std::optional<std::string> store_fault() const;
+
  private:
   struct QueuedJob {
     std::string study_id;
@@ -111,6 +116,11 @@ class JobService {
   Status recover();
   void worker_loop();
   void run_job(const QueuedJob& queued);
+  // Runs one store write of a running job until it succeeds, retrying every
+  // kStoreRetrySeconds while the store fails (and recording the fault). False when the job
+  // must stop without it: drained, or cancelled unless the write is `final`.
+  bool persist(const RunningJob& running, bool final, const std::function<Status()>& write);
+  static constexpr double kStoreRetrySeconds = 0.5;
   Status emit(const std::string& study_id, const std::string& job_id, crush::v1::Event event);
   void notify(const std::string& study_id);
   Result<crush::v1::Study> study_message(const storage::StudyRow& row);
@@ -129,6 +139,8 @@ class JobService {
   std::mutex subscribers_mutex_;
   std::uint64_t next_subscription_ = 1;
   std::map<std::uint64_t, std::pair<std::string, std::function<void()>>> subscribers_;
+  mutable std::mutex fault_mutex_;
+  std::optional<std::string> store_fault_;
   std::mutex emit_mutex_;  // one writer of events at a time keeps sequences in emit order
 };
 

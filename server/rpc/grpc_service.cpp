@@ -339,12 +339,31 @@ Result<std::unique_ptr<Server>> Server::start(jobs::JobService& service,
     return Error::invalid_argument("listen: cannot bind " + options.listen_address);
   }
   server->server_->GetHealthCheckService()->SetServingStatus(true);
+  server->health_thread_ = std::thread([raw = server.get(), &service] {
+    bool serving = true;
+    std::unique_lock lock(raw->health_mutex_);
+    while (!raw->health_wake_.wait_for(lock, std::chrono::milliseconds(100),
+                                       [raw] { return raw->health_stop_; })) {
+      const bool writable = !service.store_fault().has_value();
+      if (writable != serving) {
+        serving = writable;
+        raw->server_->GetHealthCheckService()->SetServingStatus(serving);
+      }
+    }
+  });
   return server;
 }
 
 void Server::shutdown() {
   if (!server_)
     return;
+  {
+    std::lock_guard lock(health_mutex_);
+    health_stop_ = true;
+  }
+  health_wake_.notify_all();
+  if (health_thread_.joinable())
+    health_thread_.join();
   server_->GetHealthCheckService()->SetServingStatus(false);
   server_->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(5));
 }

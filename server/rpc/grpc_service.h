@@ -5,7 +5,10 @@
 // blocks a simulation or another watcher (after the gRPC route_guide callback example).
 #pragma once
 
+#include <condition_variable>
 #include <memory>
+#include <mutex>
+#include <thread>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -57,6 +60,11 @@ class Server {
   std::unique_ptr<Impl> impl_;
   std::unique_ptr<grpc::Server> server_;
   int port_ = 0;
+  // Health follows the store: NOT_SERVING while it cannot write (JobService::store_fault).
+  std::thread health_thread_;
+  std::mutex health_mutex_;
+  std::condition_variable health_wake_;
+  bool health_stop_ = false;
 };
 
 }  // namespace crush::rpc

@@ -615,6 +615,23 @@ TEST(ClientConnection, EmptyEnvironmentVariablesCountAsUnset) {
   EXPECT_FALSE(Environment::from_process().token.has_value());
 }
 
+// Issue 11, observed 5: CRUSH_TOKEN=$'mytok\r\n' made gRPC abort (SIGABRT) and print the bytes.
+TEST(ClientConnection, ATokenIsTrimmedAndOneWithControlBytesIsRefusedWithoutShowingIt) {
+  Environment environment;
+  environment.token = "mytok\r\n";
+  EXPECT_EQ(resolve_connection({}, environment).token, "mytok");
+  GlobalFlags flags;
+  flags.token = "  flagtok\n";
+  EXPECT_EQ(resolve_connection(flags, environment).token, "flagtok");
+  ConnectionSettings settings;
+  settings.token = "my\x01tok";
+  std::shared_ptr<grpc::Channel> channel;
+  const grpc::Status status = make_channel(settings, &channel);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(status.error_message().find("token"), std::string::npos);
+  EXPECT_EQ(status.error_message().find("my"), std::string::npos) << status.error_message();
+}
+
 TEST(ClientConnection, AnUnreadableCertificateIsAnInvalidArgument) {
   ConnectionSettings settings;
   settings.tls_ca_path = "/nonexistent/ca.pem";

@@ -3,6 +3,7 @@
 // uninterrupted run's. SIGTERM drains and exits cleanly. Runs the real crushd binary.
 #include <chrono>
 #include <csignal>
+#include <fcntl.h>
 #include <filesystem>
 #include <fstream>
 #include <random>
@@ -216,6 +217,73 @@ TEST(LocalRunner, RunsAQuickSceneToItsOutputFilesAndRejectsABadScene) {
   for (const std::string& f : {bad, dir.string() + ".log", dir.string() + ".err"}) {
     std::filesystem::remove(f);
   }
+}
+
+// Issue 11, observed 8 / deliver 9: Ctrl-C on `crushd run` wrote no output at all.
+TEST(LocalRunner, SigintOrSigtermWritesEverythingSoFarMarkedInterrupted) {
+  for (const int signal_number : {SIGINT, SIGTERM}) {
+    const auto dir = std::filesystem::temp_directory_path() /
+                     ("crushd-interrupt-" + std::to_string(std::random_device{}()));
+    const std::string scene = std::string(CRUSH_SOURCE_DIR) + "/scenes/paper/single_grain.json";
+    const std::string log = dir.string() + ".log";
+    const pid_t pid = fork();
+    ASSERT_GE(pid, 0);
+    if (pid == 0) {
+      const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+      ::dup2(fd, 1);
+      ::dup2(fd, 2);
+      execl(CRUSHD_PATH, CRUSHD_PATH, "run", scene.c_str(), "--out", dir.c_str(), "--no-progress",
+            "--no-plots", static_cast<char*>(nullptr));
+      _exit(127);
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(1500));  // a minute-long run
+    ::kill(pid, signal_number);
+    int status = 0;
+    const auto start = std::chrono::steady_clock::now();
+    while (::waitpid(pid, &status, WNOHANG) == 0) {
+      if (std::chrono::steady_clock::now() - start > std::chrono::seconds(20)) {
+        ::kill(pid, SIGKILL);
+        ::waitpid(pid, &status, 0);
+        FAIL() << "crushd run did not end after signal " << signal_number;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    ASSERT_TRUE(WIFEXITED(status)) << "signal " << signal_number << " killed it";
+    EXPECT_EQ(WEXITSTATUS(status), 130);
+    std::ifstream summary(dir / "summary.json");
+    const std::string text((std::istreambuf_iterator<char>(summary)),
+                           std::istreambuf_iterator<char>());
+    EXPECT_NE(text.find("\"stop_reason\": \"interrupted\""), std::string::npos) << text;
+    EXPECT_NE(text.find("\"interrupted\": true"), std::string::npos) << text;
+    std::ifstream series(dir / "series.csv");
+    int rows = 0;
+    for (std::string line; std::getline(series, line);)
+      ++rows;
+    EXPECT_GT(rows, 2);  // header and the samples so far
+    std::filesystem::remove_all(dir);
+    std::filesystem::remove(log);
+  }
+}
+
+// Issue 11, observed 1: the same scene as CreateStudy's RESOURCE_EXHAUSTED, refused at once.
+TEST(LocalRunner, AnOverBudgetSceneIsRefusedAtOnceNamingTheField) {
+  const auto base = std::filesystem::temp_directory_path() /
+                    ("crushd-budget-" + std::to_string(std::random_device{}()));
+  const std::string scene = base.string() + ".json";
+  std::ofstream(scene) << R"({"grains": {"radius": 1e-6}, "container": {"cylinderRadius": 0.125},
+                             "loading": {"displacementRate": 0.01, "stop": {"strain": 0.5}}})";
+  const std::string command = std::string(CRUSHD_PATH) + " run " + scene + " --out " +
+                              base.string() + " 2> " + base.string() + ".err";
+  const auto start = std::chrono::steady_clock::now();
+  const int status = std::system(command.c_str());
+  EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::seconds(5));
+  EXPECT_EQ(WEXITSTATUS(status), 2);
+  std::ifstream err(base.string() + ".err");
+  const std::string message((std::istreambuf_iterator<char>(err)),
+                            std::istreambuf_iterator<char>());
+  EXPECT_NE(message.find("grains.radius"), std::string::npos) << message;
+  for (const std::string& f : {scene, base.string() + ".err"})
+    std::filesystem::remove(f);
 }
 
 }  // namespace

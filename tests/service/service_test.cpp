@@ -1,11 +1,14 @@
 // crushd end to end: a real server on an ephemeral loopback port over a real SQLite file,
 // driven through the generated stubs.
 #include <chrono>
+#include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <random>
 #include <sstream>
 #include <thread>
+#include <unistd.h>
 
 #include <google/protobuf/util/json_util.h>
 #include <grpcpp/grpcpp.h>
@@ -444,6 +447,43 @@ TEST_F(ServiceFixture, BadRequestsGetTheRightCodesAndMessages) {
   }
 }
 
+// Issue 11, observed 8: the smaller defects.
+TEST_F(ServiceFixture, SmallerRequestDefectsAreRefusedWithTheirField) {
+  const crush::v1::Study study = submit(kFastScene, 1);
+  {  // GetDistribution with plate_height = NaN
+    crush::v1::GetDistributionRequest request;
+    request.set_name(study.name());
+    request.set_plate_height(std::nan(""));
+    crush::v1::Distribution distribution;
+    grpc::ClientContext context;
+    const grpc::Status status = stub_->GetDistribution(&context, request, &distribution);
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_NE(status.error_message().find("plate_height"), std::string::npos);
+  }
+  {  // ListJobs with a job as its parent
+    crush::v1::ListJobsRequest request;
+    request.set_parent(study.name() + "/jobs/999");
+    crush::v1::ListJobsResponse response;
+    grpc::ClientContext context;
+    const grpc::Status status = stub_->ListJobs(&context, request, &response);
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_NE(status.error_message().find("parent"), std::string::npos);
+  }
+  {  // a 100 KB name is not echoed whole
+    crush::v1::GetStudyRequest request;
+    request.set_name(std::string(100000, 'x'));
+    crush::v1::Study response;
+    grpc::ClientContext context;
+    const grpc::Status status = stub_->GetStudy(&context, request, &response);
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_LT(status.error_message().size(), 300u);
+  }
+  for (int i = 0; i < 20; ++i) {  // study ids are 12 hex digits, always
+    const std::string name = submit(kFastScene, 1).name();
+    EXPECT_EQ(name.size(), std::string("studies/").size() + 12) << name;
+  }
+}
+
 TEST_F(ServiceFixture, CreateStudyIsIdempotentByRequestId) {
   crush::v1::CreateStudyRequest request;
   *request.mutable_scene() = scene_from(kFastScene);
@@ -537,6 +577,136 @@ TEST_F(ServiceFixture, HealthIsServingAndTurnsNotServingOnShutdown) {
   }
   stopper.join();
   EXPECT_TRUE(saw_not_serving);
+}
+
+// Issue 11, observed 4: with the database on a full tmpfs a job stayed RUNNING with no worker,
+// no event, no log line, and health stayed SERVING; freeing space did not revive it.
+TEST_F(ServiceFixture, AFullDiskPausesJobsReportsNotServingAndTheyResumeWhenSpaceReturns) {
+  stop_server();
+  const std::filesystem::path mount_point =
+      std::filesystem::temp_directory_path() / ("crushd-tmpfs-" + std::to_string(::getpid()));
+  std::filesystem::create_directories(mount_point);
+  const std::string mount = "mount -t tmpfs -o size=3m tmpfs " + mount_point.string();
+  ASSERT_EQ(std::system(mount.c_str()), 0) << "this test mounts a 3 MB tmpfs (needs root)";
+  database_ = (mount_point / "crushd.sqlite").string();
+  start_server();
+  auto health = grpc::health::v1::Health::NewStub(channel_);
+  const auto health_status = [&] {
+    grpc::health::v1::HealthCheckRequest request;
+    grpc::health::v1::HealthCheckResponse response;
+    grpc::ClientContext context;
+    EXPECT_TRUE(health->Check(&context, request, &response).ok());
+    return response.status();
+  };
+  const auto job_step = [&](const std::string& study) {
+    crush::v1::GetJobRequest request;
+    request.set_name(study + "/jobs/0");
+    crush::v1::Job job;
+    grpc::ClientContext context;
+    EXPECT_TRUE(stub_->GetJob(&context, request, &job).ok());
+    return job;
+  };
+  const crush::v1::Study study = submit(kSlowScene, 1);
+  for (int i = 0; i < 500 && job_step(study.name()).step() == 0; ++i)
+    std::this_thread::sleep_for(10ms);
+  ASSERT_GT(job_step(study.name()).step(), 0);
+
+  // Fill the disk.
+  const std::filesystem::path filler = mount_point / "filler";
+  {
+    std::ofstream out(filler, std::ios::binary);
+    const std::string block(4096, '\0');
+    while (out.write(block.data(), static_cast<std::streamsize>(block.size())) && out.flush()) {
+    }
+  }
+  bool not_serving = false;
+  for (int i = 0; i < 500 && !not_serving; ++i) {
+    not_serving = health_status() == grpc::health::v1::HealthCheckResponse::NOT_SERVING;
+    if (!not_serving)
+      std::this_thread::sleep_for(10ms);
+  }
+  EXPECT_TRUE(not_serving) << "health stayed SERVING on a full disk";
+  {  // a call that must write fails with its cause
+    crush::v1::CreateStudyRequest request;
+    *request.mutable_scene() = scene_from(kFastScene);
+    crush::v1::Study created;
+    grpc::ClientContext context;
+    const grpc::Status status = stub_->CreateStudy(&context, request, &created);
+    EXPECT_FALSE(status.ok());
+    EXPECT_NE(status.error_message().find("full"), std::string::npos) << status.error_message();
+  }
+  const crush::v1::Job paused = job_step(study.name());
+  EXPECT_EQ(paused.state(), crush::v1::RUNNING);
+
+  // Space returns: the job goes on by itself and health is SERVING again.
+  std::filesystem::remove(filler);
+  bool serving = false;
+  for (int i = 0; i < 500 && !serving; ++i) {
+    serving = health_status() == grpc::health::v1::HealthCheckResponse::SERVING;
+    if (!serving)
+      std::this_thread::sleep_for(10ms);
+  }
+  EXPECT_TRUE(serving);
+  bool advanced = false;
+  for (int i = 0; i < 500 && !advanced; ++i) {
+    const crush::v1::Job now = job_step(study.name());
+    advanced = now.step() > paused.step() || now.state() == crush::v1::SUCCEEDED;
+    if (!advanced)
+      std::this_thread::sleep_for(10ms);
+  }
+  EXPECT_TRUE(advanced) << "the job did not resume once space returned";
+  crush::v1::CancelStudyRequest cancel;
+  cancel.set_name(study.name());
+  crush::v1::Study response;
+  grpc::ClientContext context;
+  (void)stub_->CancelStudy(&context, cancel, &response);  // ends the test quickly either way
+  stop_server();
+  const std::string unmount = "umount " + mount_point.string();
+  EXPECT_EQ(std::system(unmount.c_str()), 0);
+  std::filesystem::remove(mount_point);
+}
+
+// Issue 11, observed 5: the Bearer scheme was case-sensitive.
+TEST_F(ServiceFixture, TheBearerSchemeIsCaseInsensitiveAndTheTokenFileIsTrimmed) {
+  stop_server();
+  start_server(std::string("s3cret\r\n"));  // as read from a CRLF token file
+  for (const char* scheme : {"Bearer ", "bearer ", "BEARER  "}) {
+    crush::v1::ListStudiesRequest request;
+    crush::v1::ListStudiesResponse response;
+    grpc::ClientContext context;
+    context.AddMetadata("authorization", std::string(scheme) + "s3cret");
+    EXPECT_TRUE(stub_->ListStudies(&context, request, &response).ok()) << scheme;
+  }
+  crush::v1::ListStudiesRequest request;
+  crush::v1::ListStudiesResponse response;
+  grpc::ClientContext context;
+  context.AddMetadata("authorization", "Basic s3cret");
+  const grpc::Status status = stub_->ListStudies(&context, request, &response);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::UNAUTHENTICATED);
+  EXPECT_EQ(status.error_message().find("s3cret"), std::string::npos);
+}
+
+// Issue 11, observed 5: `--listen 0.0.0.0:0` without TLS or a token started without a word.
+TEST_F(ServiceFixture, ANonLoopbackListenerNeedsTlsAndATokenOrAnExplicitInsecure) {
+  rpc::ServerOptions options;
+  options.listen_address = "0.0.0.0:0";
+  auto refused = rpc::Server::start(*service_, options);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.error().message.find("--insecure"), std::string::npos)
+      << refused.error().message;
+  options.bearer_token = "tok";
+  EXPECT_FALSE(rpc::Server::start(*service_, options).ok());  // a token alone travels in plain
+  options.insecure = true;
+  auto allowed = rpc::Server::start(*service_, options);
+  EXPECT_TRUE(allowed.ok()) << allowed.error().message;
+  EXPECT_TRUE(rpc::is_loopback_address("127.0.0.1:50051"));
+  EXPECT_TRUE(rpc::is_loopback_address("[::1]:7"));
+  EXPECT_TRUE(rpc::is_loopback_address("localhost:1"));
+  EXPECT_FALSE(rpc::is_loopback_address("[::]:7"));
+  EXPECT_FALSE(rpc::is_loopback_address("10.0.0.1:7"));
+  EXPECT_EQ(rpc::normalized_token(" tok\r\n"), std::optional<std::string>("tok"));
+  EXPECT_FALSE(rpc::normalized_token("to k").has_value());
+  EXPECT_FALSE(rpc::normalized_token("\r\n").has_value());
 }
 
 // Runs the crush CLI in process against this server.
