@@ -91,6 +91,10 @@ Result<crush::v1::Scene> with_field(const crush::v1::Scene& scene, const std::st
   return result;
 }
 
+// A stored scene is sent back whole in every Study: 1 MiB each keeps a Study far below the
+// 4 MiB message limit.
+constexpr std::size_t kMaxSceneBytes = 1024 * 1024;
+
 double job_progress(const scene::SceneSpec& spec, const scene::Progress& p) {
   if (p.phase == scene::Phase::kPreparation)
     return 0.0;
@@ -231,6 +235,11 @@ Result<crush::v1::Study> JobService::create_study(const crush::v1::CreateStudyRe
                                      std::to_string(limits.max_jobs_per_study) + ", asked for " +
                                      std::to_string(count));
     }
+  }
+  if (const std::size_t bytes = request.scene().ByteSizeLong(); bytes > kMaxSceneBytes) {
+    return Error{ErrorCode::kResourceExhausted,
+                 "scene: at most " + std::to_string(kMaxSceneBytes) + " bytes, got " +
+                     std::to_string(bytes)};
   }
   Result<scene::SceneSpec> spec = scene::from_proto(request.scene());
   if (!spec)
@@ -414,33 +423,57 @@ Result<crush::v1::ListStudiesResponse> JobService::list_studies(
     return size.error();
   const int page_size = *size;
   crush::v1::ListStudiesResponse response;
+  // Page tokens are "<create time ms>:<id>" of the last study listed, a position that stays
+  // valid when that study is deleted; a bare id (older servers) still works while it exists.
+  std::optional<std::int64_t> after_time;
   std::string after = request.page_token();
+  if (const std::size_t colon = after.find(':'); colon != std::string::npos) {
+    std::int64_t ms = 0;
+    const auto [end, error] = std::from_chars(after.data(), after.data() + colon, ms);
+    if (error != std::errc() || end != after.data() + colon || after.size() == colon + 1)
+      return Error::invalid_argument("page_token: not a token from a previous page");
+    after_time = ms;
+    after = after.substr(colon + 1);
+  }
+  std::string next_token;
+  // No reply may exceed the 4 MiB message limit: a page also ends when it is nearly full.
+  constexpr std::size_t kReplyBudget = 4 * 1024 * 1024 - 64 * 1024;
+  bool full = false;
   // Filtering by state happens after reading: keep reading pages until this one is full.
-  while (response.studies_size() < page_size) {
-    Result<std::vector<storage::StudyRow>> rows = store_.list_studies(page_size, after);
+  while (response.studies_size() < page_size && !full) {
+    Result<std::vector<storage::StudyRow>> rows =
+        after_time ? store_.list_studies_after(page_size, *after_time, after)
+                   : store_.list_studies(page_size, after);
     if (!rows && rows.error().code == ErrorCode::kNotFound && !after.empty()) {
       return Error::invalid_argument("page_token: not a token from a previous page");
     }
     if (!rows)
       return rows.error();
     for (const storage::StudyRow& row : *rows) {
-      after = row.id;
       Result<crush::v1::Study> study = study_message(row);
       if (!study)
         return study.error();
       if (request.state_filter() == crush::v1::JOB_STATE_UNSPECIFIED ||
           study->state() == request.state_filter()) {
+        if (response.studies_size() > 0 &&
+            response.ByteSizeLong() + study->ByteSizeLong() + 16 > kReplyBudget) {
+          full = true;
+          break;  // this study starts the next page
+        }
         *response.add_studies() = *study;
-        if (response.studies_size() == page_size)
-          break;
       }
+      after_time = row.create_time_ms;
+      after = row.id;
+      next_token = std::to_string(row.create_time_ms) + ":" + row.id;
+      if (response.studies_size() == page_size)
+        break;
     }
-    if (static_cast<int>(rows->size()) < page_size) {
-      after.clear();
+    if (!full && static_cast<int>(rows->size()) < page_size) {
+      next_token.clear();
       break;
     }
   }
-  response.set_next_page_token(after);
+  response.set_next_page_token(next_token);
   return response;
 }
 
@@ -784,6 +817,7 @@ void JobService::run_job(const QueuedJob& queued) {
   // Resume: restore the checkpoint and emit only what was not emitted before.
   std::int64_t last_emitted_step = -1;
   std::size_t psd_emitted = 0;
+  int fractures_reported = -1;  // the last fracture_count event, so a resume does not repeat it
   if (Result<std::optional<storage::Checkpoint>> checkpoint =
           store_.load_checkpoint(queued.study_id, queued.job_id);
       checkpoint && checkpoint->has_value()) {
@@ -808,6 +842,8 @@ void JobService::run_job(const QueuedJob& queued) {
         last_emitted_step = std::max(last_emitted_step, past.sample().step());
       if (past.has_psd())
         ++psd_emitted;
+      if (past.payload_case() == Event::kFractureCount)
+        fractures_reported = past.fracture_count();
       after = stored.sequence;
     }
   }
@@ -815,7 +851,6 @@ void JobService::run_job(const QueuedJob& queued) {
 
   const double started = wall_seconds();
   double last_checkpoint = started;
-  int fractures_reported = -1;
   while (sim.phase() != scene::Phase::kDone) {
     if (running->cancel) {
       finish(job, JobState::kCancelled, "");

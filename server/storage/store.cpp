@@ -721,6 +721,25 @@ Result<std::vector<StudyRow>> Store::list_studies(int page_size, const std::stri
   });
 }
 
+Result<std::vector<StudyRow>> Store::list_studies_after(int page_size,
+                                                       int64_t after_create_time_ms,
+                                                       const std::string& after_id) {
+  if (Status s = check_limit(page_size, "page_size"); !s) {
+    return s.error();
+  }
+  return impl_->read<std::vector<StudyRow>>([&](Connection& c) -> Result<std::vector<StudyRow>> {
+    return collect<StudyRow>(
+        c,
+        std::string("SELECT ") + kStudyColumns +
+            " FROM studies WHERE (create_time_ms, id) > (?1, ?2) ORDER BY create_time_ms, id "
+            "LIMIT ?3",
+        [&](Statement& s) {
+          s.bind_int(1, after_create_time_ms).bind_text(2, after_id).bind_int(3, page_size);
+        },
+        read_study);
+  });
+}
+
 Status Store::delete_study(const std::string& id) {
   return impl_->write([&](Connection& c) -> Status {
     Result<Statement> del = c.prepare("DELETE FROM studies WHERE id = ?1");

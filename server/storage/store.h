@@ -180,6 +180,10 @@ class Store {
   // At most page_size studies ordered by (create time, id), after the study after_id (empty:
   // from the start). kNotFound if after_id names no study.
   Result<std::vector<StudyRow>> list_studies(int page_size, const std::string& after_id);
+  // The same order, after the position (create time, id), whether or not that study still
+  // exists: a page token that survives the deletion of its study.
+  Result<std::vector<StudyRow>> list_studies_after(int page_size, int64_t after_create_time_ms,
+                                                   const std::string& after_id);
   // Deletes the study with its jobs, events, series, PSDs, fragments and checkpoints.
   Status delete_study(const std::string& id);
   // The study's jobs in creation order; kNotFound if the study does not exist.

@@ -71,6 +71,10 @@ double placement_cells_per_layer(const SceneSpec& s) {
 }
 
 Status validate(const SceneSpec& s) {
+  if (s.name.size() > 1000) {
+    return Error::invalid_argument("name: at most 1000 characters, got " +
+                                   std::to_string(s.name.size()));
+  }
   const GrainsSpec& g = s.grains;
   if (g.explicit_grains.empty()) {
     CRUSH_CHECK(check_range("grains.count", g.count, 1, 100000, false));

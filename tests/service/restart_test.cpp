@@ -144,12 +144,21 @@ TEST(Restart, KilledMidRunTheJobResumesAndEndsAsAnUninterruptedRun) {
     ASSERT_EQ(events[i].sequence(), static_cast<std::int64_t>(i + 1)) << "gap in the events";
   }
   std::set<std::int64_t> sample_steps;  // no sample twice
+  int fracture_counts = 0, previous_count = -1;
   for (const auto& e : events) {
+    // Issue 11, observed 8: fracture_count events were sent again after a resume.
+    if (e.payload_case() == crush::v1::Event::kFractureCount) {
+      EXPECT_NE(e.fracture_count(), previous_count) << "fracture count repeated, event "
+                                                    << e.sequence();
+      previous_count = e.fracture_count();
+      ++fracture_counts;
+    }
     if (e.has_sample()) {
       EXPECT_TRUE(sample_steps.insert(e.sample().step()).second)
           << "sample of step " << e.sample().step() << " twice, event " << e.sequence();
     }
   }
+  EXPECT_GT(fracture_counts, 0);
   // Samples every 200 steps (0.01 s at 5e-5 s), none missing, up to the final one.
   std::vector<std::int64_t> steps(sample_steps.begin(), sample_steps.end());
   for (std::size_t i = 1; i + 1 < steps.size(); ++i) {

@@ -1,5 +1,6 @@
 // crushd end to end: a real server on an ephemeral loopback port over a real SQLite file,
 // driven through the generated stubs.
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
@@ -482,6 +483,78 @@ TEST_F(ServiceFixture, SmallerRequestDefectsAreRefusedWithTheirField) {
     const std::string name = submit(kFastScene, 1).name();
     EXPECT_EQ(name.size(), std::string("studies/").size() + 12) << name;
   }
+}
+
+// Issue 11, observed 6 and 8: two studies with 2.5 MB names broke every ListStudies
+// (5000592 > 4194304), and a page token died with its study.
+TEST_F(ServiceFixture, NoListingPageExceedsTheMessageLimitAndPageTokensSurviveDeletes) {
+  {  // names are bounded
+    crush::v1::CreateStudyRequest request;
+    *request.mutable_scene() = scene_from(kFastScene);
+    request.mutable_scene()->set_name(std::string(2'500'000, 'n'));
+    crush::v1::Study study;
+    grpc::ClientContext context;
+    const grpc::Status status = stub_->CreateStudy(&context, request, &study);
+    EXPECT_NE(status.error_code(), grpc::StatusCode::OK);
+    EXPECT_NE(status.error_message().find("scene"), std::string::npos) << status.error_message();
+  }
+  // Five studies of ~0.9 MB each (loads never reached): 4.5 MB in all.
+  std::vector<std::string> names;
+  for (int i = 0; i < 5; ++i) {
+    crush::v1::CreateStudyRequest request;
+    *request.mutable_scene() = scene_from(kFastScene);
+    for (int v = 0; v < 100'000; ++v)
+      request.mutable_scene()->mutable_outputs()->add_network_loads(1e9);
+    crush::v1::Study study;
+    grpc::ClientContext context;
+    ASSERT_TRUE(stub_->CreateStudy(&context, request, &study).ok());
+    names.push_back(study.name());
+  }
+  std::vector<std::string> listed;
+  std::string token;
+  for (int page = 0; page < 10; ++page) {
+    crush::v1::ListStudiesRequest request;
+    request.set_page_token(token);
+    crush::v1::ListStudiesResponse response;
+    grpc::ClientContext context;
+    const grpc::Status status = stub_->ListStudies(&context, request, &response);
+    ASSERT_TRUE(status.ok()) << status.error_message();
+    EXPECT_LE(response.ByteSizeLong(), 4u * 1024 * 1024);
+    for (const auto& study : response.studies())
+      listed.push_back(study.name());
+    token = response.next_page_token();
+    if (token.empty())
+      break;
+  }
+  ASSERT_EQ(listed.size(), names.size());  // in (create time, id) order: same ms, any order
+  EXPECT_TRUE(std::is_permutation(listed.begin(), listed.end(), names.begin()));
+  // A token whose study is deleted still continues after it.
+  for (const std::string& name : names)
+    watch(name);
+  crush::v1::ListStudiesRequest first;
+  first.set_page_size(2);
+  crush::v1::ListStudiesResponse first_page;
+  {
+    grpc::ClientContext context;
+    ASSERT_TRUE(stub_->ListStudies(&context, first, &first_page).ok());
+  }
+  ASSERT_EQ(first_page.studies_size(), 2);
+  {
+    crush::v1::DeleteStudyRequest request;
+    request.set_name(first_page.studies(1).name());
+    crush::v1::DeleteStudyResponse deleted;
+    grpc::ClientContext context;
+    ASSERT_TRUE(stub_->DeleteStudy(&context, request, &deleted).ok());
+  }
+  crush::v1::ListStudiesRequest next;
+  next.set_page_size(2);
+  next.set_page_token(first_page.next_page_token());
+  crush::v1::ListStudiesResponse next_page;
+  grpc::ClientContext context;
+  const grpc::Status status = stub_->ListStudies(&context, next, &next_page);
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  ASSERT_EQ(next_page.studies_size(), 2);
+  EXPECT_EQ(next_page.studies(0).name(), listed[2]);
 }
 
 TEST_F(ServiceFixture, CreateStudyIsIdempotentByRequestId) {
