@@ -1,13 +1,13 @@
 #include "run_command.h"
 
+#include <atomic>
+#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
-#include <ostream>
-#include <atomic>
-#include <csignal>
 #include <new>
+#include <ostream>
 #include <unistd.h>
 
 #include "crush/scene/scene_file.h"
@@ -23,7 +23,9 @@ namespace {
 std::atomic<bool> interrupted{false};
 static_assert(std::atomic<bool>::is_always_lock_free);
 
-extern "C" void on_interrupt(int) { interrupted.store(true); }
+extern "C" void on_interrupt(int) {
+  interrupted.store(true);
+}
 
 // Installs the handlers for the lifetime of a run and restores the previous ones after.
 class InterruptScope {
@@ -59,8 +61,8 @@ int run_scene(const RunOptions& options, std::ostream& out, std::ostream& err) {
   Result<std::unique_ptr<scene::Simulation>> simulation =
       scene::Simulation::create(*spec, [] { return interrupted.load(); });
   if (!simulation) {
-    err << "crushd run: " << (interrupted ? "interrupted while building the scene"
-                                          : simulation.error().message)
+    err << "crushd run: "
+        << (interrupted ? "interrupted while building the scene" : simulation.error().message)
         << '\n';
     return interrupted ? 130 : 2;
   }
@@ -97,8 +99,8 @@ int run_scene(const RunOptions& options, std::ostream& out, std::ostream& err) {
   }
   if (summary->cancelled)
     summary->stop_reason = "interrupted";
-  Status written = write_run_outputs(sim, *spec, options.out_dir, options.plots, out,
-                                     summary->stop_reason);
+  Status written =
+      write_run_outputs(sim, *spec, options.out_dir, options.plots, out, summary->stop_reason);
   if (!written) {
     err << "crushd run: " << written.error().message << '\n';
     return 1;

@@ -107,11 +107,12 @@ Status write_summary(const scene::Simulation& sim, const scene::SceneSpec& spec,
   const scene::Progress p = sim.current();
   f.precision(10);
   f << "{\n  \"scene\": \"" << spec.name << "\",\n  \"seed\": " << spec.seed
-    << ",\n  \"stop_reason\": \"" << stop_reason << "\",\n  \"interrupted\": "
-    << (stop_reason == "interrupted" ? "true" : "false") << ",\n  \"steps\": " << p.step
-    << ",\n  \"time_s\": " << p.time << ",\n  \"u_z_m\": " << p.plate_displacement
-    << ",\n  \"force_N\": " << p.plate_force << ",\n  \"fracture_area_m2\": " << p.fracture_area
-    << ",\n  \"fragments\": " << p.fragments << ",\n  \"fragments_ever\": " << p.fragments_ever
+    << ",\n  \"stop_reason\": \"" << stop_reason
+    << "\",\n  \"interrupted\": " << (stop_reason == "interrupted" ? "true" : "false")
+    << ",\n  \"steps\": " << p.step << ",\n  \"time_s\": " << p.time
+    << ",\n  \"u_z_m\": " << p.plate_displacement << ",\n  \"force_N\": " << p.plate_force
+    << ",\n  \"fracture_area_m2\": " << p.fracture_area << ",\n  \"fragments\": " << p.fragments
+    << ",\n  \"fragments_ever\": " << p.fragments_ever
     << ",\n  \"psd_snapshots\": " << sim.psd_snapshots().size()
     << ",\n  \"network_snapshots\": " << sim.network_snapshots().size() << ",\n  \"state_hash\": \""
     << std::hex << sim.state_hash() << std::dec << "\"\n}\n";

@@ -17,7 +17,7 @@ struct ServeOptions {
   std::optional<std::string> port_file;   // write the bound port here (for port 0)
   double checkpoint_interval = 2.0;       // s of wall clock between checkpoints of a running job
   bool insecure = false;  // allow a non-loopback --listen without TLS and a token (logged)
-  double job_wall_limit = 86400.0;        // s of wall clock one job may run (since its start)
+  double job_wall_limit = 86400.0;  // s of wall clock one job may run (since its start)
 };
 
 int serve(const ServeOptions& options, std::ostream& out, std::ostream& err);

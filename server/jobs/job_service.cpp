@@ -154,8 +154,9 @@ Result<int> page_size_of(int requested, int default_size, int maximum) {
 // A caller's name as echoed in an error: at most 64 characters, so a huge name cannot make
 // the reply exceed the metadata limit.
 std::string shown(const std::string& name) {
-  return name.size() <= 64 ? name : name.substr(0, 64) + "... (" + std::to_string(name.size()) +
-                                        " characters)";
+  return name.size() <= 64
+             ? name
+             : name.substr(0, 64) + "... (" + std::to_string(name.size()) + " characters)";
 }
 
 Result<std::pair<std::string, std::string>> parse_name(const std::string& name) {
@@ -171,8 +172,8 @@ Result<std::pair<std::string, std::string>> parse_name(const std::string& name) 
   const std::string jobs = "/jobs/";
   if (rest.compare(slash, jobs.size(), jobs) != 0 || rest.size() == slash + jobs.size() ||
       rest.find('/', slash + jobs.size()) != std::string::npos) {
-    return Error::invalid_argument("name: must be studies/{study}/jobs/{job}, got '" +
-                                   shown(name) + "'");
+    return Error::invalid_argument("name: must be studies/{study}/jobs/{job}, got '" + shown(name) +
+                                   "'");
   }
   return std::pair{rest.substr(0, slash), rest.substr(slash + jobs.size())};
 }
@@ -225,11 +226,11 @@ Result<crush::v1::Study> JobService::create_study(const crush::v1::CreateStudyRe
   // (explicit grains are hulled), and every sweep value a full copy of the scene.
   {
     const std::size_t seed_count =
-        request.seeds_size() > 0
-            ? static_cast<std::size_t>(request.seeds_size())
-            : static_cast<std::size_t>(std::max(1, request.realizations()));
+        request.seeds_size() > 0 ? static_cast<std::size_t>(request.seeds_size())
+                                 : static_cast<std::size_t>(std::max(1, request.realizations()));
     const std::size_t count =
-        seed_count * std::max<std::size_t>(1, static_cast<std::size_t>(request.sweep().values_size()));
+        seed_count *
+        std::max<std::size_t>(1, static_cast<std::size_t>(request.sweep().values_size()));
     if (count > static_cast<std::size_t>(limits.max_jobs_per_study)) {
       return Error::invalid_argument("jobs per study: at most " +
                                      std::to_string(limits.max_jobs_per_study) + ", asked for " +
@@ -237,9 +238,8 @@ Result<crush::v1::Study> JobService::create_study(const crush::v1::CreateStudyRe
     }
   }
   if (const std::size_t bytes = request.scene().ByteSizeLong(); bytes > kMaxSceneBytes) {
-    return Error{ErrorCode::kResourceExhausted,
-                 "scene: at most " + std::to_string(kMaxSceneBytes) + " bytes, got " +
-                     std::to_string(bytes)};
+    return Error{ErrorCode::kResourceExhausted, "scene: at most " + std::to_string(kMaxSceneBytes) +
+                                                    " bytes, got " + std::to_string(bytes)};
   }
   Result<scene::SceneSpec> spec = scene::from_proto(request.scene());
   if (!spec)
@@ -688,8 +688,8 @@ bool JobService::persist(const RunningJob& running, bool final,
       store_fault_ = written.error().message;
     }
     // Wait, still answering a drain (and, for writes that are not final, a cancel) promptly.
-    const auto until = std::chrono::steady_clock::now() +
-                       std::chrono::duration<double>(kStoreRetrySeconds);
+    const auto until =
+        std::chrono::steady_clock::now() + std::chrono::duration<double>(kStoreRetrySeconds);
     while (std::chrono::steady_clock::now() < until) {
       if (running.stop_for_drain || (!final && running.cancel))
         return false;
@@ -921,7 +921,8 @@ void JobService::run_job(const QueuedJob& queued) {
                                      [&](const scene::Progress& p) { return p.step == r.step; });
         Event event;
         *event.mutable_sample() = sample_message(*it);
-        if (!persist(*running, false, [&] { return emit(queued.study_id, queued.job_id, event); })) {
+        if (!persist(*running, false,
+                     [&] { return emit(queued.study_id, queued.job_id, event); })) {
           stop_now(job);
           forget();
           return;
@@ -1030,8 +1031,7 @@ Result<JobService::JobPage> JobService::job_page(const std::string& job_name, in
   Result<std::pair<std::string, std::string>> parsed = parse_name(job_name);
   if (!parsed || parsed->second.empty()) {
     return Error::invalid_argument("job: must be studies/{study}/jobs/{job}, got '" +
-                                   shown(job_name) +
-                                   "'");
+                                   shown(job_name) + "'");
   }
   if (Result<storage::JobRow> job = store_.get_job(parsed->first, parsed->second); !job) {
     return job.error();
@@ -1126,9 +1126,9 @@ Result<crush::v1::Distribution> JobService::get_distribution(
   const bool by_height = request.at_case() == crush::v1::GetDistributionRequest::kPlateHeight;
   const double target = by_height ? request.plate_height() : request.plate_load();
   if (!std::isfinite(target) || target <= 0.0) {
-    return Error::invalid_argument(std::string(by_height ? "plate_height: must be > 0 m"
-                                                         : "plate_load: must be > 0 N") +
-                                   " and finite, got " + std::to_string(target));
+    return Error::invalid_argument(
+        std::string(by_height ? "plate_height: must be > 0 m" : "plate_load: must be > 0 N") +
+        " and finite, got " + std::to_string(target));
   }
   // Per job, the snapshot of the right kind whose target is nearest the requested one.
   std::map<std::string, const storage::PsdRow*> chosen;

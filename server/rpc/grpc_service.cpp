@@ -180,7 +180,8 @@ class Server::Impl final : public CrushService::CallbackService {
     // any spaces, then the token. The token itself is never logged or echoed.
     const std::string_view value(it->second.data(), it->second.size());
     const std::size_t space = value.find(' ');
-    if (space == std::string_view::npos || !equals_ignoring_case(value.substr(0, space), "bearer")) {
+    if (space == std::string_view::npos ||
+        !equals_ignoring_case(value.substr(0, space), "bearer")) {
       return {grpc::StatusCode::UNAUTHENTICATED, "authorization: must be Bearer <token>"};
     }
     std::string_view presented = value.substr(space);

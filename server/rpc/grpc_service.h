@@ -8,10 +8,10 @@
 #include <condition_variable>
 #include <memory>
 #include <mutex>
-#include <thread>
 #include <optional>
 #include <string>
 #include <string_view>
+#include <thread>
 
 #include <grpcpp/grpcpp.h>
 
@@ -31,7 +31,7 @@ struct ServerOptions {
   // A listener on a non-loopback address needs TLS and a token; `insecure` (crushd serve
   // --insecure) accepts the risk explicitly.
   bool insecure = false;
-  int keepalive_time_ms = 20000;            // pings on long watch streams
+  int keepalive_time_ms = 20000;  // pings on long watch streams
   int keepalive_timeout_ms = 10000;
 };
 

@@ -721,9 +721,8 @@ Result<std::vector<StudyRow>> Store::list_studies(int page_size, const std::stri
   });
 }
 
-Result<std::vector<StudyRow>> Store::list_studies_after(int page_size,
-                                                       int64_t after_create_time_ms,
-                                                       const std::string& after_id) {
+Result<std::vector<StudyRow>> Store::list_studies_after(int page_size, int64_t after_create_time_ms,
+                                                        const std::string& after_id) {
   if (Status s = check_limit(page_size, "page_size"); !s) {
     return s.error();
   }

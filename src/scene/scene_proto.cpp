@@ -40,8 +40,8 @@ class StrictJson {
         ++column;
       }
     }
-    return Error::invalid_argument((path.empty() ? std::string("scene JSON") : path) + ": " +
-                                   what + " (line " + std::to_string(line) + ", column " +
+    return Error::invalid_argument((path.empty() ? std::string("scene JSON") : path) + ": " + what +
+                                   " (line " + std::to_string(line) + ", column " +
                                    std::to_string(column) + ")");
   }
   void skip_space() {

@@ -122,16 +122,15 @@ Status validate(const SceneSpec& s) {
     if (!(cells <= static_cast<double>(budget::kMaxPlacementCells))) {
       // The smallest radius for this container: floor(2 R / (2.3 a_max)) + 1 <= sqrt(budget).
       const double per_row = std::floor(std::sqrt(static_cast<double>(budget::kMaxPlacementCells)));
-      const double smallest = s.container.cylinder_radius > 0.0
-                                  ? 2.0 * s.container.cylinder_radius /
-                                        (2.3 * (per_row - 1.0) * (1.0 + g.size_spread))
-                                  : 0.0;
+      const double smallest =
+          s.container.cylinder_radius > 0.0
+              ? 2.0 * s.container.cylinder_radius / (2.3 * (per_row - 1.0) * (1.0 + g.size_spread))
+              : 0.0;
       return exhausted("grains.radius: the placement lattice would have " + format(cells) +
                        " cells per layer, at most " + std::to_string(budget::kMaxPlacementCells) +
                        " are allowed; with container.cylinder_radius " +
-                       format(s.container.cylinder_radius) +
-                       " m, grains.radius must be at least " + format(smallest) + " m, got " +
-                       format(g.radius));
+                       format(s.container.cylinder_radius) + " m, grains.radius must be at least " +
+                       format(smallest) + " m, got " + format(g.radius));
     }
   }
   CRUSH_CHECK(check_range("material.density", s.material.density, 0.0, 1e5, true));
@@ -209,10 +208,10 @@ Status validate(const SceneSpec& s) {
   }
   if (stop.time)
     CRUSH_CHECK(check_range("loading.stop.time", *stop.time, 0.0, 1e5, true));
-  CRUSH_CHECK(check_range("loading.stop.max_steps", static_cast<double>(stop.max_steps), 1.0, 1e9,
-                          false));
-  CRUSH_CHECK(check_range("loading.stop.max_simulated_time", stop.max_simulated_time, 0.0, 1e5,
-                          true));
+  CRUSH_CHECK(
+      check_range("loading.stop.max_steps", static_cast<double>(stop.max_steps), 1.0, 1e9, false));
+  CRUSH_CHECK(
+      check_range("loading.stop.max_simulated_time", stop.max_simulated_time, 0.0, 1e5, true));
   CRUSH_CHECK(check_range("solver.time_step", s.solver.time_step, 1e-8, 1e-2, false));
   CRUSH_CHECK(check_range("solver.theta", s.solver.theta, 0.5, 1.0, false));
   CRUSH_CHECK(check_range("solver.tolerance", s.solver.tolerance, 1e-12, 0.1, false));

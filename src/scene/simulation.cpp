@@ -81,7 +81,7 @@ const char* to_string(Phase phase) {
 Simulation::Simulation(SceneSpec scene) : scene_(std::move(scene)) {}
 
 Result<std::unique_ptr<Simulation>> Simulation::create(const SceneSpec& scene,
-                                                      const StopRequested& stop_requested) {
+                                                       const StopRequested& stop_requested) {
   if (Status valid = validate(scene); !valid)
     return valid.error();
   try {
@@ -290,9 +290,9 @@ std::optional<std::string> Simulation::policy_limit_reached() const {
 Status Simulation::check_budgets(const dynamics::StepReport& report) const {
   const auto over = [](const char* what, std::int64_t value, std::int64_t limit,
                        const char* remedy) {
-    return Error{ErrorCode::kResourceExhausted,
-                 std::string(what) + ": " + std::to_string(value) + " exceeds the budget of " +
-                     std::to_string(limit) + " (" + remedy + ")"};
+    return Error{ErrorCode::kResourceExhausted, std::string(what) + ": " + std::to_string(value) +
+                                                    " exceeds the budget of " +
+                                                    std::to_string(limit) + " (" + remedy + ")"};
   };
   const auto bodies = static_cast<std::int64_t>(world_->bodies().size());
   if (bodies > budget::kMaxBodies) {

@@ -148,8 +148,8 @@ TEST(Restart, KilledMidRunTheJobResumesAndEndsAsAnUninterruptedRun) {
   for (const auto& e : events) {
     // Issue 11, observed 8: fracture_count events were sent again after a resume.
     if (e.payload_case() == crush::v1::Event::kFractureCount) {
-      EXPECT_NE(e.fracture_count(), previous_count) << "fracture count repeated, event "
-                                                    << e.sequence();
+      EXPECT_NE(e.fracture_count(), previous_count)
+          << "fracture count repeated, event " << e.sequence();
       previous_count = e.fracture_count();
       ++fracture_counts;
     }

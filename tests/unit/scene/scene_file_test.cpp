@@ -50,8 +50,9 @@ TEST(SceneFile, StrictJsonRefusesTrailingCommasSingleQuotesAndDuplicateKeys) {
                   "grains: trailing comma before '}'");
   expect_rejected(replaced(kValid, R"("vertexCount": 20)", R"('vertexCount': 20)"),
                   "grains: single quotes are not JSON");
-  expect_rejected(replaced(kValid, R"("vertexCount": 20)", R"("vertexCount": 20, "vertexCount": 30)"),
-                  "grains.vertexCount: duplicate key");
+  expect_rejected(
+      replaced(kValid, R"("vertexCount": 20)", R"("vertexCount": 20, "vertexCount": 30)"),
+      "grains.vertexCount: duplicate key");
   expect_rejected(replaced(kValid, R"("strain": 0.5)", R"("strain": 0.5} ,)"),
                   "loading: trailing comma");
   std::string deep(200, '[');

@@ -5,9 +5,9 @@
 #include <algorithm>
 #include <cctype>
 #include <chrono>
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
-#include <cstdint>
 #include <fstream>
 #include <random>
 #include <sstream>
@@ -35,7 +35,8 @@ std::string read_file(const std::string& path) {
 }
 
 // Every value in the tree, with the key it sits under ("" for list items).
-void collect(Value* value, const std::string& key, std::vector<std::pair<Value*, std::string>>& out) {
+void collect(Value* value, const std::string& key,
+             std::vector<std::pair<Value*, std::string>>& out) {
   out.emplace_back(value, key);
   if (value->has_struct_value()) {
     // In key order: a protobuf Map iterates in an order that changes from run to run.
@@ -148,16 +149,18 @@ bool names_a_field(const std::string& message, const std::string& key) {
     return false;
   const std::string head = message.substr(0, colon);
   // A field path: lower-case words, dots, [index] and the " x " of a product of fields.
-  return std::all_of(head.begin(), head.end(), [](char c) {
-    return std::isalnum(static_cast<unsigned char>(c)) ||
-           c == '_' || c == '.' || c == '[' || c == ']' || c == ' ';
-  }) && head.find("scene json") == std::string::npos;
+  return std::all_of(head.begin(), head.end(),
+                     [](char c) {
+                       return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '.' ||
+                              c == '[' || c == ']' || c == ' ';
+                     }) &&
+         head.find("scene json") == std::string::npos;
 }
 
 TEST(SceneFuzz, EveryMutantIsRefusedNamingAFieldOrRunsWithinItsBudgets) {
   const std::vector<std::string> files = {
-      "quick/single_grain.json",  "quick/packed_bed.json",
-      "paper/single_grain.json",  "paper/packed_bed.json",
+      "quick/single_grain.json",      "quick/packed_bed.json",
+      "paper/single_grain.json",      "paper/packed_bed.json",
       "paper/critical_strength.json", "paper/single_grain_fast_plate.json"};
   std::vector<Value> seeds;
   for (const std::string& file : files) {
@@ -186,13 +189,13 @@ TEST(SceneFuzz, EveryMutantIsRefusedNamingAFieldOrRunsWithinItsBudgets) {
       ++refused;
       // With several mutations the last key need not be the one refused: any field path will do.
       EXPECT_TRUE(names_a_field(spec.error().message, mutations == 1 ? key : ""))
-          << "mutant " << i << " refused without naming a field: " << spec.error().message
-          << "\n" << json;
+          << "mutant " << i << " refused without naming a field: " << spec.error().message << "\n"
+          << json;
       continue;
     }
     // Accepted: build and take a few steps, for the cheap ones (the budgets bound the rest).
-    const std::int64_t work = static_cast<std::int64_t>(spec->grains.count) *
-                              spec->grains.vertex_count;
+    const std::int64_t work =
+        static_cast<std::int64_t>(spec->grains.count) * spec->grains.vertex_count;
     if (spec->grains.explicit_grains.empty() && work > 2000)
       continue;
     Result<std::unique_ptr<Simulation>> sim = Simulation::create(*spec);

@@ -128,8 +128,7 @@ TEST(SceneValidation, TheDocumentedCrossFieldRangesAreEnforced) {
       << rejection(scene).message;
   scene.outputs.psd_heights = {0.02};
   scene.loading.stop.height = 0.03;
-  EXPECT_NE(rejection(scene).message.find("loading.stop.height: must be below"),
-            std::string::npos);
+  EXPECT_NE(rejection(scene).message.find("loading.stop.height: must be below"), std::string::npos);
 }
 
 TEST(SceneValidation, DegenerateExplicitGrainsAreRefusedByValidationNotFirstByTheRun) {
@@ -146,8 +145,7 @@ TEST(SceneValidation, DegenerateExplicitGrainsAreRefusedByValidationNotFirstByTh
   for (const auto& xyz : degenerate) {
     scene.grains.explicit_grains = {{0, 0, 0.01, 0.02, 0, 0.01, 0, 0.02, 0.01, 0, 0, 0.03}, xyz};
     const Error error = rejection(scene);
-    EXPECT_NE(error.message.find("grains.explicit_grains[1]"), std::string::npos)
-        << error.message;
+    EXPECT_NE(error.message.find("grains.explicit_grains[1]"), std::string::npos) << error.message;
   }
   scene.grains.explicit_grains = {{0, 0, 0.01, 0.02, 0, 0.01, 0, 0.02, 0.01, 0, 0, 0.03}};
   EXPECT_TRUE(validate(scene)) << rejection(scene).message;
