@@ -509,6 +509,11 @@ TEST_F(ServiceFixture, NoListingPageExceedsTheMessageLimitAndPageTokensSurviveDe
     grpc::ClientContext context;
     ASSERT_TRUE(stub_->CreateStudy(&context, request, &study).ok());
     names.push_back(study.name());
+    crush::v1::CancelStudyRequest cancel;  // only the listing matters here; keep the test short
+    cancel.set_name(study.name());
+    crush::v1::Study cancelled;
+    grpc::ClientContext cancel_context;
+    ASSERT_TRUE(stub_->CancelStudy(&cancel_context, cancel, &cancelled).ok());
   }
   std::vector<std::string> listed;
   std::string token;
@@ -530,7 +535,8 @@ TEST_F(ServiceFixture, NoListingPageExceedsTheMessageLimitAndPageTokensSurviveDe
   EXPECT_TRUE(std::is_permutation(listed.begin(), listed.end(), names.begin()));
   // A token whose study is deleted still continues after it.
   for (const std::string& name : names)
-    watch(name);
+    watch(name);  // until CANCELLED
+
   crush::v1::ListStudiesRequest first;
   first.set_page_size(2);
   crush::v1::ListStudiesResponse first_page;
