@@ -6,12 +6,14 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <future>
 #include <random>
 #include <sstream>
 #include <thread>
 #include <unistd.h>
 
 #include <google/protobuf/util/json_util.h>
+#include <grpcpp/generic/generic_stub.h>
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
 
@@ -786,6 +788,62 @@ TEST_F(ServiceFixture, ANonLoopbackListenerNeedsTlsAndATokenOrAnExplicitInsecure
   EXPECT_EQ(rpc::normalized_token(" tok\r\n"), std::optional<std::string>("tok"));
   EXPECT_FALSE(rpc::normalized_token("to k").has_value());
   EXPECT_FALSE(rpc::normalized_token("\r\n").has_value());
+}
+
+// Issue 11, deliver 7: random and mutated request bytes against the real server: every call
+// ends with a status, and the server serves on.
+TEST_F(ServiceFixture, RandomAndMutatedRequestBytesNeverTakeTheServerDown) {
+  grpc::GenericStub generic(channel_);
+  const std::vector<std::string> methods = {"CreateStudy", "GetStudy",        "ListStudies",
+                                            "CancelStudy", "GetJob",          "ListJobs",
+                                            "GetSeries",   "GetDistribution", "GetFragments"};
+  crush::v1::CreateStudyRequest valid;
+  *valid.mutable_scene() = scene_from(kFastScene);
+  valid.set_realizations(2);
+  const std::string valid_bytes = valid.SerializeAsString();
+  std::uint64_t state = 11;
+  const auto next = [&state] {  // splitmix64
+    std::uint64_t z = (state += 0x9e3779b97f4a7c15ULL);
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+    return z ^ (z >> 31);
+  };
+  int answered = 0;
+  for (int i = 0; i < 400; ++i) {
+    std::string bytes;
+    if (i % 2 == 0) {  // random bytes
+      bytes.resize(next() % 200);
+      for (char& c : bytes)
+        c = static_cast<char>(next());
+    } else {  // a valid CreateStudy with a few bytes changed, or cut short
+      bytes = valid_bytes;
+      for (int k = 0; k < 3; ++k)
+        bytes[next() % bytes.size()] = static_cast<char>(next());
+      if (next() % 4 == 0)
+        bytes.resize(next() % bytes.size());
+    }
+    const std::string method = "/crush.v1.CrushService/" + methods[next() % methods.size()];
+    grpc::Slice slice(bytes);
+    grpc::ByteBuffer request(&slice, 1);
+    grpc::ByteBuffer response;
+    grpc::ClientContext context;
+    context.set_deadline(std::chrono::system_clock::now() + 10s);
+    std::promise<grpc::Status> done;
+    generic.UnaryCall(&context, method, grpc::StubOptions(), &request, &response,
+                      [&done](grpc::Status status) { done.set_value(status); });
+    const grpc::Status status = done.get_future().get();
+    EXPECT_NE(status.error_code(), grpc::StatusCode::DEADLINE_EXCEEDED) << method;
+    EXPECT_NE(status.error_code(), grpc::StatusCode::UNAVAILABLE) << method;
+    ++answered;
+  }
+  EXPECT_EQ(answered, 400);
+  auto health = grpc::health::v1::Health::NewStub(channel_);
+  grpc::health::v1::HealthCheckRequest request;
+  grpc::health::v1::HealthCheckResponse response;
+  grpc::ClientContext context;
+  ASSERT_TRUE(health->Check(&context, request, &response).ok());
+  EXPECT_EQ(response.status(), grpc::health::v1::HealthCheckResponse::SERVING);
+  EXPECT_EQ(submit(kFastScene, 1).job_count(), 1);
 }
 
 // Runs the crush CLI in process against this server.
