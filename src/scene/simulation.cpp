@@ -213,6 +213,15 @@ Status Simulation::start_loading() {
                                      std::to_string(bed_top * units::kLength) + " m)");
     }
   }
+  // The documented range that needs the prepared bed (with container.plate_height given,
+  // validate() has checked it already). outputs.psd_heights above the initial plate are taken
+  // at once, as before: the shipped quick scene asks for one.
+  const double initial_height = height * units::kLength;
+  if (scene_.loading.stop.height && *scene_.loading.stop.height >= initial_height) {
+    return Error::invalid_argument("loading.stop.height: must be below the initial plate height (" +
+                                   std::to_string(initial_height) + " m), got " +
+                                   std::to_string(*scene_.loading.stop.height));
+  }
   dynamics::TopPlate plate;
   plate.height = height;
   if (scene_.loading.mode == LoadMode::kDisplacement) {

@@ -131,6 +131,20 @@ TEST(SceneValidation, TheDocumentedCrossFieldRangesAreEnforced) {
   EXPECT_NE(rejection(scene).message.find("loading.stop.height: must be below"), std::string::npos);
 }
 
+TEST(SceneValidation, AStopHeightAboveTheInitialPlateEndsTheRunWithAnErrorNamingIt) {
+  // Issue 11, observed 7: without container.plate_height the initial height is known only
+  // after preparation; a stop.height above it ended the run at once as if it had been reached.
+  SceneSpec scene = quick_single_grain();
+  scene.loading.stop.height = 0.5;  // m: the bed is a 5 cm grain
+  Result<std::unique_ptr<Simulation>> sim = Simulation::create(scene);
+  ASSERT_TRUE(sim.ok()) << sim.error().message;
+  Result<RunSummary> summary = (*sim)->run();
+  ASSERT_FALSE(summary.ok());
+  EXPECT_NE(summary.error().message.find("loading.stop.height: must be below the initial plate"),
+            std::string::npos)
+      << summary.error().message;
+}
+
 TEST(SceneValidation, DegenerateExplicitGrainsAreRefusedByValidationNotFirstByTheRun) {
   // Issue 11, observed 7: the service accepted these (it only validated), `crushd run`
   // refused them (it built the scene).
