@@ -4,6 +4,9 @@
 #include <charconv>
 #include <chrono>
 #include <cmath>
+#include <iomanip>
+#include <iostream>
+#include <new>
 #include <random>
 #include <sstream>
 
@@ -35,7 +38,8 @@ std::string new_study_id() {
   static std::mt19937_64 generator{std::random_device{}()};
   std::lock_guard lock(mutex);
   std::ostringstream id;
-  id << std::hex << (generator() & 0xffffffffffffULL);
+  // Always 12 hex digits (a leading zero digit made 1 id in 16 shorter).
+  id << std::hex << std::setw(12) << std::setfill('0') << (generator() & 0xffffffffffffULL);
   return id.str();
 }
 
@@ -86,6 +90,10 @@ Result<crush::v1::Scene> with_field(const crush::v1::Scene& scene, const std::st
   }
   return result;
 }
+
+// A stored scene is sent back whole in every Study: 1 MiB each keeps a Study far below the
+// 4 MiB message limit.
+constexpr std::size_t kMaxSceneBytes = 1024 * 1024;
 
 double job_progress(const scene::SceneSpec& spec, const scene::Progress& p) {
   if (p.phase == scene::Phase::kPreparation)
@@ -143,11 +151,19 @@ Result<int> page_size_of(int requested, int default_size, int maximum) {
 
 }  // namespace
 
+// A caller's name as echoed in an error: at most 64 characters, so a huge name cannot make
+// the reply exceed the metadata limit.
+std::string shown(const std::string& name) {
+  return name.size() <= 64
+             ? name
+             : name.substr(0, 64) + "... (" + std::to_string(name.size()) + " characters)";
+}
+
 Result<std::pair<std::string, std::string>> parse_name(const std::string& name) {
   const std::string prefix = "studies/";
   if (name.rfind(prefix, 0) != 0 || name.size() == prefix.size()) {
     return Error::invalid_argument(
-        "name: must be studies/{study} or studies/{study}/jobs/{job}, got '" + name + "'");
+        "name: must be studies/{study} or studies/{study}/jobs/{job}, got '" + shown(name) + "'");
   }
   const std::string rest = name.substr(prefix.size());
   const std::size_t slash = rest.find('/');
@@ -156,7 +172,8 @@ Result<std::pair<std::string, std::string>> parse_name(const std::string& name) 
   const std::string jobs = "/jobs/";
   if (rest.compare(slash, jobs.size(), jobs) != 0 || rest.size() == slash + jobs.size() ||
       rest.find('/', slash + jobs.size()) != std::string::npos) {
-    return Error::invalid_argument("name: must be studies/{study}/jobs/{job}, got '" + name + "'");
+    return Error::invalid_argument("name: must be studies/{study}/jobs/{job}, got '" + shown(name) +
+                                   "'");
   }
   return std::pair{rest.substr(0, slash), rest.substr(slash + jobs.size())};
 }
@@ -204,10 +221,29 @@ Status JobService::recover() {
 Result<crush::v1::Study> JobService::create_study(const crush::v1::CreateStudyRequest& request) {
   if (draining_)
     return Error{ErrorCode::kFailedPrecondition, "server is shutting down"};
+  const ServiceLimits& limits = options_.limits;
+  // Cheap checks first: the job count needs only the request's sizes, the scene a validation
+  // (explicit grains are hulled), and every sweep value a full copy of the scene.
+  {
+    const std::size_t seed_count =
+        request.seeds_size() > 0 ? static_cast<std::size_t>(request.seeds_size())
+                                 : static_cast<std::size_t>(std::max(1, request.realizations()));
+    const std::size_t count =
+        seed_count *
+        std::max<std::size_t>(1, static_cast<std::size_t>(request.sweep().values_size()));
+    if (count > static_cast<std::size_t>(limits.max_jobs_per_study)) {
+      return Error::invalid_argument("jobs per study: at most " +
+                                     std::to_string(limits.max_jobs_per_study) + ", asked for " +
+                                     std::to_string(count));
+    }
+  }
+  if (const std::size_t bytes = request.scene().ByteSizeLong(); bytes > kMaxSceneBytes) {
+    return Error{ErrorCode::kResourceExhausted, "scene: at most " + std::to_string(kMaxSceneBytes) +
+                                                    " bytes, got " + std::to_string(bytes)};
+  }
   Result<scene::SceneSpec> spec = scene::from_proto(request.scene());
   if (!spec)
-    return Error::invalid_argument("scene." + spec.error().message);
-  const ServiceLimits& limits = options_.limits;
+    return Error{spec.error().code, "scene." + spec.error().message};
   if (spec->grains.count > limits.max_grains) {
     return Error{ErrorCode::kResourceExhausted, "scene.grains.count: this server runs at most " +
                                                     std::to_string(limits.max_grains) + " grains"};
@@ -236,8 +272,8 @@ Result<crush::v1::Study> JobService::create_study(const crush::v1::CreateStudyRe
       return swept.error();
     Result<scene::SceneSpec> swept_spec = scene::from_proto(*swept);
     if (!swept_spec) {
-      return Error::invalid_argument("sweep value " + std::to_string(value) + ": scene." +
-                                     swept_spec.error().message);
+      return Error{swept_spec.error().code, "sweep value " + std::to_string(value) + ": scene." +
+                                                swept_spec.error().message};
     }
   }
   const std::size_t job_count = seeds.size() * std::max<std::size_t>(1, sweep_values.size());
@@ -387,33 +423,57 @@ Result<crush::v1::ListStudiesResponse> JobService::list_studies(
     return size.error();
   const int page_size = *size;
   crush::v1::ListStudiesResponse response;
+  // Page tokens are "<create time ms>:<id>" of the last study listed, a position that stays
+  // valid when that study is deleted; a bare id (older servers) still works while it exists.
+  std::optional<std::int64_t> after_time;
   std::string after = request.page_token();
+  if (const std::size_t colon = after.find(':'); colon != std::string::npos) {
+    std::int64_t ms = 0;
+    const auto [end, error] = std::from_chars(after.data(), after.data() + colon, ms);
+    if (error != std::errc() || end != after.data() + colon || after.size() == colon + 1)
+      return Error::invalid_argument("page_token: not a token from a previous page");
+    after_time = ms;
+    after = after.substr(colon + 1);
+  }
+  std::string next_token;
+  // No reply may exceed the 4 MiB message limit: a page also ends when it is nearly full.
+  constexpr std::size_t kReplyBudget = 4 * 1024 * 1024 - 64 * 1024;
+  bool full = false;
   // Filtering by state happens after reading: keep reading pages until this one is full.
-  while (response.studies_size() < page_size) {
-    Result<std::vector<storage::StudyRow>> rows = store_.list_studies(page_size, after);
+  while (response.studies_size() < page_size && !full) {
+    Result<std::vector<storage::StudyRow>> rows =
+        after_time ? store_.list_studies_after(page_size, *after_time, after)
+                   : store_.list_studies(page_size, after);
     if (!rows && rows.error().code == ErrorCode::kNotFound && !after.empty()) {
       return Error::invalid_argument("page_token: not a token from a previous page");
     }
     if (!rows)
       return rows.error();
     for (const storage::StudyRow& row : *rows) {
-      after = row.id;
       Result<crush::v1::Study> study = study_message(row);
       if (!study)
         return study.error();
       if (request.state_filter() == crush::v1::JOB_STATE_UNSPECIFIED ||
           study->state() == request.state_filter()) {
+        if (response.studies_size() > 0 &&
+            response.ByteSizeLong() + study->ByteSizeLong() + 16 > kReplyBudget) {
+          full = true;
+          break;  // this study starts the next page
+        }
         *response.add_studies() = *study;
-        if (response.studies_size() == page_size)
-          break;
       }
+      after_time = row.create_time_ms;
+      after = row.id;
+      next_token = std::to_string(row.create_time_ms) + ":" + row.id;
+      if (response.studies_size() == page_size)
+        break;
     }
-    if (static_cast<int>(rows->size()) < page_size) {
-      after.clear();
+    if (!full && static_cast<int>(rows->size()) < page_size) {
+      next_token.clear();
       break;
     }
   }
-  response.set_next_page_token(after);
+  response.set_next_page_token(next_token);
   return response;
 }
 
@@ -489,6 +549,9 @@ Result<crush::v1::ListJobsResponse> JobService::list_jobs(
   Result<std::pair<std::string, std::string>> parsed = parse_name(request.parent());
   if (!parsed)
     return Error::invalid_argument("parent: " + parsed.error().message);
+  if (!parsed->second.empty()) {
+    return Error::invalid_argument("parent: must be studies/{study}, got a job name");
+  }
   if (Result<storage::StudyRow> study = store_.get_study(parsed->first); !study)
     return study.error();
   Result<std::vector<storage::JobRow>> rows = store_.list_jobs(parsed->first);
@@ -596,6 +659,45 @@ Status JobService::emit(const std::string& study_id, const std::string& job_id, 
   return Status::Ok();
 }
 
+std::optional<std::string> JobService::store_fault() const {
+  std::lock_guard lock(fault_mutex_);
+  return store_fault_;
+}
+
+bool JobService::persist(const RunningJob& running, bool final,
+                         const std::function<Status()>& write) {
+  for (bool waited = false;; waited = true) {
+    const Status written = write();
+    if (written) {
+      if (waited) {
+        std::lock_guard lock(fault_mutex_);
+        if (store_fault_) {
+          std::clog << "crushd: the store writes again; paused jobs resume" << std::endl;
+          store_fault_.reset();
+        }
+      }
+      return true;
+    }
+    {
+      std::lock_guard lock(fault_mutex_);
+      if (!store_fault_) {
+        std::clog << "crushd: store write failed (" << written.error().message
+                  << "); running jobs pause and retry every " << kStoreRetrySeconds
+                  << " s, health is NOT_SERVING until it writes again" << std::endl;
+      }
+      store_fault_ = written.error().message;
+    }
+    // Wait, still answering a drain (and, for writes that are not final, a cancel) promptly.
+    const auto until =
+        std::chrono::steady_clock::now() + std::chrono::duration<double>(kStoreRetrySeconds);
+    while (std::chrono::steady_clock::now() < until) {
+      if (running.stop_for_drain || (!final && running.cancel))
+        return false;
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+  }
+}
+
 void JobService::worker_loop() {
   while (true) {
     QueuedJob job;
@@ -621,20 +723,29 @@ void JobService::run_job(const QueuedJob& queued) {
   auto finish = [&](storage::JobRow job, JobState state, const std::string& error) {
     // The final events are persisted before the job row says it is final: a watcher ends its
     // stream once the job is final and it has sent every event, so the order matters.
+    // Final writes wait out a store fault (see persist); only a drain gives up on them, and
+    // then the job resumes on the next start.
     Event event;
     if (!error.empty()) {
       event.set_error(error);
-      (void)emit(queued.study_id, queued.job_id, event);
+      if (!persist(*running, true, [&] { return emit(queued.study_id, queued.job_id, event); }))
+        return;
     }
     event.set_state(static_cast<crush::v1::JobState>(state));
-    (void)emit(queued.study_id, queued.job_id, event);
+    if (!persist(*running, true, [&] { return emit(queued.study_id, queued.job_id, event); }))
+      return;
     job.state = state;
     job.error = error;
     job.update_time_ms = now_ms();
     if (state == JobState::kSucceeded)
       job.progress = 1.0;
-    (void)store_.update_job(job);
+    (void)persist(*running, true, [&] { return store_.update_job(job); });
     notify(queued.study_id);
+  };
+  // A write that did not happen because the job was drained or cancelled meanwhile.
+  auto stop_now = [&](storage::JobRow& current) {
+    if (running->cancel && !running->stop_for_drain)
+      finish(current, JobState::kCancelled, "");
   };
   auto forget = [&] {
     std::lock_guard lock(mutex_);
@@ -667,11 +778,37 @@ void JobService::run_job(const QueuedJob& queued) {
     scene_message = *swept;
   }
   Result<scene::SceneSpec> spec = scene::from_proto(scene_message);
+  if (!spec) {
+    finish(job, JobState::kFailed, spec.error().message);
+    forget();
+    return;
+  }
+  // RUNNING before the grains are built: building takes seconds for a large scene, and a
+  // cancel or a drain must reach it there (checked between grains).
+  if (job.state != JobState::kRunning) {
+    job.state = JobState::kRunning;
+    job.update_time_ms = now_ms();
+    Event event;
+    event.set_state(crush::v1::RUNNING);
+    if (!persist(*running, false, [&] { return store_.update_job(job); }) ||
+        !persist(*running, false, [&] { return emit(queued.study_id, queued.job_id, event); })) {
+      stop_now(job);
+      forget();
+      return;
+    }
+  }
+  const auto stop_requested = [&running] {
+    return running->cancel.load(std::memory_order_relaxed) ||
+           running->stop_for_drain.load(std::memory_order_relaxed);
+  };
   Result<std::unique_ptr<scene::Simulation>> simulation =
-      spec ? scene::Simulation::create(*spec)
-           : Result<std::unique_ptr<scene::Simulation>>(spec.error());
+      scene::Simulation::create(*spec, stop_requested);
   if (!simulation) {
-    finish(job, JobState::kFailed, simulation.error().message);
+    if (running->cancel) {
+      finish(job, JobState::kCancelled, "");
+    } else if (!running->stop_for_drain) {  // a drained build stays RUNNING and runs again
+      finish(job, JobState::kFailed, simulation.error().message);
+    }
     forget();
     return;
   }
@@ -680,6 +817,7 @@ void JobService::run_job(const QueuedJob& queued) {
   // Resume: restore the checkpoint and emit only what was not emitted before.
   std::int64_t last_emitted_step = -1;
   std::size_t psd_emitted = 0;
+  int fractures_reported = -1;  // the last fracture_count event, so a resume does not repeat it
   if (Result<std::optional<storage::Checkpoint>> checkpoint =
           store_.load_checkpoint(queued.study_id, queued.job_id);
       checkpoint && checkpoint->has_value()) {
@@ -704,22 +842,15 @@ void JobService::run_job(const QueuedJob& queued) {
         last_emitted_step = std::max(last_emitted_step, past.sample().step());
       if (past.has_psd())
         ++psd_emitted;
+      if (past.payload_case() == Event::kFractureCount)
+        fractures_reported = past.fracture_count();
       after = stored.sequence;
     }
   }
   std::size_t series_seen = 0;
 
-  if (job.state != JobState::kRunning) {
-    job.state = JobState::kRunning;
-    job.update_time_ms = now_ms();
-    (void)store_.update_job(job);
-    Event event;
-    event.set_state(crush::v1::RUNNING);
-    (void)emit(queued.study_id, queued.job_id, event);
-  }
-
-  double last_checkpoint = wall_seconds();
-  int fractures_reported = -1;
+  const double started = wall_seconds();
+  double last_checkpoint = started;
   while (sim.phase() != scene::Phase::kDone) {
     if (running->cancel) {
       finish(job, JobState::kCancelled, "");
@@ -727,13 +858,29 @@ void JobService::run_job(const QueuedJob& queued) {
       return;
     }
     if (running->stop_for_drain) {
+      // Best effort: without it the job resumes from its previous checkpoint.
       (void)store_.save_checkpoint(queued.study_id, queued.job_id, sim.current().step,
                                    sim.checkpoint());
       forget();
       return;  // stays RUNNING in the store; resumed on the next start
     }
-    Result<scene::Phase> phase = sim.advance();
+    if (wall_seconds() - started > options_.job_wall_limit) {
+      job.step = sim.current().step;
+      job.stop_reason = "wall_time_limit";
+      finish(job, JobState::kFailed,
+             "wall-clock limit: the job ran longer than the server's --job-wall-limit of " +
+                 std::to_string(options_.job_wall_limit) + " s");
+      forget();
+      return;
+    }
+    Result<scene::Phase> phase = Error::internal("");
+    try {
+      phase = sim.advance();
+    } catch (const std::bad_alloc&) {  // the job fails; the server and its other jobs go on
+      phase = Error{ErrorCode::kResourceExhausted, "out of memory while stepping"};
+    }
     if (!phase) {
+      job.step = sim.current().step;
       finish(job, JobState::kFailed, phase.error().message);
       forget();
       return;
@@ -764,13 +911,22 @@ void JobService::run_job(const QueuedJob& queued) {
       rows.push_back(series_row);
     }
     if (!rows.empty()) {
-      (void)store_.append_series(rows);
+      if (!persist(*running, false, [&] { return store_.append_series(rows); })) {
+        stop_now(job);
+        forget();
+        return;
+      }
       for (const storage::SeriesRow& r : rows) {
         const auto it = std::find_if(sim.series().begin(), sim.series().end(),
                                      [&](const scene::Progress& p) { return p.step == r.step; });
         Event event;
         *event.mutable_sample() = sample_message(*it);
-        (void)emit(queued.study_id, queued.job_id, event);
+        if (!persist(*running, false,
+                     [&] { return emit(queued.study_id, queued.job_id, event); })) {
+          stop_now(job);
+          forget();
+          return;
+        }
         // Each split turns one record into three (the parent and two children).
         const int initial_grains = spec->grains.explicit_grains.empty()
                                        ? spec->grains.count
@@ -780,14 +936,23 @@ void JobService::run_job(const QueuedJob& queued) {
           fractures_reported = fractures;
           Event count;
           count.set_fracture_count(fractures);
-          (void)emit(queued.study_id, queued.job_id, count);
+          if (!persist(*running, false,
+                       [&] { return emit(queued.study_id, queued.job_id, count); })) {
+            stop_now(job);
+            forget();
+            return;
+          }
         }
       }
       if (!running->cancel) {  // a cancel has already written CANCELLING; do not undo it
         job.step = sim.current().step;
         job.progress = job_progress(*spec, sim.current());
         job.update_time_ms = now_ms();
-        (void)store_.update_job(job);
+        if (!persist(*running, false, [&] { return store_.update_job(job); })) {
+          stop_now(job);
+          forget();
+          return;
+        }
       }
     }
     for (; psd_emitted < sim.psd_snapshots().size(); ++psd_emitted) {
@@ -802,7 +967,11 @@ void JobService::run_job(const QueuedJob& queued) {
       psd_row.plate_force = psd.at.plate_force;
       psd_row.diameters = psd.diameters;
       psd_row.volumes = psd.volumes;
-      (void)store_.save_psd(psd_row);
+      if (!persist(*running, false, [&] { return store_.save_psd(psd_row); })) {
+        stop_now(job);
+        forget();
+        return;
+      }
       Event event;
       auto* snapshot = event.mutable_psd();
       snapshot->set_trigger(psd.trigger);
@@ -810,11 +979,22 @@ void JobService::run_job(const QueuedJob& queued) {
       snapshot->set_plate_height(psd.at.plate_height);
       snapshot->set_plate_force(psd.at.plate_force);
       snapshot->set_fragments(static_cast<int>(psd.diameters.size()));
-      (void)emit(queued.study_id, queued.job_id, event);
+      if (!persist(*running, false, [&] { return emit(queued.study_id, queued.job_id, event); })) {
+        stop_now(job);
+        forget();
+        return;
+      }
     }
     if (wall_seconds() - last_checkpoint > options_.checkpoint_interval) {
-      (void)store_.save_checkpoint(queued.study_id, queued.job_id, sim.current().step,
-                                   sim.checkpoint());
+      const std::vector<std::uint8_t> bytes = sim.checkpoint();
+      const std::int64_t step = sim.current().step;
+      if (!persist(*running, false, [&] {
+            return store_.save_checkpoint(queued.study_id, queued.job_id, step, bytes);
+          })) {
+        stop_now(job);
+        forget();
+        return;
+      }
       last_checkpoint = wall_seconds();
     }
   }
@@ -825,7 +1005,11 @@ void JobService::run_job(const QueuedJob& queued) {
                          r.birth.plate_load, r.volume, r.diameter, r.death_step,
                          fracture::to_string(r.death)});
   }
-  (void)store_.save_fragments(queued.study_id, queued.job_id, fragments);
+  if (!persist(*running, true,
+               [&] { return store_.save_fragments(queued.study_id, queued.job_id, fragments); })) {
+    forget();
+    return;
+  }
   job.step = sim.current().step;
   job.stop_reason = sim.stop_reason();
   finish(job, JobState::kSucceeded, "");
@@ -846,8 +1030,8 @@ Result<JobService::JobPage> JobService::job_page(const std::string& job_name, in
                                                  std::int64_t token_if_empty) {
   Result<std::pair<std::string, std::string>> parsed = parse_name(job_name);
   if (!parsed || parsed->second.empty()) {
-    return Error::invalid_argument("job: must be studies/{study}/jobs/{job}, got '" + job_name +
-                                   "'");
+    return Error::invalid_argument("job: must be studies/{study}/jobs/{job}, got '" +
+                                   shown(job_name) + "'");
   }
   if (Result<storage::JobRow> job = store_.get_job(parsed->first, parsed->second); !job) {
     return job.error();
@@ -941,6 +1125,11 @@ Result<crush::v1::Distribution> JobService::get_distribution(
     return rows.error();
   const bool by_height = request.at_case() == crush::v1::GetDistributionRequest::kPlateHeight;
   const double target = by_height ? request.plate_height() : request.plate_load();
+  if (!std::isfinite(target) || target <= 0.0) {
+    return Error::invalid_argument(
+        std::string(by_height ? "plate_height: must be > 0 m" : "plate_load: must be > 0 N") +
+        " and finite, got " + std::to_string(target));
+  }
   // Per job, the snapshot of the right kind whose target is nearest the requested one.
   std::map<std::string, const storage::PsdRow*> chosen;
   for (const storage::PsdRow& row : *rows) {

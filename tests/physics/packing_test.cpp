@@ -99,18 +99,20 @@ TEST(Packing, ForceControlledPlateCarriesTheAppliedLoadAndNeverPassesThroughAGra
     Result<StepReport> report = world.step();
     ASSERT_TRUE(report.ok()) << report.error().message;
     ASSERT_LE(highest_vertex(world), world.top_plate_height() + 1e-3 * 2.0) << "step " << step;
-    if (step > 2 * loading_steps / 3) {
+    if (step > 5 * loading_steps / 6) {
       // Applied: the ramp at the step's theta point plus the plate's weight.
       const double t = (step + settings.theta) * settings.time_step;
       applied_impulse += (plate.force_rate * t + plate.mass) * settings.time_step;
       carried_impulse += -report->wall_force[kTopPlate].z() * settings.time_step;
     }
   }
-  // The load really grew past five bed weights, and over the last third the plate has come to
-  // rest on the bed (the test's main claims are this and the pass-through check above). Given
+  // The load really grew past five bed weights, and over the last sixth the plate has come to
+  // rest on the bed (the test's main claims are this and the pass-through check above). The
+  // rigid grains rearrange under the ramp until about step 4700: the plate still moves at
+  // 0.06 l_c / t_c at step 4000, and its momentum change would show in a longer window. Given
   // the plate's equation of motion, carried = applied - M dv over the window; the ratio below
   // checks that the plate's momentum change there is negligible, i.e. the bed carries the load.
-  EXPECT_GT(applied_impulse / (loading_steps / 3 * settings.time_step), 5.0 * bed_weight);
+  EXPECT_GT(applied_impulse / (loading_steps / 6 * settings.time_step), 5.0 * bed_weight);
   EXPECT_LT(std::abs(world.top_plate_velocity()), 1e-2);
   EXPECT_NEAR(carried_impulse / applied_impulse, 1.0, 1e-4);
 }

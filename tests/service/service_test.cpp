@@ -1,13 +1,19 @@
 // crushd end to end: a real server on an ephemeral loopback port over a real SQLite file,
 // driven through the generated stubs.
+#include <algorithm>
 #include <chrono>
+#include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <future>
 #include <random>
 #include <sstream>
 #include <thread>
+#include <unistd.h>
 
 #include <google/protobuf/util/json_util.h>
+#include <grpcpp/generic/generic_stub.h>
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
 
@@ -79,6 +85,7 @@ class ServiceFixture : public ::testing::Test {
     options.workers = 2;
     options.limits.max_realizations = 20;
     options.limits.max_queued_jobs = 40;
+    options.job_wall_limit = job_wall_limit_;
     auto service = jobs::JobService::start(*store_, options);
     ASSERT_TRUE(service.ok()) << service.error().message;
     service_ = std::move(service).value();
@@ -149,6 +156,7 @@ class ServiceFixture : public ::testing::Test {
     return study;
   }
 
+  double job_wall_limit_ = 86400.0;  // s
   std::string database_ = temp_path("crushd-test");
   std::unique_ptr<storage::Store> store_;
   std::unique_ptr<jobs::JobService> service_;
@@ -237,6 +245,99 @@ TEST_F(ServiceFixture, CancelMidRunEndsWithinASecondAndNothingFollows) {
   grpc::ClientContext again;
   EXPECT_EQ(stub_->CancelStudy(&again, cancel, &response).error_code(),
             grpc::StatusCode::FAILED_PRECONDITION);
+}
+
+// Issue 11, observed 1: in range, yet its placement grid took the server down with bad_alloc.
+TEST_F(ServiceFixture, AnOverBudgetSceneIsRefusedAtCreateStudyWithResourceExhausted) {
+  crush::v1::CreateStudyRequest request;
+  *request.mutable_scene() = scene_from(kFastScene);
+  request.mutable_scene()->mutable_grains()->set_radius(1e-6);
+  crush::v1::Study study;
+  grpc::ClientContext context;
+  const grpc::Status status = stub_->CreateStudy(&context, request, &study);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
+  EXPECT_NE(status.error_message().find("scene.grains.radius"), std::string::npos)
+      << status.error_message();
+  // The server is still there.
+  EXPECT_EQ(submit(kFastScene, 1).job_count(), 1);
+}
+
+// Issue 11, observed 7: accepted here, refused by `crushd run` at once.
+TEST_F(ServiceFixture, ADegenerateExplicitGrainIsRefusedAtCreateStudy) {
+  crush::v1::CreateStudyRequest request;
+  *request.mutable_scene() = scene_from(kFastScene);
+  auto* grain = request.mutable_scene()->mutable_grains()->add_explicit_grains();
+  for (double x : {0.0, 0.0, 0.01, 0.01, 0.0, 0.01, 0.0, 0.01, 0.01, 0.01, 0.01, 0.01})
+    grain->add_xyz(x);  // four coplanar points
+  request.mutable_scene()->clear_fracture();
+  request.mutable_scene()->mutable_outputs()->clear_psd_heights();
+  crush::v1::Study study;
+  grpc::ClientContext context;
+  const grpc::Status status = stub_->CreateStudy(&context, request, &study);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(status.error_message().find("scene.grains.explicit_grains[0]"), std::string::npos)
+      << status.error_message();
+}
+
+// Issue 11, observed 7: a 400 000-value sweep cost 110 s before the job limit refused it.
+TEST_F(ServiceFixture, TheJobLimitIsCheckedBeforeTheSweepIsExpanded) {
+  crush::v1::CreateStudyRequest request;
+  *request.mutable_scene() = scene_from(kFastScene);
+  request.mutable_sweep()->set_field("material.grainFriction");
+  for (int v = 0; v < 40000; ++v)
+    request.mutable_sweep()->add_values(0.3);
+  crush::v1::Study study;
+  grpc::ClientContext context;
+  const auto start = std::chrono::steady_clock::now();
+  const grpc::Status status = stub_->CreateStudy(&context, request, &study);
+  EXPECT_LT(std::chrono::steady_clock::now() - start, 500ms);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(status.error_message().find("jobs per study: at most 10000"), std::string::npos)
+      << status.error_message();
+}
+
+// Issue 11, observed 2: cancellation was checked only between steps, never while building.
+TEST_F(ServiceFixture, CancelWhileTheGrainsAreBuiltEndsWithinASecond) {
+  constexpr const char* kHugeBuild = R"({
+    "grains": {"count": 100000, "radius": 0.025},
+    "container": {"cylinderRadius": 0},
+    "loading": {"displacementRate": 0.03, "stop": {"strain": 0.35}}
+  })";
+  const crush::v1::Study study = submit(kHugeBuild, 1);
+  for (int i = 0; i < 200 && get(study.name()).state() != crush::v1::RUNNING; ++i)
+    std::this_thread::sleep_for(10ms);
+  ASSERT_EQ(get(study.name()).state(), crush::v1::RUNNING);  // RUNNING while it builds
+  std::this_thread::sleep_for(200ms);
+  crush::v1::CancelStudyRequest cancel;
+  cancel.set_name(study.name());
+  crush::v1::Study response;
+  grpc::ClientContext context;
+  ASSERT_TRUE(stub_->CancelStudy(&context, cancel, &response).ok());
+  const auto start = std::chrono::steady_clock::now();
+  while (get(study.name()).state() != crush::v1::CANCELLED &&
+         std::chrono::steady_clock::now() - start < 10s) {
+    std::this_thread::sleep_for(10ms);
+  }
+  EXPECT_LT(std::chrono::steady_clock::now() - start, 1s);
+  EXPECT_EQ(get(study.name()).state(), crush::v1::CANCELLED);
+}
+
+// Issue 11, deliver 1: the server has a wall-clock limit per job.
+TEST_F(ServiceFixture, AJobPastTheWallClockLimitFailsWithItsOwnStopReason) {
+  stop_server();
+  job_wall_limit_ = 0.3;
+  start_server();
+  const crush::v1::Study study = submit(kSlowScene, 1);
+  auto [events, status] = watch(study.name());
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  crush::v1::GetJobRequest request;
+  request.set_name(study.name() + "/jobs/0");
+  crush::v1::Job job;
+  grpc::ClientContext context;
+  ASSERT_TRUE(stub_->GetJob(&context, request, &job).ok());
+  EXPECT_EQ(job.state(), crush::v1::FAILED);
+  EXPECT_EQ(job.stop_reason(), "wall_time_limit");
+  EXPECT_NE(job.error().find("--job-wall-limit"), std::string::npos) << job.error();
 }
 
 TEST_F(ServiceFixture, FiftyWatchersOfEightStudiesAllFinishAndAStalledOneBlocksNobody) {
@@ -349,6 +450,121 @@ TEST_F(ServiceFixture, BadRequestsGetTheRightCodesAndMessages) {
   }
 }
 
+// Issue 11, observed 8: the smaller defects.
+TEST_F(ServiceFixture, SmallerRequestDefectsAreRefusedWithTheirField) {
+  const crush::v1::Study study = submit(kFastScene, 1);
+  {  // GetDistribution with plate_height = NaN
+    crush::v1::GetDistributionRequest request;
+    request.set_name(study.name());
+    request.set_plate_height(std::nan(""));
+    crush::v1::Distribution distribution;
+    grpc::ClientContext context;
+    const grpc::Status status = stub_->GetDistribution(&context, request, &distribution);
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_NE(status.error_message().find("plate_height"), std::string::npos);
+  }
+  {  // ListJobs with a job as its parent
+    crush::v1::ListJobsRequest request;
+    request.set_parent(study.name() + "/jobs/999");
+    crush::v1::ListJobsResponse response;
+    grpc::ClientContext context;
+    const grpc::Status status = stub_->ListJobs(&context, request, &response);
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_NE(status.error_message().find("parent"), std::string::npos);
+  }
+  {  // a 100 KB name is not echoed whole
+    crush::v1::GetStudyRequest request;
+    request.set_name(std::string(100000, 'x'));
+    crush::v1::Study response;
+    grpc::ClientContext context;
+    const grpc::Status status = stub_->GetStudy(&context, request, &response);
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_LT(status.error_message().size(), 300u);
+  }
+  for (int i = 0; i < 20; ++i) {  // study ids are 12 hex digits, always
+    const std::string name = submit(kFastScene, 1).name();
+    EXPECT_EQ(name.size(), std::string("studies/").size() + 12) << name;
+  }
+}
+
+// Issue 11, observed 6 and 8: two studies with 2.5 MB names broke every ListStudies
+// (5000592 > 4194304), and a page token died with its study.
+TEST_F(ServiceFixture, NoListingPageExceedsTheMessageLimitAndPageTokensSurviveDeletes) {
+  {  // names are bounded
+    crush::v1::CreateStudyRequest request;
+    *request.mutable_scene() = scene_from(kFastScene);
+    request.mutable_scene()->set_name(std::string(2'500'000, 'n'));
+    crush::v1::Study study;
+    grpc::ClientContext context;
+    const grpc::Status status = stub_->CreateStudy(&context, request, &study);
+    EXPECT_NE(status.error_code(), grpc::StatusCode::OK);
+    EXPECT_NE(status.error_message().find("scene"), std::string::npos) << status.error_message();
+  }
+  // Five studies of ~0.9 MB each (loads never reached): 4.5 MB in all.
+  std::vector<std::string> names;
+  for (int i = 0; i < 5; ++i) {
+    crush::v1::CreateStudyRequest request;
+    *request.mutable_scene() = scene_from(kFastScene);
+    for (int v = 0; v < 100'000; ++v)
+      request.mutable_scene()->mutable_outputs()->add_network_loads(1e9);
+    crush::v1::Study study;
+    grpc::ClientContext context;
+    ASSERT_TRUE(stub_->CreateStudy(&context, request, &study).ok());
+    names.push_back(study.name());
+    crush::v1::CancelStudyRequest cancel;  // only the listing matters here; keep the test short
+    cancel.set_name(study.name());
+    crush::v1::Study cancelled;
+    grpc::ClientContext cancel_context;
+    ASSERT_TRUE(stub_->CancelStudy(&cancel_context, cancel, &cancelled).ok());
+  }
+  std::vector<std::string> listed;
+  std::string token;
+  for (int page = 0; page < 10; ++page) {
+    crush::v1::ListStudiesRequest request;
+    request.set_page_token(token);
+    crush::v1::ListStudiesResponse response;
+    grpc::ClientContext context;
+    const grpc::Status status = stub_->ListStudies(&context, request, &response);
+    ASSERT_TRUE(status.ok()) << status.error_message();
+    EXPECT_LE(response.ByteSizeLong(), 4u * 1024 * 1024);
+    for (const auto& study : response.studies())
+      listed.push_back(study.name());
+    token = response.next_page_token();
+    if (token.empty())
+      break;
+  }
+  ASSERT_EQ(listed.size(), names.size());  // in (create time, id) order: same ms, any order
+  EXPECT_TRUE(std::is_permutation(listed.begin(), listed.end(), names.begin()));
+  // A token whose study is deleted still continues after it.
+  for (const std::string& name : names)
+    watch(name);  // until CANCELLED
+
+  crush::v1::ListStudiesRequest first;
+  first.set_page_size(2);
+  crush::v1::ListStudiesResponse first_page;
+  {
+    grpc::ClientContext context;
+    ASSERT_TRUE(stub_->ListStudies(&context, first, &first_page).ok());
+  }
+  ASSERT_EQ(first_page.studies_size(), 2);
+  {
+    crush::v1::DeleteStudyRequest request;
+    request.set_name(first_page.studies(1).name());
+    crush::v1::DeleteStudyResponse deleted;
+    grpc::ClientContext context;
+    ASSERT_TRUE(stub_->DeleteStudy(&context, request, &deleted).ok());
+  }
+  crush::v1::ListStudiesRequest next;
+  next.set_page_size(2);
+  next.set_page_token(first_page.next_page_token());
+  crush::v1::ListStudiesResponse next_page;
+  grpc::ClientContext context;
+  const grpc::Status status = stub_->ListStudies(&context, next, &next_page);
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  ASSERT_EQ(next_page.studies_size(), 2);
+  EXPECT_EQ(next_page.studies(0).name(), listed[2]);
+}
+
 TEST_F(ServiceFixture, CreateStudyIsIdempotentByRequestId) {
   crush::v1::CreateStudyRequest request;
   *request.mutable_scene() = scene_from(kFastScene);
@@ -442,6 +658,192 @@ TEST_F(ServiceFixture, HealthIsServingAndTurnsNotServingOnShutdown) {
   }
   stopper.join();
   EXPECT_TRUE(saw_not_serving);
+}
+
+// Issue 11, observed 4: with the database on a full tmpfs a job stayed RUNNING with no worker,
+// no event, no log line, and health stayed SERVING; freeing space did not revive it.
+TEST_F(ServiceFixture, AFullDiskPausesJobsReportsNotServingAndTheyResumeWhenSpaceReturns) {
+  stop_server();
+  const std::filesystem::path mount_point =
+      std::filesystem::temp_directory_path() / ("crushd-tmpfs-" + std::to_string(::getpid()));
+  std::filesystem::create_directories(mount_point);
+  const std::string mount = "mount -t tmpfs -o size=3m tmpfs " + mount_point.string();
+  ASSERT_EQ(std::system(mount.c_str()), 0) << "this test mounts a 3 MB tmpfs (needs root)";
+  database_ = (mount_point / "crushd.sqlite").string();
+  start_server();
+  auto health = grpc::health::v1::Health::NewStub(channel_);
+  const auto health_status = [&] {
+    grpc::health::v1::HealthCheckRequest request;
+    grpc::health::v1::HealthCheckResponse response;
+    grpc::ClientContext context;
+    EXPECT_TRUE(health->Check(&context, request, &response).ok());
+    return response.status();
+  };
+  const auto job_step = [&](const std::string& study) {
+    crush::v1::GetJobRequest request;
+    request.set_name(study + "/jobs/0");
+    crush::v1::Job job;
+    grpc::ClientContext context;
+    EXPECT_TRUE(stub_->GetJob(&context, request, &job).ok());
+    return job;
+  };
+  const crush::v1::Study study = submit(kSlowScene, 1);
+  for (int i = 0; i < 500 && job_step(study.name()).step() == 0; ++i)
+    std::this_thread::sleep_for(10ms);
+  ASSERT_GT(job_step(study.name()).step(), 0);
+
+  // Fill the disk.
+  const std::filesystem::path filler = mount_point / "filler";
+  {
+    std::ofstream out(filler, std::ios::binary);
+    const std::string block(4096, '\0');
+    while (out.write(block.data(), static_cast<std::streamsize>(block.size())) && out.flush()) {
+    }
+  }
+  bool not_serving = false;
+  for (int i = 0; i < 500 && !not_serving; ++i) {
+    not_serving = health_status() == grpc::health::v1::HealthCheckResponse::NOT_SERVING;
+    if (!not_serving)
+      std::this_thread::sleep_for(10ms);
+  }
+  EXPECT_TRUE(not_serving) << "health stayed SERVING on a full disk";
+  {  // a call that must write fails with its cause
+    crush::v1::CreateStudyRequest request;
+    *request.mutable_scene() = scene_from(kFastScene);
+    crush::v1::Study created;
+    grpc::ClientContext context;
+    const grpc::Status status = stub_->CreateStudy(&context, request, &created);
+    EXPECT_FALSE(status.ok());
+    EXPECT_NE(status.error_message().find("full"), std::string::npos) << status.error_message();
+  }
+  const crush::v1::Job paused = job_step(study.name());
+  EXPECT_EQ(paused.state(), crush::v1::RUNNING);
+
+  // Space returns: the job goes on by itself and health is SERVING again.
+  std::filesystem::remove(filler);
+  bool serving = false;
+  for (int i = 0; i < 500 && !serving; ++i) {
+    serving = health_status() == grpc::health::v1::HealthCheckResponse::SERVING;
+    if (!serving)
+      std::this_thread::sleep_for(10ms);
+  }
+  EXPECT_TRUE(serving);
+  bool advanced = false;
+  for (int i = 0; i < 500 && !advanced; ++i) {
+    const crush::v1::Job now = job_step(study.name());
+    advanced = now.step() > paused.step() || now.state() == crush::v1::SUCCEEDED;
+    if (!advanced)
+      std::this_thread::sleep_for(10ms);
+  }
+  EXPECT_TRUE(advanced) << "the job did not resume once space returned";
+  crush::v1::CancelStudyRequest cancel;
+  cancel.set_name(study.name());
+  crush::v1::Study response;
+  grpc::ClientContext context;
+  (void)stub_->CancelStudy(&context, cancel, &response);  // ends the test quickly either way
+  stop_server();
+  const std::string unmount = "umount " + mount_point.string();
+  EXPECT_EQ(std::system(unmount.c_str()), 0);
+  std::filesystem::remove(mount_point);
+}
+
+// Issue 11, observed 5: the Bearer scheme was case-sensitive.
+TEST_F(ServiceFixture, TheBearerSchemeIsCaseInsensitiveAndTheTokenFileIsTrimmed) {
+  stop_server();
+  start_server(std::string("s3cret\r\n"));  // as read from a CRLF token file
+  for (const char* scheme : {"Bearer ", "bearer ", "BEARER  "}) {
+    crush::v1::ListStudiesRequest request;
+    crush::v1::ListStudiesResponse response;
+    grpc::ClientContext context;
+    context.AddMetadata("authorization", std::string(scheme) + "s3cret");
+    EXPECT_TRUE(stub_->ListStudies(&context, request, &response).ok()) << scheme;
+  }
+  crush::v1::ListStudiesRequest request;
+  crush::v1::ListStudiesResponse response;
+  grpc::ClientContext context;
+  context.AddMetadata("authorization", "Basic s3cret");
+  const grpc::Status status = stub_->ListStudies(&context, request, &response);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::UNAUTHENTICATED);
+  EXPECT_EQ(status.error_message().find("s3cret"), std::string::npos);
+}
+
+// Issue 11, observed 5: `--listen 0.0.0.0:0` without TLS or a token started without a word.
+TEST_F(ServiceFixture, ANonLoopbackListenerNeedsTlsAndATokenOrAnExplicitInsecure) {
+  rpc::ServerOptions options;
+  options.listen_address = "0.0.0.0:0";
+  auto refused = rpc::Server::start(*service_, options);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.error().message.find("--insecure"), std::string::npos)
+      << refused.error().message;
+  options.bearer_token = "tok";
+  EXPECT_FALSE(rpc::Server::start(*service_, options).ok());  // a token alone travels in plain
+  options.insecure = true;
+  auto allowed = rpc::Server::start(*service_, options);
+  EXPECT_TRUE(allowed.ok()) << allowed.error().message;
+  EXPECT_TRUE(rpc::is_loopback_address("127.0.0.1:50051"));
+  EXPECT_TRUE(rpc::is_loopback_address("[::1]:7"));
+  EXPECT_TRUE(rpc::is_loopback_address("localhost:1"));
+  EXPECT_FALSE(rpc::is_loopback_address("[::]:7"));
+  EXPECT_FALSE(rpc::is_loopback_address("10.0.0.1:7"));
+  EXPECT_EQ(rpc::normalized_token(" tok\r\n"), std::optional<std::string>("tok"));
+  EXPECT_FALSE(rpc::normalized_token("to k").has_value());
+  EXPECT_FALSE(rpc::normalized_token("\r\n").has_value());
+}
+
+// Issue 11, deliver 7: random and mutated request bytes against the real server: every call
+// ends with a status, and the server serves on.
+TEST_F(ServiceFixture, RandomAndMutatedRequestBytesNeverTakeTheServerDown) {
+  grpc::GenericStub generic(channel_);
+  const std::vector<std::string> methods = {"CreateStudy", "GetStudy",        "ListStudies",
+                                            "CancelStudy", "GetJob",          "ListJobs",
+                                            "GetSeries",   "GetDistribution", "GetFragments"};
+  crush::v1::CreateStudyRequest valid;
+  *valid.mutable_scene() = scene_from(kFastScene);
+  valid.set_realizations(2);
+  const std::string valid_bytes = valid.SerializeAsString();
+  std::uint64_t state = 11;
+  const auto next = [&state] {  // splitmix64
+    std::uint64_t z = (state += 0x9e3779b97f4a7c15ULL);
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+    return z ^ (z >> 31);
+  };
+  int answered = 0;
+  for (int i = 0; i < 400; ++i) {
+    std::string bytes;
+    if (i % 2 == 0) {  // random bytes
+      bytes.resize(next() % 200);
+      for (char& c : bytes)
+        c = static_cast<char>(next());
+    } else {  // a valid CreateStudy with a few bytes changed, or cut short
+      bytes = valid_bytes;
+      for (int k = 0; k < 3; ++k)
+        bytes[next() % bytes.size()] = static_cast<char>(next());
+      if (next() % 4 == 0)
+        bytes.resize(next() % bytes.size());
+    }
+    const std::string method = "/crush.v1.CrushService/" + methods[next() % methods.size()];
+    grpc::Slice slice(bytes);
+    grpc::ByteBuffer request(&slice, 1);
+    grpc::ByteBuffer response;
+    grpc::ClientContext context;
+    context.set_deadline(std::chrono::system_clock::now() + 10s);
+    std::promise<grpc::Status> done;
+    generic.UnaryCall(&context, method, grpc::StubOptions(), &request, &response,
+                      [&done](grpc::Status status) { done.set_value(status); });
+    const grpc::Status status = done.get_future().get();
+    EXPECT_NE(status.error_code(), grpc::StatusCode::DEADLINE_EXCEEDED) << method;
+    EXPECT_NE(status.error_code(), grpc::StatusCode::UNAVAILABLE) << method;
+    ++answered;
+  }
+  EXPECT_EQ(answered, 400);
+  auto health = grpc::health::v1::Health::NewStub(channel_);
+  grpc::health::v1::HealthCheckRequest request;
+  grpc::health::v1::HealthCheckResponse response;
+  grpc::ClientContext context;
+  ASSERT_TRUE(health->Check(&context, request, &response).ok());
+  EXPECT_EQ(response.status(), grpc::health::v1::HealthCheckResponse::SERVING);
+  EXPECT_EQ(submit(kFastScene, 1).job_count(), 1);
 }
 
 // Runs the crush CLI in process against this server.
