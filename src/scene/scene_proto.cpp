@@ -229,7 +229,9 @@ std::string field_first(std::string message) {
   // "(loading) stop: Proto field is not repeating": the field is named after the parent.
   const std::size_t colon = rest.find(": ");
   if (colon != std::string::npos && is_name(rest.substr(0, colon))) {
-    path += (path.empty() ? "" : ".") + rest.substr(0, colon);
+    if (!path.empty())
+      path += '.';  // (appending in two steps: GCC 12's -O3 -Wrestrict misfires on "." + str)
+    path.append(rest, 0, colon);
     rest.erase(0, colon + 2);
   }
   // "... Starting an object on a scalar field for type force_rate": the field is named last.
