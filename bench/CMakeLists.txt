@@ -11,6 +11,11 @@ add_executable(dynamics_bench dynamics_bench.cpp)
 target_link_libraries(dynamics_bench PRIVATE crush::dynamics crush_test_support benchmark::benchmark)
 crush_target_warnings(dynamics_bench)
 
+# Solver alone against Siconos on its dumped pile problems (shared/peers/siconos/).
+add_executable(siconos_bench siconos_bench.cpp)
+target_link_libraries(siconos_bench PRIVATE crush_peer_problems benchmark::benchmark)
+crush_target_warnings(siconos_bench)
+
 # Studies: longer programs that reproduce the paper's figures (docs/validation.md).
 add_executable(critical_strength_study critical_strength_study.cpp)
 target_link_libraries(critical_strength_study PRIVATE crush_test_support)

@@ -28,6 +28,11 @@ crush_test(stability_tests
   SOURCES stability/stability_test.cpp
   DEPS crush::dynamics crush_test_support)
 
+# Siconos' dumped contact problems (shared/peers/siconos/, skipped when absent).
+crush_test(peer_tests
+  SOURCES physics/siconos_peer_test.cpp
+  DEPS crush_peer_problems)
+
 crush_test(fracture_tests
   SOURCES unit/fracture/criterion_test.cpp physics/fracture_test.cpp
   DEPS crush::fracture crush_test_support)
