@@ -2,11 +2,14 @@
 // d = 2, 3, 4, 5, 6 cm, `realizations` each (default 10), paper parameters, quasi-static
 // uniaxial compression until the first split. Prints a table in SI-derived units and the
 // log-log fits sigma^c = A d^p, F^c = B d^q (d in cm).
-//   ./build/bench/bench/critical_strength_study [realizations]
+//   ./build/bench/bench/critical_strength_study [realizations] [branch vector]
+// with the branch vector of the grain stress centre-to-centre (default, the paper's reading) or
+// centroid-to-contact (Love-Weber).
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <string>
 #include <vector>
 
 #include "support/uniaxial_compression.h"
@@ -46,6 +49,19 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "realizations: must be in [1, 1000]\n");
     return 2;
   }
+  crush::fracture::FractureSettings fracture_settings;
+  if (argc > 2) {
+    const std::string convention = argv[2];
+    if (convention == "centroid-to-contact") {
+      fracture_settings.branch_vector = crush::fracture::BranchVector::kCentroidToContact;
+    } else if (convention == "centre-to-centre") {
+      fracture_settings.branch_vector = crush::fracture::BranchVector::kCentreToCentre;
+    } else {
+      std::fprintf(stderr, "branch vector: centre-to-centre or centroid-to-contact\n");
+      return 2;
+    }
+  }
+  std::printf("branch vector: %s\n\n", crush::fracture::to_string(fracture_settings.branch_vector));
   const auto start = std::chrono::steady_clock::now();
   std::vector<double> d_all, sigma_all, force_all;
   std::printf("| d nominal [cm] | d mean [cm] | sigma_zz^c [MPa] (sd) | F^c [kN] (sd) | modes |\n");
@@ -56,8 +72,7 @@ int main(int argc, char** argv) {
     int shear = 0, compression = 0, tension = 0;
     for (int r = 1; r <= realizations; ++r) {
       const auto first = crush::testing::compress_until_first_break(
-          {a, a, a, 20}, 100 * static_cast<std::uint64_t>(r) + 7,
-          crush::fracture::FractureSettings{});
+          {a, a, a, 20}, 100 * static_cast<std::uint64_t>(r) + 7, fracture_settings);
       if (!first.broke) {
         std::fprintf(stderr, "d %.0f cm realization %d did not break\n", d_cm, r);
         return 1;
@@ -93,6 +108,14 @@ int main(int argc, char** argv) {
   const Fit force_fit = fit_power_law(d_all, force_all);
   std::printf("\nsigma^c = %.1f d^%.3f MPa (paper: 98 / d); F^c = %.2f d^%.3f kN (paper: 2.0 d)\n",
               stress_fit.prefactor, stress_fit.slope, force_fit.prefactor, force_fit.slope);
+  double log_stress_prefactor = 0.0, log_force_prefactor = 0.0;
+  for (std::size_t i = 0; i < d_all.size(); ++i) {
+    log_stress_prefactor += std::log(sigma_all[i] * d_all[i]);
+    log_force_prefactor += std::log(force_all[i] / d_all[i]);
+  }
+  const double runs = static_cast<double>(d_all.size());
+  std::printf("at the paper's slopes: sigma^c = %.1f / d MPa, F^c = %.2f d kN (geometric means)\n",
+              std::exp(log_stress_prefactor / runs), std::exp(log_force_prefactor / runs));
   std::printf("wall clock: %.1f s for %d runs\n",
               std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(),
               5 * realizations);

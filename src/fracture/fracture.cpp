@@ -47,6 +47,11 @@ Status validate(const FractureSettings& s) {
   if (!(s.min_diameter >= 0.0) || !std::isfinite(s.min_diameter)) {
     return Error::invalid_argument("min_diameter: must be finite and >= 0");
   }
+  if (s.branch_vector != BranchVector::kCentreToCentre &&
+      s.branch_vector != BranchVector::kCentroidToContact) {
+    return Error::invalid_argument(
+        "branch_vector: must be centre-to-centre or centroid-to-contact");
+  }
   return Status::Ok();
 }
 
@@ -117,15 +122,40 @@ Vec3 split_normal(const Vec3& n1, const Vec3& n3, const Vec3& least_inertia_axis
   return blend.normalized();
 }
 
-std::vector<Mat3> grain_stresses(const dynamics::World& world) {
+const char* to_string(BranchVector convention) {
+  switch (convention) {
+    case BranchVector::kCentreToCentre:
+      return "centre-to-centre";
+    case BranchVector::kCentroidToContact:
+      return "centroid-to-contact";
+  }
+  return "unknown";
+}
+
+std::vector<Mat3> grain_stresses(const dynamics::World& world, BranchVector convention) {
   const auto& bodies = world.bodies();
   std::vector<Mat3> stress(bodies.size(), Mat3::Zero());
   const double inverse_step = 1.0 / world.settings().time_step;
+  const bool centre_to_centre = convention == BranchVector::kCentreToCentre;
   for (const dynamics::ContactRecord& c : world.contacts()) {
-    const Vec3 force = c.impulse * inverse_step;  // on B
-    stress[c.body_b] += (c.point - bodies[c.body_b].position) * force.transpose();
-    if (c.body_a >= 0)
-      stress[c.body_a] -= (c.point - bodies[c.body_a].position) * force.transpose();
+    const Vec3 force = c.impulse * inverse_step;  // on B; -force on A
+    const Vec3& centre_b = bodies[c.body_b].position;
+    if (c.body_a < 0) {  // a wall: its side of the branch is B's mirror image
+      const Vec3 to_contact = c.point - centre_b;
+      const Vec3 lever =
+          centre_to_centre ? Vec3(2.0 * c.normal.dot(to_contact) * c.normal) : to_contact;
+      stress[c.body_b] += lever * force.transpose();
+      continue;
+    }
+    const Vec3& centre_a = bodies[c.body_a].position;
+    if (centre_to_centre) {  // l_B = x_A - x_B with force F; l_A = x_B - x_A with -F
+      const Mat3 moment = (centre_a - centre_b) * force.transpose();
+      stress[c.body_b] += moment;
+      stress[c.body_a] += moment;
+    } else {
+      stress[c.body_b] += (c.point - centre_b) * force.transpose();
+      stress[c.body_a] -= (c.point - centre_a) * force.transpose();
+    }
   }
   for (std::size_t i = 0; i < bodies.size(); ++i) {
     stress[i] = 0.5 * (stress[i] + stress[i].transpose()) / bodies[i].shape->volume;
@@ -175,7 +205,7 @@ const FragmentRecord& Fracture::record_of(std::uint64_t body_id) const {
 
 PassSummary Fracture::apply(dynamics::World& world, const LoadState& load) {
   PassSummary summary;
-  const std::vector<Mat3> stress = grain_stresses(world);
+  const std::vector<Mat3> stress = grain_stresses(world, settings_.branch_vector);
   struct Candidate {
     int index;
     FailureMode mode;

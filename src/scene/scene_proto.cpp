@@ -63,6 +63,20 @@ Result<SceneSpec> from_proto(const crush::v1::Scene& p) {
     }
     if (f.has_min_diameter())
       fracture.min_diameter = f.min_diameter();
+    switch (f.branch_vector()) {
+      case crush::v1::Fracture::BRANCH_VECTOR_UNSPECIFIED:
+        break;  // FractureSpec's default
+      case crush::v1::Fracture::CENTRE_TO_CENTRE:
+        fracture.branch_vector = crush::fracture::BranchVector::kCentreToCentre;
+        break;
+      case crush::v1::Fracture::CENTROID_TO_CONTACT:
+        fracture.branch_vector = crush::fracture::BranchVector::kCentroidToContact;
+        break;
+      default:
+        return Error::invalid_argument(
+            "fracture.branch_vector: must be CENTRE_TO_CENTRE or CENTROID_TO_CONTACT, got " +
+            std::to_string(static_cast<int>(f.branch_vector())));
+    }
     if (f.has_shear_strength() && f.shear_strength() == 0.0) {
       return Error::invalid_argument("fracture.shear_strength: must be in (0, 1e10], got 0");
     }

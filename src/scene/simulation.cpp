@@ -179,6 +179,7 @@ Status Simulation::build() {
     fs.beta = f.beta;
     fs.generation_limit = f.generation_limit;
     fs.min_diameter = f.min_diameter / units::kLength;
+    fs.branch_vector = f.branch_vector;
     fs.seed = scene_.seed ^ 0x5deece66dULL;
     fracture_ = std::make_unique<fracture::Fracture>(fs, *world_);
   }

@@ -156,6 +156,31 @@ TEST(Fracture, DrawnFailureProbabilitiesGiveEachGrainItsOwnStrength) {
   EXPECT_GT(highest, 0.95);
 }
 
+// On a frictionless plate every contact force is normal, F = F_n n, and the plate's side of the
+// branch is the mirror image of the centroid: l = 2 (n . (x_c - x)) n, twice the normal part of
+// the centroid-to-contact lever. sigma_zz doubles; its weight balances it either way.
+TEST(Fracture, AWallContactsBranchVectorReachesTheMirrorImageOfTheCentroid) {
+  dynamics::WorldSettings settings;
+  settings.time_step = kPaperTimeStep;
+  settings.wall_friction = 0.0;
+  dynamics::World world(settings, dynamics::Container{});
+  testing::add_lattice_of_grains(world, 1, 5.0, 11);
+  for (int step = 0; step < 1500; ++step)
+    ASSERT_TRUE(world.step().ok());  // at rest on the bottom plate
+  const Mat3 centre = grain_stresses(world, BranchVector::kCentreToCentre)[0];
+  const Mat3 contact = grain_stresses(world, BranchVector::kCentroidToContact)[0];
+  ASSERT_LT(contact(2, 2), 0.0);  // compressed by the plate
+  EXPECT_NEAR(centre(2, 2) / contact(2, 2), 2.0, 1e-9);
+  // Love-Weber: V sigma_zz = sum_c (z_c - z) F_cz, the plate's push times the (negative) lever
+  // of the contact points below the centroid.
+  const dynamics::Body& grain = world.bodies()[0];
+  double moment = 0.0;
+  for (const dynamics::ContactRecord& c : world.contacts())
+    moment += (c.point.z() - grain.position.z()) * c.impulse.z() / settings.time_step;
+  ASSERT_LT(moment, 0.0);
+  EXPECT_NEAR(contact(2, 2) * grain.shape->volume / moment, 1.0, 1e-9);
+}
+
 TEST(Fracture, UniaxialCompressionBreaksAtTheWeibullStrengthOfTheGrain) {
   for (const std::uint64_t seed : {1u, 2u, 3u}) {
     const testing::FirstBreak first =
@@ -166,22 +191,36 @@ TEST(Fracture, UniaxialCompressionBreaksAtTheWeibullStrengthOfTheGrain) {
   }
 }
 
-// The paper's first figure: near-spherical grains of d = 2..6 cm, 10 realizations each.
+// The paper's first figure: near-spherical grains of d = 2..6 cm, 10 realizations each, against
+// its lines sigma^c = 98 / d MPa and F^c = 2.0 d kN (d in cm). With the centre-to-centre branch
+// vector (the default) crush measures 96.9 d^-0.997 MPa and 1.98 d^0.965 kN, geometric means
+// sigma^c d = 97.3 MPa cm and F^c / d = 1.89 kN/cm (docs/validation.md). sigma^c is the Weibull
+// strength, 97.2 / d MPa, but for one 6 cm realization that overshoots by 5%; F^c / d scatters by
+// 12% per size with the hull's volume and height, so its mean over 50 is good to about 2%.
 TEST(Fracture, CriticalStressFallsAndCriticalForceGrowsLinearlyWithSize) {
+  constexpr double kStressToMPa = 612.5e-6, kForceTokN = 0.3828125e-3, kLengthToCm = 2.5;
   std::vector<double> log_d, log_sigma, log_force;
+  double log_stress_prefactor = 0.0, log_force_prefactor = 0.0;  // at slopes -1 and +1
   for (const double d_cm : {2.0, 3.0, 4.0, 5.0, 6.0}) {
-    const double a = 0.5 * d_cm / 2.5;  // half-axis in l_c = 2.5 cm
+    const double a = 0.5 * d_cm / kLengthToCm;
     for (std::uint64_t seed = 1; seed <= 10; ++seed) {
       const testing::FirstBreak first =
           testing::compress_until_first_break({a, a, a, 20}, 100 * seed + 7, paper_fracture());
       ASSERT_TRUE(first.broke) << "d " << d_cm << " seed " << seed;
-      log_d.push_back(std::log(first.diameter));
-      log_sigma.push_back(std::log(-first.sigma_zz));
-      log_force.push_back(std::log(first.plate_force));
+      const double d = first.diameter * kLengthToCm;
+      const double sigma = -first.sigma_zz * kStressToMPa;
+      const double force = first.plate_force * kForceTokN;
+      log_d.push_back(std::log(d));
+      log_sigma.push_back(std::log(sigma));
+      log_force.push_back(std::log(force));
+      log_stress_prefactor += std::log(sigma * d) / 50.0;
+      log_force_prefactor += std::log(force / d) / 50.0;
     }
   }
   EXPECT_NEAR(least_squares_slope(log_d, log_sigma), -1.0, 0.1);
   EXPECT_NEAR(least_squares_slope(log_d, log_force), 1.0, 0.15);
+  EXPECT_NEAR(std::exp(log_stress_prefactor) / 98.0, 1.0, 0.05);  // paper: 98 MPa cm
+  EXPECT_NEAR(std::exp(log_force_prefactor) / 2.0, 1.0, 0.1);     // paper: 2.0 kN / cm
 }
 
 TEST(Fracture, DisplacementControlKeepsBreakingTheGrainAsThePlateDescends) {

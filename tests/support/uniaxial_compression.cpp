@@ -54,7 +54,8 @@ FirstBreak compress_until_first_break(const geometry::EllipsoidGrainSpec& spec, 
     Result<dynamics::StepReport> report = world.step();
     if (!report)
       return result;
-    const Eigen::Matrix3d stress = fracture::grain_stresses(world)[0];
+    const Eigen::Matrix3d stress =
+        fracture::grain_stresses(world, fracture_settings.branch_vector)[0];
     const double top_force = -report->wall_force[dynamics::kTopPlate].z();
     const fracture::PassSummary summary =
         fracture.apply(world, {report->step, plate.height - world.top_plate_height(), top_force});

@@ -2,9 +2,11 @@
 // (the paper's sec. 2.2, after Gladkyy & Kuna 2017 and Bai & Wierzbicki 2009).
 //
 // After each solved step (dynamics never includes fracture):
-//  1. grain stress   sigma = (1/V) sum_c l_c (x) F_c, F_c = impulse / h, l_c from the centroid
-//                    to the contact point, wall contacts included; symmetrised; principal
-//                    stresses s1 >= s2 >= s3 (tension positive) with axes n1, n2, n3;
+//  1. grain stress   sigma = (1/V) sum_c l_c (x) F_c, F_c = impulse / h, wall contacts
+//                    included, l_c the branch vector (BranchVector: by default the paper's
+//                    centre-to-centre reading, a wall's side being the mirror image of the
+//                    grain's centroid); symmetrised; principal stresses s1 >= s2 >= s3
+//                    (tension positive) with axes n1, n2, n3;
 //  2. strength       s*(d) = s0 (-(d0/d)^3 ln(1 - Pf))^(1/m) for s0 = sigma_C, sigma_T, sigma_S;
 //  3. criterion      compression (s1 < 0 and s3 < -sigma_C*), tension (s3 > 0 and
 //                    s1 > sigma_T*), shear (|s1 - (sigma_T / sigma_C) s3| > sigma_S*);
@@ -38,6 +40,24 @@ namespace crush::fracture {
 using Vec3 = Eigen::Vector3d;
 using Mat3 = Eigen::Matrix3d;
 
+// The lever l_c of contact c in the grain stress sigma = (1/V) sum_c l_c (x) F_c.
+//
+// The paper's Eq. (2) calls l "the branch vector of the two particles forming the contact". For
+// two equal spheres the centre-to-centre vector is twice the centroid-to-contact one, so the
+// centre-to-centre reading measures twice Love-Weber's mean stress and a grain breaks at half
+// the load. Only that reading gives both of the paper's single-grain lines, sigma^c = 98/d MPa
+// and F^c = 2.0 d kN (docs/validation.md, "Critical strength against size"); it is the default.
+enum class BranchVector {
+  // l = x_other - x: to the centroid of the other body; for a wall contact to the mirror image
+  // of the grain's centroid x across the wall's tangent plane at the contact point x_c,
+  // l = 2 n n^T (x_c - x) with n the contact normal.
+  kCentreToCentre,
+  // l = x_c - x: Love-Weber's mean stress of the grain (static equilibrium inside it).
+  kCentroidToContact,
+};
+inline constexpr BranchVector kDefaultBranchVector = BranchVector::kCentreToCentre;
+const char* to_string(BranchVector convention);
+
 // Material and fracture settings. Stresses and lengths in the caller's consistent units.
 struct FractureSettings {
   double compressive_strength = 32653.0;  // sigma_C (paper: 20 MPa = 32 653 rho_c a_c l_c), > 0
@@ -51,6 +71,7 @@ struct FractureSettings {
   int generation_limit = 1000;            // children beyond it leave (paper bed: 10), >= 0
   double min_diameter = 0.0;              // children smaller leave (length), >= 0
   std::uint64_t seed = 0;                 // for drawn Pf
+  BranchVector branch_vector = kDefaultBranchVector;  // l_c in the grain stress
 };
 
 Status validate(const FractureSettings& settings);
@@ -85,7 +106,8 @@ Vec3 split_normal(const Vec3& n1, const Vec3& n3, const Vec3& least_inertia_axis
                   double beta);
 
 // Mean stress of every grain from the last step's contacts of `world` (index as bodies()).
-std::vector<Mat3> grain_stresses(const dynamics::World& world);
+std::vector<Mat3> grain_stresses(const dynamics::World& world,
+                                 BranchVector convention = kDefaultBranchVector);
 
 enum class DeathReason { kAlive, kSplit, kGenerationLimit, kSizeCutoff };
 const char* to_string(DeathReason reason);

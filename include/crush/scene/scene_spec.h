@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "crush/common/result.h"
+#include "crush/fracture/fracture.h"
 
 namespace crush::scene {
 
@@ -44,6 +45,7 @@ struct FractureSpec {
   double beta = 1.0;
   int generation_limit = 1000;
   double min_diameter = 0.0;  // m
+  fracture::BranchVector branch_vector = fracture::kDefaultBranchVector;
 };
 
 struct ContainerSpec {

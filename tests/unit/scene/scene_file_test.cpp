@@ -36,6 +36,7 @@ TEST(SceneFile, AValidSceneGetsTheDocumentedDefaults) {
   EXPECT_DOUBLE_EQ(scene->material.density, 2500.0);
   ASSERT_TRUE(scene->fracture.has_value());
   EXPECT_DOUBLE_EQ(scene->fracture->compressive_strength, 20e6);
+  EXPECT_EQ(scene->fracture->branch_vector, fracture::BranchVector::kCentreToCentre);
   EXPECT_DOUBLE_EQ(scene->solver.time_step, 5e-5);
   EXPECT_EQ(scene->loading.mode, LoadMode::kDisplacement);
 }
@@ -97,6 +98,15 @@ TEST(SceneFile, BadFractureValuesNameTheirField) {
                   "fracture.failure_probability: must be in (0, 1)");
   expect_rejected(replaced(kValid, R"("fracture": {})", R"("fracture": {"weibullModulus": -3})"),
                   "fracture.weibull_modulus");
+}
+
+TEST(SceneFile, TheBranchVectorConventionIsReadByName) {
+  Result<SceneSpec> scene = parse_scene_json(replaced(
+      kValid, R"("fracture": {})", R"("fracture": {"branchVector": "CENTROID_TO_CONTACT"})"));
+  ASSERT_TRUE(scene.ok()) << scene.error().message;
+  EXPECT_EQ(scene->fracture->branch_vector, fracture::BranchVector::kCentroidToContact);
+  expect_rejected(replaced(kValid, R"("fracture": {})", R"("fracture": {"branchVector": 7})"),
+                  "fracture.branch_vector");
 }
 
 TEST(SceneFile, AMissingFileIsAnError) {
