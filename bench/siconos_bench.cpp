@@ -5,7 +5,9 @@
 //
 // Each case stops either at crush's rule (relative quadratic-mean impulse change <= 1e-4, checked
 // every 5 sweeps, at most 1000) or at Siconos' rule (its relative natural-map error <= 1e-4,
-// checked every sweep or every 5), and reports both criteria at the end. Counters:
+// checked every sweep or every 5), or at Siconos 4.4's default rule (its light error, the
+// impulse change, every sweep, confirmed by its natural-map error; contact_space_nsgs.h), and
+// reports both criteria at the end. Counters:
 //   contacts, sweeps, converged (0/1), crush_change, siconos_residual, newton_fallbacks,
 //   contact_updates_per_s (sweeps x contacts over the solve's wall time).
 // Siconos' figures (README): N50 warm 176 sweeps, 9.5 ms; N200 warm 668 sweeps, 170.6 ms.
@@ -92,7 +94,8 @@ int main(int argc, char** argv) {
   };
   const Rule rules[] = {{"crush_rule", StopRule::kCrushImpulseChange, 5},
                         {"siconos_rule_every_sweep", StopRule::kSiconosResidual, 1},
-                        {"siconos_rule_every_5", StopRule::kSiconosResidual, 5}};
+                        {"siconos_rule_every_5", StopRule::kSiconosResidual, 5},
+                        {"siconos_default_rule", StopRule::kSiconosDefault, 1}};
   for (const LoadedProblem& loaded : problems) {
     for (const bool warm : {true, false}) {
       if (!warm && loaded.name != "N200")

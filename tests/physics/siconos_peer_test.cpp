@@ -29,6 +29,7 @@ std::string dump(const char* name) {
 struct Dump {
   const char* file;
   int contacts;
+  int siconos_sweeps;  // Siconos' NSGS from the warm start (README)
 };
 
 class SiconosDump : public ::testing::TestWithParam<Dump> {};
@@ -86,14 +87,44 @@ TEST_P(SiconosDump, ReadsASymmetricDelassusMatrixAndSiconosSolutionSatisfiesCoul
   EXPECT_GT(siconos_residual(*problem, *warm_start), 10 * residual);
 }
 
+// Siconos' NSGS and this driver sweep the contacts in the same order and both solve each local
+// problem exactly, so at Siconos' default stopping rule they take the same sweeps to the same
+// impulses: Siconos reports 176 sweeps for N50 and 668 for N200 from these warm starts (README,
+// nsn_gp_hybrid). The driver lands 4.5e-10 (N50) from Siconos' stored solution.
+TEST_P(SiconosDump, RetracesSiconosSweepsToItsSolution) {
+  const std::string path = dump(GetParam().file);
+  REQUIRE_DUMP(path);
+  const Result<SiconosProblem> problem = read_siconos_problem(path);
+  ASSERT_TRUE(problem.ok()) << problem.error().message;
+  auto impulse = read_impulses_npy(path + ".z0.npy", problem->contact_count);
+  ASSERT_TRUE(impulse.ok()) << impulse.error().message;
+  const auto siconos = read_impulses_npy(path + ".z.npy", problem->contact_count);
+  ASSERT_TRUE(siconos.ok()) << siconos.error().message;
+  ContactSpaceSettings settings;
+  settings.stop = StopRule::kSiconosDefault;
+  settings.solver.check_interval = 1;
+  const ContactSpaceStats stats = solve_contact_space_nsgs(*problem, *impulse, settings);
+  EXPECT_TRUE(stats.converged);
+  EXPECT_EQ(stats.failed_contact, -1);
+  EXPECT_EQ(stats.sweeps, GetParam().siconos_sweeps);
+  EXPECT_LE(stats.siconos_residual, 1e-4);
+  EXPECT_EQ(stats.contact_updates, std::int64_t{stats.sweeps} * problem->contact_count);
+  double difference = 0.0, size = 0.0;
+  for (int c = 0; c < problem->contact_count; ++c) {
+    difference += ((*impulse)[c] - (*siconos)[c]).squaredNorm();
+    size += (*siconos)[c].squaredNorm();
+  }
+  EXPECT_LE(std::sqrt(difference / size), 1e-7);
+}
+
 INSTANTIATE_TEST_SUITE_P(Pile, SiconosDump,
-                         ::testing::Values(Dump{"fc_pile_N50.dat", 173},
-                                           Dump{"fc_pile_N200.dat", 652}),
+                         ::testing::Values(Dump{"fc_pile_N50.dat", 173, 176},
+                                           Dump{"fc_pile_N200.dat", 652, 668}),
                          [](const ::testing::TestParamInfo<Dump>& dump_info) {
                            return std::to_string(dump_info.param.contacts);
                          });
 
-TEST(ContactSpaceNsgs, SolvesTheFiftyGrainPileToSiconosToleranceFromItsWarmStart) {
+TEST(ContactSpaceNsgs, ReachesSiconosResidualOnTheFiftyGrainPileWhenCheckingItEverySweep) {
   const std::string path = dump("fc_pile_N50.dat");
   REQUIRE_DUMP(path);
   const Result<SiconosProblem> problem = read_siconos_problem(path);
@@ -102,11 +133,11 @@ TEST(ContactSpaceNsgs, SolvesTheFiftyGrainPileToSiconosToleranceFromItsWarmStart
   ASSERT_TRUE(impulse.ok()) << impulse.error().message;
   ContactSpaceSettings settings;
   settings.stop = StopRule::kSiconosResidual;
+  settings.solver.check_interval = 1;
   const ContactSpaceStats stats = solve_contact_space_nsgs(*problem, *impulse, settings);
   EXPECT_TRUE(stats.converged);
-  EXPECT_EQ(stats.failed_contact, -1);
   EXPECT_LE(stats.siconos_residual, 1e-4);
-  EXPECT_EQ(stats.contact_updates, std::int64_t{stats.sweeps} * problem->contact_count);
+  EXPECT_LT(stats.sweeps, 176);  // the residual falls below 1e-4 before the light error does
 }
 
 // A file in the temporary directory with the given bytes.

@@ -5,31 +5,16 @@
 #include <cmath>
 
 namespace crush::testing {
-namespace {
-
-double relative_change(const std::vector<Vec3>& impulse, const std::vector<Vec3>& previous) {
-  double change = 0.0, magnitude = 0.0;
-  for (std::size_t c = 0; c < impulse.size(); ++c) {
-    change += (impulse[c] - previous[c]).squaredNorm();
-    magnitude += impulse[c].squaredNorm();
-  }
-  return magnitude > 0.0 ? std::sqrt(change / magnitude) : 0.0;
-}
-
-}  // namespace
 
 ContactSpaceStats solve_contact_space_nsgs(const SiconosProblem& problem,
                                            std::vector<Vec3>& impulse,
                                            const ContactSpaceSettings& settings) {
   assert(static_cast<int>(impulse.size()) == problem.contact_count);
   const dynamics::SolverSettings& rule = settings.solver;
+  double light_tolerance = rule.tolerance;  // Siconos' default rule lowers it as it goes
   ContactSpaceStats stats;
-  std::vector<Vec3> previous(impulse.size());
   for (int sweep = 1; sweep <= rule.max_sweeps; ++sweep) {
-    const bool check = sweep % rule.check_interval == 0 || sweep == rule.max_sweeps;
-    // crush's change is always reported for the last sweep, so keep the sweep's start then.
-    if (check || settings.stop == StopRule::kSiconosResidual)
-      previous = impulse;
+    double change = 0.0, magnitude = 0.0;  // sum ||r - r_before||^2 and sum ||r||^2
     for (int c = 0; c < problem.contact_count; ++c) {
       Vec3 q = problem.q[c];
       for (int k = problem.row_start[c]; k < problem.row_start[c + 1]; ++k) {
@@ -56,28 +41,28 @@ ContactSpaceStats solve_contact_space_nsgs(const SiconosProblem& problem,
         stats.sweeps = sweep;
         return stats;
       }
+      change += (next - impulse[c]).squaredNorm();
+      magnitude += next.squaredNorm();
       impulse[c] = next;
     }
     stats.contact_updates += problem.contact_count;
     stats.sweeps = sweep;
-    if (!check)
+    stats.change = magnitude > 0.0 ? std::sqrt(change / magnitude) : 0.0;
+    if (sweep % rule.check_interval != 0)
       continue;
     if (settings.stop == StopRule::kCrushImpulseChange) {
-      stats.change = relative_change(impulse, previous);
-      if (stats.change <= rule.tolerance) {
-        stats.converged = true;
-        break;
-      }
-    } else {
-      stats.siconos_residual = siconos_residual(problem, impulse);
-      if (stats.siconos_residual <= rule.tolerance) {
-        stats.converged = true;
-        break;
-      }
+      stats.converged = stats.change <= rule.tolerance;
+    } else if (settings.stop == StopRule::kSiconosResidual) {
+      stats.converged = siconos_residual(problem, impulse) <= rule.tolerance;
+    } else if (stats.change < light_tolerance) {  // kSiconosDefault
+      const double residual = siconos_residual(problem, impulse);
+      stats.converged = residual <= rule.tolerance;
+      if (!stats.converged)
+        light_tolerance = stats.change / residual * rule.tolerance;
     }
+    if (stats.converged)
+      break;
   }
-  // Both criteria at the end, whichever one stopped the solve.
-  stats.change = relative_change(impulse, previous);
   stats.siconos_residual = siconos_residual(problem, impulse);
   return stats;
 }

@@ -10,9 +10,13 @@
 //    mu_c = 0); q'_c needs no gap bias, Siconos' q already contains it;
 //  - crush's stopping rule: every `check_interval` sweeps, sqrt(sum ||r - r_prev||^2 /
 //    sum ||r||^2) over the last sweep <= tolerance, at most `max_sweeps` sweeps;
-//  - or Siconos' stopping rule: its relative natural-map error (siconos_residual) <= tolerance,
-//    evaluated every `check_interval` sweeps (one W r product per evaluation, timed with the
-//    solve, as Siconos times its own error evaluations).
+//  - or Siconos' relative natural-map error (siconos_residual) <= tolerance, evaluated every
+//    `check_interval` sweeps (one W r product per evaluation, timed with the solve);
+//  - or Siconos 4.4's default rule for fc3d_nsgs (ERROR_EVALUATION_LIGHT_WITH_FULL_FINAL in
+//    numerics/src/FrictionContact/fc3d_nsgs.c): after every sweep the "light" error, crush's
+//    impulse change, is compared with a working tolerance (initially the tolerance); only when
+//    it is below is the full error computed, and if that is above the tolerance the working
+//    tolerance becomes light * tolerance / full and the sweeps go on.
 #pragma once
 
 #include <cstdint>
@@ -26,6 +30,7 @@ namespace crush::testing {
 enum class StopRule {
   kCrushImpulseChange,  // crush's relative quadratic-mean impulse change
   kSiconosResidual,     // Siconos' relative natural-map error
+  kSiconosDefault,      // Siconos 4.4's light error with a full final check
 };
 
 struct ContactSpaceSettings {
@@ -36,7 +41,7 @@ struct ContactSpaceSettings {
 struct ContactSpaceStats {
   int sweeps = 0;
   bool converged = false;
-  double change = 0.0;            // crush's criterion over the last sweep
+  double change = 0.0;            // crush's criterion over the last sweep (Siconos' light error)
   double siconos_residual = 0.0;  // Siconos' error after the last sweep
   std::int64_t contact_updates = 0;
   std::int64_t newton_fallbacks = 0;
