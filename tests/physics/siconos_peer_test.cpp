@@ -1,9 +1,9 @@
 // The Siconos dumps of shared/peers/siconos/ read back as a consistent Coulomb problem, and
 // crush's local solver in a contact-space Gauss-Seidel solves them to Siconos' own tolerance.
 #include <cmath>
-#include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <ostream>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -31,6 +31,11 @@ struct Dump {
   int contacts;
   int siconos_sweeps;  // Siconos' NSGS from the warm start (README)
 };
+
+// Names the parameter in test listings (ctest), instead of its bytes.
+void PrintTo(const Dump& dump_case, std::ostream* out) {
+  *out << dump_case.file;
+}
 
 class SiconosDump : public ::testing::TestWithParam<Dump> {};
 
