@@ -100,9 +100,10 @@ TEST(RunLoop, RestoreAndContinueGivesTheSameStateAsAnUninterruptedRun) {
   auto uninterrupted = make(scene);
   auto interrupted = make(scene);
   ASSERT_TRUE(uninterrupted && interrupted);
-  const int checkpoint_step = 16000, final_step = 30000;  // the first break lies in between
+  const int checkpoint_step = 16000, final_step = 30000;  // grains break after the checkpoint
   for (int step = 0; step < checkpoint_step; ++step)
     ASSERT_TRUE(interrupted->advance().ok());
+  const std::size_t pieces_at_checkpoint = interrupted->world().bodies().size();
   const std::vector<std::uint8_t> bytes = interrupted->checkpoint();
   auto resumed = make(scene);
   ASSERT_TRUE(resumed);
@@ -114,7 +115,7 @@ TEST(RunLoop, RestoreAndContinueGivesTheSameStateAsAnUninterruptedRun) {
   }
   for (int step = 0; step < final_step; ++step)
     ASSERT_TRUE(uninterrupted->advance().ok());
-  EXPECT_GT(uninterrupted->world().bodies().size(), 1u);  // it did break on the way
+  EXPECT_GT(uninterrupted->world().bodies().size(), pieces_at_checkpoint);  // it broke after it
   EXPECT_EQ(resumed->state_hash(), uninterrupted->state_hash());
   EXPECT_EQ(interrupted->state_hash(), uninterrupted->state_hash());
   EXPECT_EQ(resumed->fragment_table().size(), uninterrupted->fragment_table().size());
