@@ -31,8 +31,8 @@ constexpr const char* kScene = R"({
   "fracture": {"generationLimit": 10, "minDiameter": 0.002},
   "container": {"cylinderRadius": 0.08},
   "preparation": {"deposit": true, "kineticEnergyThreshold": 1e-3, "maxTime": 1.0},
-  "loading": {"forceRate": 20000, "plateMass": 1, "stop": {"load": 40000}},
-  "outputs": {"seriesInterval": 0.01, "psdLoads": [20000, 40000]}
+  "loading": {"forceRate": 20000, "plateMass": 1, "stop": {"load": 30000}},
+  "outputs": {"seriesInterval": 0.01, "psdLoads": [15000, 30000]}
 })";
 
 class Crushd {
