@@ -56,6 +56,7 @@ fracture::FractureSettings fracture_settings(const SceneSpec& scene) {
   fs.beta = f.beta;
   fs.generation_limit = f.generation_limit;
   fs.min_diameter = f.min_diameter / units::kLength;
+  fs.branch_vector = f.branch_vector;
   fs.seed = scene.seed ^ 0x5deece66dULL;
   return fs;
 }

@@ -45,6 +45,7 @@ struct FractureSpec {
   double beta = 1.0;
   int generation_limit = 1000;
   double min_diameter = 0.0;  // m
+  fracture::BranchVector branch_vector = fracture::kDefaultBranchVector;
 };
 
 struct ContainerSpec {
