@@ -37,12 +37,6 @@ Error exhausted(const std::string& message) {
 
 }  // namespace
 
-double plate_mass_or_default(const LoadingSpec& loading) {
-  if (loading.plate_mass)
-    return *loading.plate_mass;
-  return loading.mode == LoadMode::kDisplacement ? 0.1 : 1.0;
-}
-
 fracture::FractureSettings fracture_settings(const SceneSpec& scene) {
   const FractureSpec& f = *scene.fracture;
   fracture::FractureSettings fs;
@@ -191,10 +185,8 @@ Status validate(const SceneSpec& s) {
   } else {
     CRUSH_CHECK(check_range("loading.force_rate", l.rate, 1e-6, 1e9, false));
   }
-  if (l.plate_mass) {
-    CRUSH_CHECK(check_range("loading.plate_mass", *l.plate_mass, 0.0, 1e6,
-                            l.mode == LoadMode::kForce));
-  }
+  CRUSH_CHECK(check_range("loading.plate_mass", l.plate_mass, 0.0, 1e6,
+                          l.mode == LoadMode::kForce));
   const StopSpec& stop = l.stop;
   if (!stop.height && !stop.load && !stop.strain && !stop.time) {
     return Error::invalid_argument(

@@ -230,7 +230,7 @@ Status Simulation::start_loading() {
   }
   dynamics::TopPlate plate;
   plate.height = height;
-  plate.mass = plate_mass_or_default(scene_.loading) / units::kMass;
+  plate.mass = scene_.loading.plate_mass / units::kMass;
   if (scene_.loading.mode == LoadMode::kDisplacement) {
     plate.mode = dynamics::TopPlateMode::kDriven;
     plate.velocity = -scene_.loading.rate / units::kVelocity;

@@ -75,8 +75,7 @@ struct StopSpec {
 struct LoadingSpec {
   LoadMode mode = LoadMode::kDisplacement;
   double rate = 2.5e-4;     // m/s (displacement) or N/s (force)
-  // kg; none: the mode's default (plate_mass_or_default). Displacement [0, 1e6], force (0, 1e6].
-  std::optional<double> plate_mass;
+  double plate_mass = 1.0;  // kg; displacement control [0, 1e6], force control (0, 1e6]
   double machine_stiffness = 1e8;  // N/m, [1e3, 1e12]; displacement control
   StopSpec stop;
 };
@@ -114,10 +113,6 @@ struct SceneSpec {
   SolverSpec solver;
   OutputsSpec outputs;
 };
-
-// The top plate's mass, kg: as given, or 0.1 under displacement control (a light platen; see
-// docs/contact_dynamics.md, "The loading machine") and 1 under force control.
-double plate_mass_or_default(const LoadingSpec& loading);
 
 // Resource budgets: what a scene may ask for before anything is allocated (validate() refuses
 // a scene over one with RESOURCE_EXHAUSTED naming the field), and what a run may grow to (the
