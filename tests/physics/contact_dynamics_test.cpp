@@ -66,50 +66,8 @@ TEST(ContactDynamics, BoxRestingOnThePlateCarriesItsWeightWithoutDrift) {
   EXPECT_LT(world.bodies()[0].velocity.norm(), 1e-9);
 }
 
-TEST(ContactDynamics, ColumnOfFiveBoxesCarriesTheWeightAboveEachInterface) {
-  World world(settings_with(0.3, 0.3), Container{});
-  const double edge = 1.0;
-  for (int k = 0; k < 5; ++k) {
-    world.add_body(box_body(edge, edge, edge, Vec3(0, 0, 0.5 * edge + k * (edge + 1e-4) + 1e-4)));
-  }
-  const double weight = world.bodies()[0].mass;
-  for (int step = 0; step < 3000; ++step)
-    ASSERT_TRUE(world.step().ok());
-  // Sum the normal impulses at each interface (contacts whose B is box k, from below).
-  std::vector<double> carried(5, 0.0);
-  for (const ContactRecord& c : world.contacts()) {
-    if (c.normal.z() > 0.5)
-      carried[c.body_b] += c.impulse.z() / world.settings().time_step;
-  }
-  for (int k = 0; k < 5; ++k) {
-    EXPECT_NEAR(carried[k] / (weight * (5 - k)), 1.0, 1e-4) << "interface below box " << k;
-  }
-}
-
-TEST(ContactDynamics, FrictionHoldsBelowMuMgAndSlidesAboveIt) {
-  const double mu = 0.3;
-  for (const double load : {0.2, 0.5}) {
-    World world(settings_with(mu, mu), Container{});
-    world.add_body(box_body(1.0, 1.0, 0.5, Vec3(0, 0, 0.25)));
-    Body& box = world.bodies()[0];
-    const double weight = box.mass;
-    for (int step = 0; step < 100; ++step)
-      ASSERT_TRUE(world.step().ok());  // settle
-    world.bodies()[0].applied_force = Vec3(load * weight, 0, 0);
-    const double x0 = world.bodies()[0].position.x();
-    const double v0 = world.bodies()[0].velocity.x();
-    const int steps = 2000;
-    for (int step = 0; step < steps; ++step)
-      ASSERT_TRUE(world.step().ok());
-    const double elapsed = steps * world.settings().time_step;
-    if (load < mu) {
-      EXPECT_LT(std::abs(world.bodies()[0].position.x() - x0), 1e-9);
-    } else {
-      const double acceleration = (world.bodies()[0].velocity.x() - v0) / elapsed;
-      EXPECT_NEAR(acceleration / (load - mu), 1.0, 0.01);  // (F - mu m g) / m with g = 1
-    }
-  }
-}
+// The column of boxes and friction's hold and slide run on every solver path in
+// solver_variants_test.cpp.
 
 TEST(ContactDynamics, FreeFlightConservesMomentumAngularMomentumAndEnergy) {
   WorldSettings settings = settings_with(0.3, 0.3);
