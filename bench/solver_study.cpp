@@ -1,9 +1,9 @@
 // Solver settings compared on one dense bed: the paper's bed (cylinder 0.175 m, grains of
 // 0.025 m, mu_p 0.4, dt 5e-5 s) deposited from the lattice, then pressed by a 1 kg plate under
 // the paper's force ramp (1.2 kN/s). Every configuration continues from the same checkpoint
-// for the same number of steps, and is compared with a reference solved to tolerance 1e-7.
+// for the same number of steps, and is compared with a reference solved to tolerance 1e-6.
 //
-//   ./build/bench/bench/solver_study [grains=500] [steps=200] [cache=out/solver_study_bed.bin]
+//   ./build/bench/bench/solver_study [grains=500] [steps=30] [cache=out/solver_study_bed.bin]
 //
 // The first run deposits the bed (time-consuming) and stores it in `cache`; later runs load it.
 // Prints a table and writes JSON (one object per configuration) to stdout after the table.
@@ -141,7 +141,7 @@ Outcome run(const Configuration& configuration, const std::vector<std::uint8_t>&
 int main(int argc, char** argv) {
   using namespace crush::dynamics;
   const int grains = argc > 1 ? std::atoi(argv[1]) : 500;
-  const int steps = argc > 2 ? std::atoi(argv[2]) : 200;
+  const int steps = argc > 2 ? std::atoi(argv[2]) : 30;
   const std::string cache = argc > 3 ? argv[3] : "out/solver_study_bed.bin";
   const std::vector<std::uint8_t> bed = prepared_bed(grains, cache);
 
@@ -152,7 +152,7 @@ int main(int argc, char** argv) {
     s.threads = threads;
     s.criterion = criterion;
     s.tolerance = tolerance;
-    s.max_sweeps = 5000;
+    s.max_sweeps = 1000;  // the scene default
     s.relaxation = relaxation;
     s.acceleration = acceleration;
     return s;
@@ -160,7 +160,7 @@ int main(int argc, char** argv) {
   const auto none = SolverAcceleration::kNone;
   const auto nncg = SolverAcceleration::kNonsmoothConjugateGradient;
   std::vector<Configuration> configurations = {
-      {"reference: NNCG, tol 1e-7", settings(1e-7, 1.0, nncg)},
+      {"reference: NNCG, tol 1e-6", settings(1e-6, 1.0, nncg)},
       {"GS", settings(1e-4, 1.0, none)},
       {"SOR 1.3", settings(1e-4, 1.3, none)},
       {"SOR 1.6", settings(1e-4, 1.6, none)},

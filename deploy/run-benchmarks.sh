@@ -18,7 +18,7 @@ scenarios() {
     > out/bench/single_grain_paper_speed.json
   # Solver settings and threads on the 500-grain bed under the force ramp (deposits the bed
   # into out/solver_study_bed.bin on the first run).
-  ./build/bench/bench/solver_study 500 100 out/solver_study_bed.bin | tee out/bench/solver_study.md
+  ./build/bench/bench/solver_study 500 30 out/solver_study_bed.bin | tee out/bench/solver_study.md
   # The paper bed's deposition, to the scene's kinetic-energy threshold.
   ./build/bench/bench/scene_bench scenes/paper/packed_bed.json 1 preparation \
     > out/bench/bed_deposition.json
