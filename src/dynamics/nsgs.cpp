@@ -325,11 +325,10 @@ SolverStats solve_nsgs(ContactProblem& problem, const SolverSettings& settings, 
     return stats;
   }
   const std::size_t n = contacts.size();
-  // Below a few hundred contacts per member the barriers cost more than the sweep; the
-  // caller then sweeps the same coloured order alone, with the same result.
-  constexpr std::size_t kContactsPerMember = 512;
-  if (team && n < kContactsPerMember * static_cast<std::size_t>(team->size()))
-    team = nullptr;
+  if (team && n < static_cast<std::size_t>(settings.contacts_per_thread) *
+                      static_cast<std::size_t>(team->size())) {
+    team = nullptr;  // too small to share: the same coloured order on the caller alone
+  }
   const int members = team ? team->size() : 1;
   const SweepPlan plan =
       settings.threads > 1 ? coloured_plan(problem, members) : sequential_plan(n);

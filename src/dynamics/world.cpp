@@ -89,6 +89,8 @@ Status validate(const WorldSettings& s) {
   }
   if (s.solver.threads < 1 || s.solver.threads > 64)
     return Error::invalid_argument("solver.threads: must be in [1, 64]");
+  if (s.solver.contacts_per_thread < 1)
+    return Error::invalid_argument("solver.contacts_per_thread: must be >= 1");
   if (!(s.solver.relaxation > 0.0 && s.solver.relaxation < 2.0)) {
     return Error::invalid_argument("solver.relaxation: must be in (0, 2)");
   }

@@ -28,6 +28,7 @@ class SolverPaths : public ::testing::TestWithParam<SolverPath> {
     s.wall_friction = mu;
     s.solver.acceleration = GetParam().acceleration;
     s.solver.threads = GetParam().threads;
+    s.solver.contacts_per_thread = 1;  // share even these small problems among the threads
     return s;
   }
 };
@@ -123,6 +124,7 @@ TEST(ColouredSweep, TwoAndThreeThreadsGiveTheSameStateHash) {
     s.time_step = testing::kPaperTimeStep;
     s.grain_friction = 0.4;
     s.solver.threads = threads;
+    s.solver.contacts_per_thread = 1;  // the team really sweeps, barriers and all
     s.solver.acceleration = SolverAcceleration::kNonsmoothConjugateGradient;
     World world(s, Container{0.0, std::nullopt, collision::CylinderWall{0, 0, 4.0}});
     testing::add_lattice_of_grains(world, 40, 4.0, 5);

@@ -55,6 +55,10 @@ struct SolverSettings {
   // they are swept colour by colour (see nsgs.cpp, SweepPlan), and the result is the same for
   // any number of threads above 1, but not the same as with 1.
   int threads = 1;
+  // Below this many contacts per thread the barriers cost more than the sweep, and the caller
+  // sweeps the same coloured order alone (same result). >= 1; tests lower it to exercise the
+  // team on small problems.
+  int contacts_per_thread = 512;
 };
 
 struct SolverStats {
