@@ -22,20 +22,14 @@ struct PhaseTotals {
 
   void add(const StepReport& report, std::size_t grains) {
     const StageTimes& t = report.times;
-    const double step_seconds = t.pose_shapes + t.detect_contacts + t.free_velocities +
-                                t.assemble_problem + t.solve_contacts + t.integrate_positions;
+    const double step_seconds = t.total();
     seconds += step_seconds;
     ++steps;
     particle_steps += static_cast<std::int64_t>(grains);
     contacts += report.contact_count;
     sweeps += report.solver.sweeps;
     contact_updates += report.solver.contact_updates;
-    stages.pose_shapes += t.pose_shapes;
-    stages.detect_contacts += t.detect_contacts;
-    stages.free_velocities += t.free_velocities;
-    stages.assemble_problem += t.assemble_problem;
-    stages.solve_contacts += t.solve_contacts;
-    stages.integrate_positions += t.integrate_positions;
+    stages += t;
   }
 
   void report_to(benchmark::State& state, const std::string& prefix) const {

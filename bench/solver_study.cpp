@@ -4,9 +4,16 @@
 // for the same number of steps, and is compared with a reference solved to tolerance 1e-6.
 //
 //   ./build/bench/bench/solver_study [grains=500] [steps=30] [cache=out/solver_study_bed.bin]
+//   ./build/bench/bench/solver_study 500 30 CACHE convergence [gs|nncg|all] [mu=0.4]
 //
+// The second form solves one step of the cached bed at sweep caps from 10 to 3 000 and prints
+// the residual reached at each, then (on stderr) where the error sits at 1 000 sweeps: by
+// contact kind, by impulse state (open, sticking, sliding) and the worst contacts. With mu = 0
+// the same bed is solved frictionless, which separates the slow modes of the packing from
+// the cost of friction.
 // The first run deposits the bed (time-consuming) and stores it in `cache`; later runs load it.
 // Prints a table and writes JSON (one object per configuration) to stdout after the table.
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -39,17 +46,19 @@ struct Outcome {
 
 constexpr double kCylinderRadius = 7.0;  // 0.175 m in l_c
 
-WorldSettings bed_settings(const SolverSettings& solver) {
+constexpr double kGrainFriction = 0.4;  // the paper's mu_p
+
+WorldSettings bed_settings(const SolverSettings& solver, double grain_friction) {
   WorldSettings settings;
   settings.time_step = testing::kPaperTimeStep;
-  settings.grain_friction = 0.4;
+  settings.grain_friction = grain_friction;
   settings.wall_friction = 0.0;
   settings.solver = solver;
   return settings;
 }
 
-World make_world(const SolverSettings& solver) {
-  return World(bed_settings(solver),
+World make_world(const SolverSettings& solver, double grain_friction = kGrainFriction) {
+  return World(bed_settings(solver, grain_friction),
                Container{0.0, std::nullopt, collision::CylinderWall{0.0, 0.0, kCylinderRadius}});
 }
 
@@ -135,6 +144,77 @@ Outcome run(const Configuration& configuration, const std::vector<std::uint8_t>&
   return outcome;
 }
 
+
+// How the residual of one step falls with the sweep cap, and where the error sits at the cap:
+// by contact kind (wall or grain pair), by impulse state and by height.
+void convergence_probe(const std::vector<std::uint8_t>& bed, SolverAcceleration acceleration,
+                       double grain_friction) {
+  std::printf("| sweeps | residual | solve time |\n| --- | --- | --- |\n");
+  for (int cap : {10, 30, 100, 300, 1000, 3000, 10000}) {
+    SolverSettings solver;
+    solver.tolerance = 1e-12;
+    solver.max_sweeps = cap;
+    solver.acceleration = acceleration;
+    World world = make_world(solver, grain_friction);
+    ByteReader in(bed);
+    if (!world.restore(in).ok())
+      std::exit(1);
+    Result<StepReport> report = world.step();
+    std::printf("| %d | %.3e | %.3f s |\n", cap, report->solver.residual,
+                report->times.solve_contacts);
+    if (cap != 1000)
+      continue;
+    const ContactProblem& problem = world.last_problem();
+    const int grains = static_cast<int>(world.bodies().size());
+    double by_kind[4] = {0, 0, 0, 0};  // grain pair, bottom, top, side
+    int count_kind[4] = {0, 0, 0, 0};
+    double by_state[3] = {0, 0, 0};    // open (r_n = 0), inside the cone, on its boundary
+    int count_state[3] = {0, 0, 0};
+    double total = 0.0;
+    std::vector<std::pair<double, int>> worst;
+    for (std::size_t c = 0; c < problem.contacts.size(); ++c) {
+      const SolverContact& contact = problem.contacts[c];
+      const double e = contact_velocity_error(problem, contact, false);
+      const double e2 = e * e;
+      total += e2;
+      const int kind = contact.body_a >= grains ? 1 + contact.body_a - grains : 0;
+      by_kind[kind] += e2;
+      ++count_kind[kind];
+      const double rn = contact.impulse.x(), rt = std::hypot(contact.impulse.y(), contact.impulse.z());
+      const int state = rn <= 0.0 ? 0 : rt < 0.999 * contact.friction * rn ? 1 : 2;
+      by_state[state] += e2;
+      ++count_state[state];
+      worst.push_back({e, static_cast<int>(c)});
+    }
+    std::sort(worst.rbegin(), worst.rend());
+    for (const double share : {0.01, 0.1, 0.5}) {
+      const std::size_t top = static_cast<std::size_t>(share * static_cast<double>(worst.size()));
+      double part = 0.0;
+      for (std::size_t i = 0; i < top; ++i)
+        part += worst[i].first * worst[i].first;
+      std::fprintf(stderr, "  the worst %4.0f%% of the contacts hold %5.1f%% of the squared error\n",
+                   100 * share, 100 * part / total);
+    }
+    const char* kinds[4] = {"grain-grain", "bottom", "top", "side"};
+    for (int k = 0; k < 4; ++k)
+      std::fprintf(stderr, "  %-12s %5d contacts, %5.1f%% of the squared error\n", kinds[k],
+                   count_kind[k], 100 * by_kind[k] / total);
+    const char* states[3] = {"open", "sticking", "sliding"};
+    for (int k = 0; k < 3; ++k)
+      std::fprintf(stderr, "  %-12s %5d contacts, %5.1f%% of the squared error\n", states[k],
+                   count_state[k], 100 * by_state[k] / total);
+    std::fprintf(stderr, "  worst contacts (error / velocity scale %.3g):\n", problem.velocity_scale);
+    for (int i = 0; i < 12 && i < static_cast<int>(worst.size()); ++i) {
+      const SolverContact& contact = problem.contacts[worst[i].second];
+      std::fprintf(stderr, "   %8.2e  bodies %d-%d  W_nn %.3g  r %.3g %.3g %.3g  mu %.2f  bias %.3g z %.3g\n",
+                   worst[i].first / problem.velocity_scale, contact.body_a, contact.body_b,
+                   contact.delassus(0, 0), contact.impulse.x(), contact.impulse.y(),
+                   contact.impulse.z(), contact.friction, contact.gap_bias,
+                   world.bodies()[contact.body_b < grains ? contact.body_b : contact.body_a].position.z());
+    }
+  }
+}
+
 }  // namespace
 }  // namespace crush::dynamics
 
@@ -144,6 +224,16 @@ int main(int argc, char** argv) {
   const int steps = argc > 2 ? std::atoi(argv[2]) : 30;
   const std::string cache = argc > 3 ? argv[3] : "out/solver_study_bed.bin";
   const std::vector<std::uint8_t> bed = prepared_bed(grains, cache);
+  if (argc > 4 && std::string(argv[4]) == "convergence") {
+    const std::string which = argc > 5 ? argv[5] : "all";
+    const double mu = argc > 6 ? std::atof(argv[6]) : kGrainFriction;
+    if (which == "all" || which == "gs")
+      convergence_probe(bed, SolverAcceleration::kNone, mu);
+    if (which == "all" || which == "nncg")
+      convergence_probe(bed, SolverAcceleration::kNonsmoothConjugateGradient, mu);
+
+    return 0;
+  }
 
   auto settings = [](double tolerance, double relaxation, SolverAcceleration acceleration,
                      int threads = 1, ConvergenceCriterion criterion =

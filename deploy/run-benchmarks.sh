@@ -19,6 +19,10 @@ scenarios() {
   # Solver settings and threads on the 500-grain bed under the force ramp (deposits the bed
   # into out/solver_study_bed.bin on the first run).
   ./build/bench/bench/solver_study 500 30 out/solver_study_bed.bin | tee out/bench/solver_study.md
+  # Where the sweeps stall: one step of that bed at caps 10 to 10 000, with and without friction.
+  for mu in 0.4 0; do
+    ./build/bench/bench/solver_study 500 30 out/solver_study_bed.bin convergence all "$mu"
+  done > out/bench/solver_convergence.md
   # The paper bed's deposition, to the scene's kinetic-energy threshold.
   ./build/bench/bench/scene_bench scenes/paper/packed_bed.json 1 preparation \
     > out/bench/bed_deposition.json

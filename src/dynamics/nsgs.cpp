@@ -305,16 +305,15 @@ bool sweep_chunk(ContactProblem& problem, const SweepPlan& plan, int begin, int 
   return true;
 }
 
-// W_nn times the natural-map residual of one contact: the velocity error it still has.
-double velocity_error(const ContactProblem& problem, const SolverContact& contact,
-                      bool frictionless) {
+}  // namespace
+
+double contact_velocity_error(const ContactProblem& problem, const SolverContact& contact,
+                              bool frictionless) {
   Vec3 u = local_velocity(problem, contact);
   u.x() += contact.gap_bias;
   const double mu = frictionless ? 0.0 : contact.friction;
   return contact.delassus(0, 0) * natural_map_residual(contact.delassus, u, mu, contact.impulse);
 }
-
-}  // namespace
 
 SolverStats solve_nsgs(ContactProblem& problem, const SolverSettings& settings, bool frictionless,
                        ThreadTeam* team) {
@@ -386,7 +385,7 @@ SolverStats solve_nsgs(ContactProblem& problem, const SolverSettings& settings, 
             [&](int c) {
               per_contact[c] = (contacts[c].impulse - before[c]).squaredNorm();
               if (residual_check)
-                per_contact_error[c] = std::pow(velocity_error(problem, contacts[c], frictionless), 2);
+                per_contact_error[c] = std::pow(contact_velocity_error(problem, contacts[c], frictionless), 2);
             },
             false);
       }
@@ -473,7 +472,7 @@ SolverStats solve_nsgs(ContactProblem& problem, const SolverSettings& settings, 
     return stats;
   double sum = 0.0;
   for (const SolverContact& contact : contacts)
-    sum += std::pow(velocity_error(problem, contact, frictionless), 2);
+    sum += std::pow(contact_velocity_error(problem, contact, frictionless), 2);
   stats.residual = std::sqrt(sum / static_cast<double>(n)) / problem.velocity_scale;
   return stats;
 }

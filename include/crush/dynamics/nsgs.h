@@ -85,6 +85,11 @@ SolverStats solve_nsgs(ContactProblem& problem, const SolverSettings& settings, 
 Vec3 solve_coulomb_contact(const Mat3& W, const Vec3& q, double mu, const Vec3& start,
                            bool* used_fallback = nullptr);
 
+// W_nn times the natural-map residual of one contact for the problem's current velocities and
+// impulses: the velocity error the contact still has (the quantity the stop rule averages).
+double contact_velocity_error(const ContactProblem& problem, const SolverContact& contact,
+                              bool frictionless);
+
 // ||r - P_K(r - rho (u + mu ||u_t|| n))|| for one contact; u includes the gap bias.
 double natural_map_residual(const Mat3& W, const Vec3& u, double mu, const Vec3& r);
 
