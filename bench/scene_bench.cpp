@@ -79,6 +79,7 @@ int main(int argc, char** argv) {
     // Step rate by fragment count: buckets 1, 2-3, 4-7, ... (powers of two).
     std::map<int, std::pair<double, std::int64_t>> by_fragments;  // bucket -> (seconds, steps)
     std::int64_t sweeps = 0, steps = 0;
+    dynamics::StageTimes stages;  // summed over the steps
     double last_report = 0.0;
     while (simulation.phase() != scene::Phase::kDone) {
       if (preparation_only && simulation.phase() == scene::Phase::kLoading)
@@ -95,15 +96,17 @@ int main(int argc, char** argv) {
       by_fragments[bucket].first += step_seconds;
       ++by_fragments[bucket].second;
       sweeps += simulation.last_report().solver.sweeps;
+      stages += simulation.last_report().times;
       ++steps;
       const double elapsed = seconds_since(start);
       if (elapsed - last_report > 10.0) {
         last_report = elapsed;
         const scene::Progress p = simulation.current();
         std::fprintf(stderr, "  %.0f s: t %.3f s, h %.4f m, F %.0f N, %d pieces, %d contacts, "
-                             "%d sweeps, capped %lld\n",
+                             "%d sweeps, capped %lld, kinetic energy %.3g J\n",
                      elapsed, p.time, p.plate_height, p.plate_force, p.fragments, p.contacts,
-                     p.sweeps, static_cast<long long>(simulation.sweep_cap_steps()));
+                     p.sweeps, static_cast<long long>(simulation.sweep_cap_steps()),
+                     simulation.last_report().kinetic_energy * scene::units::kEnergy);
       }
     }
     const double wall = seconds_since(start);
@@ -122,6 +125,11 @@ int main(int argc, char** argv) {
       std::printf(", \"packing_fraction\": %.4f, \"coordination\": %.3f",
                   packing_fraction(simulation.world()), coordination_number(simulation.world()));
     }
+    std::printf(", \"stage_s\": {\"pose_shapes\": %.2f, \"detect_contacts\": %.2f, "
+                "\"free_velocities\": %.2f, \"assemble_problem\": %.2f, "
+                "\"solve_contacts\": %.2f, \"integrate_positions\": %.2f}",
+                stages.pose_shapes, stages.detect_contacts, stages.free_velocities,
+                stages.assemble_problem, stages.solve_contacts, stages.integrate_positions);
     std::printf(", \"steps_per_s_by_pieces\": {");
     bool first = true;
     for (const auto& [bucket, totals] : by_fragments) {

@@ -173,6 +173,22 @@ double World::top_plate_force(double t) const {
   return plate.force_at_start + plate.force_rate * (t - top_placed_time_);
 }
 
+Status World::set_stepping(double time_step, double tolerance, int max_sweeps) {
+  WorldSettings changed = settings_;
+  changed.time_step = time_step;
+  changed.solver.tolerance = tolerance;
+  changed.solver.max_sweeps = max_sweeps;
+  if (Status valid = validate(changed); !valid)
+    return valid;
+  const double ratio = time_step / settings_.time_step;
+  if (ratio != 1.0) {
+    for (auto& [key, impulse] : warm_start_)
+      impulse *= ratio;
+  }
+  settings_ = std::move(changed);
+  return Status::Ok();
+}
+
 Status World::place_top_plate(const TopPlate& plate) {
   if (!std::isfinite(plate.height) || plate.height <= container_.bottom_height) {
     return Error::invalid_argument("top_plate.height: must be finite and above the bottom plate");

@@ -333,6 +333,14 @@ Result<SceneSpec> from_proto(const crush::v1::Scene& p) {
   }
   if (prep.has_max_time())
     s.preparation.max_time = prep.max_time();
+  if (prep.has_time_step())
+    s.preparation.time_step = prep.time_step();
+  if (prep.has_tolerance())
+    s.preparation.tolerance = prep.tolerance();
+  if (prep.has_max_sweeps()) {
+    s.preparation.max_sweeps =
+        static_cast<int>(std::min<std::uint32_t>(prep.max_sweeps(), 1u << 30));
+  }
   const auto& l = p.loading();
   switch (l.mode_case()) {
     case crush::v1::Loading::kDisplacementRate:

@@ -215,10 +215,23 @@ Status validate(const SceneSpec& s) {
       check_range("loading.stop.max_steps", static_cast<double>(stop.max_steps), 1.0, 1e9, false));
   CRUSH_CHECK(
       check_range("loading.stop.max_simulated_time", stop.max_simulated_time, 0.0, 1e5, true));
-  CRUSH_CHECK(check_range("solver.time_step", s.solver.time_step, 1e-8, 1e-2, false));
+  // The stepping ranges, shared by the loading (solver.*) and the preparation protocol.
+  const auto check_stepping = [](const std::string& prefix, std::optional<double> time_step,
+                                 std::optional<double> tolerance,
+                                 std::optional<int> max_sweeps) -> Status {
+    if (time_step)
+      CRUSH_CHECK(check_range((prefix + "time_step").c_str(), *time_step, 1e-8, 1e-2, false));
+    if (tolerance)
+      CRUSH_CHECK(check_range((prefix + "tolerance").c_str(), *tolerance, 1e-12, 0.1, false));
+    if (max_sweeps)
+      CRUSH_CHECK(check_range((prefix + "max_sweeps").c_str(), *max_sweeps, 1, 100000, false));
+    return Status::Ok();
+  };
+  CRUSH_CHECK(check_stepping("solver.", s.solver.time_step, s.solver.tolerance,
+                             s.solver.max_sweeps));
+  CRUSH_CHECK(check_stepping("preparation.", s.preparation.time_step, s.preparation.tolerance,
+                             s.preparation.max_sweeps));
   CRUSH_CHECK(check_range("solver.theta", s.solver.theta, 0.5, 1.0, false));
-  CRUSH_CHECK(check_range("solver.tolerance", s.solver.tolerance, 1e-12, 0.1, false));
-  CRUSH_CHECK(check_range("solver.max_sweeps", s.solver.max_sweeps, 1, 100000, false));
   CRUSH_CHECK(check_range("solver.threads", s.solver.threads, 1, 64, false));
   if (!(s.solver.relaxation > 0.0 && s.solver.relaxation < 2.0)) {
     return Error::invalid_argument("solver.relaxation: must be in (0, 2), got " +

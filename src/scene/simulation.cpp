@@ -197,15 +197,28 @@ Status Simulation::build(const StopRequested& stop_requested) {
     const fracture::FractureSettings fs = fracture_settings(scene_);
     fracture_ = std::make_unique<fracture::Fracture>(fs, *world_);
   }
-  series_every_ = scene_.outputs.series_interval
-                      ? std::max<std::int64_t>(1, std::llround(*scene_.outputs.series_interval /
-                                                               scene_.solver.time_step))
-                      : 1000;
+  if (Status stepping = apply_stepping(phase_); !stepping)
+    return stepping;
   psd_height_done_.assign(scene_.outputs.psd_heights.size(), 0);
   psd_load_done_.assign(scene_.outputs.psd_loads.size(), 0);
   network_done_.assign(scene_.outputs.network_loads.size(), 0);
   last_progress_wall_ = wall_seconds();
   return Status::Ok();
+}
+
+Status Simulation::apply_stepping(Phase phase) {
+  const bool preparing = phase == Phase::kPreparation;
+  const PreparationSpec& prep = scene_.preparation;
+  const double time_step =
+      preparing && prep.time_step ? *prep.time_step : scene_.solver.time_step;
+  const double tolerance =
+      preparing && prep.tolerance ? *prep.tolerance : scene_.solver.tolerance;
+  const int max_sweeps = preparing && prep.max_sweeps ? *prep.max_sweeps : scene_.solver.max_sweeps;
+  series_every_ = scene_.outputs.series_interval
+                      ? std::max<std::int64_t>(
+                            1, std::llround(*scene_.outputs.series_interval / time_step))
+                      : 1000;
+  return world_->set_stepping(time_step / units::kTime, tolerance, max_sweeps);
 }
 
 Status Simulation::start_loading() {
@@ -244,7 +257,7 @@ Status Simulation::start_loading() {
   initial_plate_height_ = height;
   loading_start_time_ = world_->time();
   phase_ = Phase::kLoading;
-  return Status::Ok();
+  return apply_stepping(phase_);
 }
 
 Result<Phase> Simulation::advance() {
@@ -555,6 +568,10 @@ Status Simulation::restore(const std::vector<std::uint8_t>& bytes) {
       load_done.size() != psd_load_done_.size() || network_done.size() != network_done_.size()) {
     return Error::invalid_argument("checkpoint: does not belong to this scene");
   }
+  // The phase's stepping before the world's state, so that its warm starts, saved at the
+  // phase's step, are not rescaled.
+  if (Status stepping = apply_stepping(phase); !stepping)
+    return stepping;
   if (Status world_ok = world_->restore(in); !world_ok)
     return world_ok;
   const bool has_fracture = in.get<std::uint8_t>() != 0;

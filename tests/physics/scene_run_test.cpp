@@ -8,6 +8,7 @@
 #include "crush/analysis/analysis.h"
 #include "crush/scene/scene_file.h"
 #include "crush/scene/simulation.h"
+#include "crush/scene/units.h"
 
 namespace crush::scene {
 namespace {
@@ -120,6 +121,62 @@ TEST(RunLoop, RestoreAndContinueGivesTheSameStateAsAnUninterruptedRun) {
   EXPECT_EQ(interrupted->state_hash(), uninterrupted->state_hash());
   EXPECT_EQ(resumed->fragment_table().size(), uninterrupted->fragment_table().size());
   EXPECT_EQ(resumed->current().fracture_area, uninterrupted->current().fracture_area);
+}
+
+// A preparation protocol (preparation.time_step, .tolerance, .max_sweeps) steps the deposit
+// its own way, the loading with the solver's settings, and a run checkpointed in either phase
+// resumes bitwise (the warm starts are not rescaled twice).
+TEST(RunLoop, APreparationProtocolDepositsWithItsOwnStepAndLoadsWithTheSolvers) {
+  SceneSpec scene = quick("packed_bed");
+  scene.preparation.time_step = 4.0 * scene.solver.time_step;
+  scene.preparation.tolerance = 1e-3;
+  scene.preparation.max_sweeps = 40;
+  auto uninterrupted = make(scene);
+  auto interrupted = make(scene);
+  ASSERT_TRUE(uninterrupted && interrupted);
+  int preparation_steps = 0;
+  std::vector<std::uint8_t> in_preparation;
+  while (interrupted->phase() == Phase::kPreparation) {
+    ASSERT_TRUE(interrupted->advance().ok());
+    ++preparation_steps;
+    ASSERT_LE(interrupted->last_report().solver.sweeps, 40);
+    if (preparation_steps == 500)
+      in_preparation = interrupted->checkpoint();
+    ASSERT_LT(preparation_steps, 20000) << "the deposit never relaxed";
+  }
+  ASSERT_FALSE(in_preparation.empty());
+  EXPECT_EQ(interrupted->preparation_end(), "relaxed");
+  // Every preparation step took the protocol's step.
+  const double prepared = interrupted->world().time() * units::kTime;
+  EXPECT_NEAR(prepared, preparation_steps * *scene.preparation.time_step, 1e-9);
+  // Loading takes the solver's step.
+  for (int step = 0; step < 200; ++step)
+    ASSERT_TRUE(interrupted->advance().ok());
+  EXPECT_NEAR(interrupted->world().time() * units::kTime - prepared, 200 * scene.solver.time_step,
+              1e-9);
+  const std::vector<std::uint8_t> in_loading = interrupted->checkpoint();
+  const std::int64_t loading_step = interrupted->world().step_count();
+
+  auto from_preparation = make(scene);
+  auto from_loading = make(scene);
+  ASSERT_TRUE(from_preparation && from_loading);
+  ASSERT_TRUE(from_preparation->restore(in_preparation).ok());
+  ASSERT_TRUE(from_loading->restore(in_loading).ok());
+  const std::int64_t final_step = loading_step + 300;
+  for (auto* sim : {uninterrupted.get(), from_preparation.get()}) {
+    while (sim->world().step_count() < loading_step)
+      ASSERT_TRUE(sim->advance().ok());
+  }
+  EXPECT_EQ(uninterrupted->state_hash(), interrupted->state_hash());
+  EXPECT_EQ(from_preparation->state_hash(), interrupted->state_hash());
+  for (auto* sim : {uninterrupted.get(), from_preparation.get(), from_loading.get(),
+                    interrupted.get()}) {
+    while (sim->world().step_count() < final_step)
+      ASSERT_TRUE(sim->advance().ok());
+  }
+  EXPECT_EQ(from_loading->state_hash(), uninterrupted->state_hash());
+  EXPECT_EQ(from_preparation->state_hash(), uninterrupted->state_hash());
+  EXPECT_EQ(interrupted->state_hash(), uninterrupted->state_hash());
 }
 
 TEST(RunLoop, ACorruptCheckpointIsRefused) {

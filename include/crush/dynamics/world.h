@@ -111,6 +111,20 @@ struct ContactRecord {
 struct StageTimes {  // seconds of wall time per stage of the last step
   double pose_shapes = 0, detect_contacts = 0, free_velocities = 0, assemble_problem = 0,
          solve_contacts = 0, integrate_positions = 0;
+
+  double total() const {
+    return pose_shapes + detect_contacts + free_velocities + assemble_problem + solve_contacts +
+           integrate_positions;
+  }
+  StageTimes& operator+=(const StageTimes& other) {
+    pose_shapes += other.pose_shapes;
+    detect_contacts += other.detect_contacts;
+    free_velocities += other.free_velocities;
+    assemble_problem += other.assemble_problem;
+    solve_contacts += other.solve_contacts;
+    integrate_positions += other.integrate_positions;
+    return *this;
+  }
 };
 
 struct StepReport {
@@ -146,6 +160,12 @@ class World {
   // message names the contact, and the state is left as it was before the step.
   Result<StepReport> step();
 
+  // Changes the time step and the solver's stop rule from the next step on (a preparation
+  // protocol deposits with a larger step and a coarser tolerance than it loads with). The warm
+  // starts are impulses, so they are scaled by the ratio of the steps. Error if out of range
+  // (validate()); the world is then unchanged.
+  Status set_stepping(double time_step, double tolerance, int max_sweeps);
+
   // Puts (or replaces) the top plate, at rest at plate.height, its load ramp starting now:
   // loading after a deposition with an open top. Error if the height is not above the bottom.
   Status place_top_plate(const TopPlate& plate);
@@ -159,6 +179,9 @@ class World {
   double top_plate_velocity() const { return top_velocity_; }
   // Contacts of the last step with their impulses.
   const std::vector<ContactRecord>& contacts() const { return records_; }
+  // The contact problem of the last step as the solver left it (impulses and body velocities
+  // solved), for solver diagnostics.
+  const ContactProblem& last_problem() const { return problem_; }
   // Checkpoint of the whole dynamic state (container, bodies with their shapes, time, plate,
   // warm-start impulses): a world made with the same settings and restored from it continues
   // bitwise like the original.

@@ -57,6 +57,10 @@ struct PreparationSpec {
   bool deposit = true;
   double kinetic_energy_threshold = 1e-6;  // J
   double max_time = 5.0;                   // s
+  // The preparation protocol; none: the loading's value (SolverSpec). Same ranges.
+  std::optional<double> time_step;  // s
+  std::optional<double> tolerance;
+  std::optional<int> max_sweeps;
 };
 
 enum class LoadMode { kDisplacement, kForce };

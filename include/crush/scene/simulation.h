@@ -137,6 +137,9 @@ class Simulation {
   Status build(const StopRequested& stop_requested);
   Status check_budgets(const dynamics::StepReport& report) const;
   Status start_loading();
+  // The time step and stop rule of a phase (preparation protocol or solver), given to the
+  // world, and the series interval in steps of that time step.
+  Status apply_stepping(Phase phase);
   void record_outputs(const dynamics::StepReport& report);
   std::optional<std::string> stop_condition_met() const;
   std::optional<std::string> policy_limit_reached() const;

@@ -114,6 +114,29 @@ TEST(SceneValidation, DegenerateRatesAndStepsAreRefusedWithTheirRanges) {
       << rejection(scene).message;
 }
 
+TEST(SceneValidation, ThePreparationProtocolHasTheSolversRanges) {
+  SceneSpec scene = quick_single_grain();
+  scene.preparation.time_step = 0.5;
+  EXPECT_NE(rejection(scene).message.find("preparation.time_step: must be in [1e-08, 0.01]"),
+            std::string::npos)
+      << rejection(scene).message;
+  scene = quick_single_grain();
+  scene.preparation.tolerance = 0.5;
+  EXPECT_NE(rejection(scene).message.find("preparation.tolerance: must be in [1e-12, 0.1]"),
+            std::string::npos)
+      << rejection(scene).message;
+  scene = quick_single_grain();
+  scene.preparation.max_sweeps = 0;
+  EXPECT_NE(rejection(scene).message.find("preparation.max_sweeps: must be in [1, 100000]"),
+            std::string::npos)
+      << rejection(scene).message;
+  scene = quick_single_grain();
+  scene.preparation.time_step = 2e-4;
+  scene.preparation.tolerance = 1e-3;
+  scene.preparation.max_sweeps = 50;
+  EXPECT_TRUE(validate(scene).ok());
+}
+
 TEST(SceneValidation, TheDocumentedCrossFieldRangesAreEnforced) {
   // Issue 11, observed 7.
   SceneSpec scene = quick_single_grain();
