@@ -1,6 +1,10 @@
 // Hard cases stay numerically stable: fast impacts, sizes two decades apart, a pile of deep
-// fragments, and a numerical breakdown reported instead of carried on.
+// fragments, a numerical breakdown reported instead of carried on, and (issue 11, item 8) mass
+// ratios, slivers, a load step and a grain in the wall. The DISABLED cases are failures this
+// suite found and that are not fixed yet; each says what it saw.
+#include <algorithm>
 #include <cmath>
+#include <string>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -100,6 +104,175 @@ TEST(Stability, AGrainOneHundredTimesSmallerRestsOnALargeOneWithItsOwnWeight) {
   const double weight = world.bodies()[pebble_index].mass;  // g = 1
   EXPECT_NEAR(carried.z() / weight, 1.0, 1e-6);
   EXPECT_LT(std::abs(world.bodies()[pebble_index].velocity.z()), 1e-6);
+}
+
+// Kinetic plus potential energy of the grains (g = 1 along -z, potential zero at the plate).
+double mechanical_energy(const World& world) {
+  double energy = 0.0;
+  for (const Body& b : world.bodies())
+    energy += b.kinetic_energy() + b.mass * b.position.z();
+  return energy;
+}
+
+double lowest_vertex(const Body& body) {
+  double lowest = INFINITY;
+  for (const auto& v : body.shape->polyhedron.vertices())
+    lowest = std::min(lowest, (body.pose() * v).z());
+  return lowest;
+}
+
+// A heavy grain on a light one on the bottom plate, mass ratios 1:1e3 and 1:1e6: the light one
+// is the worst case for Gauss-Seidel (its contacts must carry a load far above its weight).
+// DISABLED (found 2026-12-16, issue 11): at both ratios the pair gains energy when the heavy
+// grain lands (1:1e3: 3 098.58 -> 3 099.18 at step 573, 2e-4 of the total). Enable with the fix.
+class MassRatio : public ::testing::TestWithParam<double> {};
+
+TEST_P(MassRatio, DISABLED_AHeavyGrainOnALightOneStaysFiniteGainsNoEnergyAndIsCarried) {
+  const double ratio = GetParam();
+  WorldSettings settings;
+  settings.time_step = kPaperTimeStep;
+  settings.grain_friction = 0.4;
+  World world(settings, Container{});
+  world.add_body(placed(paper_grain(1.0, 11), Vec3(0, 0, 0.9)));
+  for (int step = 0; step < 2000; ++step)
+    ASSERT_TRUE(world.step().ok());
+  Body heavy = make_grain(paper_grain(1.0, 12), ratio).value();
+  heavy.position = Vec3(0.05, -0.03, 0.0);
+  heavy.position.z() = world.highest_grain_point() - lowest_vertex(heavy) + 1e-3;
+  const int heavy_index = world.add_body(heavy);
+  double previous = mechanical_energy(world);
+  const double scale = world.bodies()[heavy_index].mass;  // its weight over one unit of height
+  std::int64_t sweeps = 0;
+  int capped = 0;
+  const int steps = 3000;
+  for (int step = 0; step < steps; ++step) {
+    Result<StepReport> report = world.step();
+    ASSERT_TRUE(report.ok()) << report.error().message;
+    ASSERT_TRUE(finite_state(world)) << "step " << step;
+    sweeps += report->solver.sweeps;
+    capped += !report->solver.converged;
+    const double now = mechanical_energy(world);
+    ASSERT_LT(now, previous + 1e-9 * scale) << "step " << step;
+    previous = now;
+  }
+  // The light grain stays between the heavy one and the plate (the heavy one did not pass
+  // through it), and the plate carries both weights.
+  const Body& light = world.bodies()[0];
+  EXPECT_GT(world.bodies()[heavy_index].position.z(), light.position.z());
+  EXPECT_GT(lowest_vertex(light), -0.01);
+  const double weight = light.mass + world.bodies()[heavy_index].mass;
+  double carried = 0.0;
+  for (const ContactRecord& c : world.contacts()) {
+    if (c.body_a == -1 - kBottomPlate)
+      carried += c.impulse.z();
+  }
+  EXPECT_NEAR(carried / settings.time_step / weight, 1.0, 1e-3);
+  // Its cost, for the record (ctest --output-on-failure shows it; the suite's XML keeps it).
+  RecordProperty("sweeps_per_step", std::to_string(static_cast<double>(sweeps) / steps));
+  RecordProperty("capped_steps", std::to_string(capped));
+}
+
+INSTANTIATE_TEST_SUITE_P(Ratios, MassRatio, ::testing::Values(1e3, 1e6),
+                         [](const ::testing::TestParamInfo<double>& ratio) {
+                           return ratio.param > 1e4 ? std::string("OneToAMillion")
+                                                   : std::string("OneToAThousand");
+                         });
+
+// A sliver a hundred times wider than thick, dropped tilted onto the plate with friction.
+// DISABLED (found 2026-12-16, issue 11): the resting sliver gains about 1e-9 of its energy in
+// some steps (step 536), above round-off. Enable with the fix.
+TEST(Stability, DISABLED_ASliverOneHundredTimesThinnerThanWideSettlesFlatAndFinite) {
+  WorldSettings settings;
+  settings.time_step = kPaperTimeStep;
+  settings.grain_friction = 0.3;
+  World world(settings, Container{});
+  Body sliver = make_grain(geometry::ConvexPolyhedron::box(1.0, 1.0, 0.01).value(), 1.0).value();
+  sliver.orientation = Eigen::Quaterniond(Eigen::AngleAxisd(0.3, Vec3(1.0, 0.4, 0.0).normalized()));
+  sliver.position = Vec3(0, 0, 0.0);
+  sliver.position.z() = -lowest_vertex(sliver) + 0.05;
+  sliver.angular_velocity = Vec3(0.0, 0.0, 2.0);
+  world.add_body(sliver);
+  double previous = mechanical_energy(world);
+  const double scale = world.bodies()[0].mass;
+  for (int step = 0; step < 8000; ++step) {
+    Result<StepReport> report = world.step();
+    ASSERT_TRUE(report.ok()) << report.error().message;
+    ASSERT_TRUE(finite_state(world)) << "step " << step;
+    const double now = mechanical_energy(world);
+    ASSERT_LT(now, previous + 1e-9 * scale) << "step " << step;
+    previous = now;
+  }
+  const Body& rest = world.bodies()[0];
+  // Flat on the plate: its centre half a thickness up, its lowest corner at the plate.
+  EXPECT_NEAR(rest.position.z(), 0.005, 1e-3);
+  EXPECT_GT(lowest_vertex(rest), -1e-3);
+  EXPECT_LT(rest.velocity.norm(), 1e-3);
+}
+
+// A force plate that starts at a million times the grain's weight on a grain at rest.
+// DISABLED (found 2026-12-16, issue 11): the plate passes through the grain. The first loaded
+// step "converges" (residual 3e-5 of g h) while the grain sinks 0.14 l_c into the bottom plate,
+// and within three steps the plate, at 950 l_c/t_c, is below the grain's centre. A detection
+// range extended by the plate's free travel (tried) did not prevent it. Enable with the fix.
+TEST(Stability, DISABLED_AMillionFoldLoadStepNeverPushesThePlateThroughTheGrain) {
+  WorldSettings settings;
+  settings.time_step = kPaperTimeStep;
+  settings.grain_friction = 0.4;
+  World world(settings, Container{});
+  world.add_body(placed(paper_grain(1.0, 21), Vec3(0, 0, 0.9)));
+  for (int step = 0; step < 2000; ++step)
+    ASSERT_TRUE(world.step().ok());
+  const double weight = world.bodies()[0].mass;
+  TopPlate plate;
+  plate.mode = TopPlateMode::kForce;
+  plate.mass = 1.0;
+  plate.height = world.highest_grain_point() + 1e-3;
+  plate.force_at_start = 1e6 * weight;
+  ASSERT_TRUE(world.place_top_plate(plate).ok());
+  const double grain_top = world.highest_grain_point();
+  for (int step = 0; step < 1000; ++step) {
+    Result<StepReport> report = world.step();
+    ASSERT_TRUE(report.ok()) << report.error().message;
+    ASSERT_TRUE(finite_state(world)) << "step " << step;
+    ASSERT_TRUE(std::isfinite(world.top_plate_height()));
+  }
+  // Rigid grain: the plate stops on it, within a small penetration, and the bottom carries
+  // the load.
+  EXPECT_GT(world.top_plate_height(), grain_top - 0.01);
+  EXPECT_LT(std::abs(world.top_plate_velocity()), 1e-3);
+  double carried = 0.0;
+  for (const ContactRecord& c : world.contacts()) {
+    if (c.body_a == -1 - kBottomPlate)
+      carried += c.impulse.z();
+  }
+  EXPECT_NEAR(carried / settings.time_step / (plate.force_at_start + weight + plate.mass), 1.0,
+              1e-3);
+}
+
+// A grain that starts overlapping the cylinder wall by half its size: no velocity is injected to
+// push it out (penetration is never corrected by a velocity), so it gains no energy, stays
+// finite and does not move further out.
+TEST(Stability, AGrainStartedHalfwayIntoTheCylinderWallGainsNoEnergy) {
+  WorldSettings settings;
+  settings.time_step = kPaperTimeStep;
+  settings.grain_friction = 0.4;
+  settings.wall_friction = 0.2;
+  const double radius = 3.0;
+  World world(settings, Container{0.0, std::nullopt, collision::CylinderWall{0.0, 0.0, radius}});
+  world.add_body(placed(paper_grain(1.0, 31), Vec3(radius - 0.5, 0.0, 2.0)));
+  double previous = mechanical_energy(world);
+  const double scale = world.bodies()[0].mass;
+  for (int step = 0; step < 6000; ++step) {
+    Result<StepReport> report = world.step();
+    ASSERT_TRUE(report.ok()) << report.error().message;
+    ASSERT_TRUE(finite_state(world)) << "step " << step;
+    const double now = mechanical_energy(world);
+    ASSERT_LT(now, previous + 1e-9 * scale) << "step " << step;
+    previous = now;
+  }
+  const Body& grain = world.bodies()[0];
+  EXPECT_LE(std::hypot(grain.position.x(), grain.position.y()), radius - 0.5 + 1e-6);
+  EXPECT_GT(lowest_vertex(grain), -0.01);
 }
 
 TEST(Stability, ANonFiniteStateEndsTheStepWithAnErrorAndLeavesTheWorldAsItWas) {
