@@ -210,10 +210,14 @@ TEST(Stability, DISABLED_ASliverOneHundredTimesThinnerThanWideSettlesFlatAndFini
 }
 
 // A force plate that starts at a million times the grain's weight on a grain at rest.
-// DISABLED (found 2026-12-16, issue 11): the plate passes through the grain. The first loaded
-// step "converges" (residual 3e-5 of g h) while the grain sinks 0.14 l_c into the bottom plate,
-// and within three steps the plate, at 950 l_c/t_c, is below the grain's centre. A detection
-// range extended by the plate's free travel (tried) did not prevent it. Enable with the fix.
+// DISABLED (found 2026-12-16, issue 11): the plate passes into the grain and stays there. The
+// plate touches the resting grain at one off-centre point; the converged first step spins the
+// grain at |w| = 160 rad/t_c (0.16 rad in the step), the second at 750 rad/t_c (0.7 rad).
+// Contacts are found at the start of a step, so vertices that rotate into the plate within it
+// are not constrained, and penetration is never pushed back: by step 3 the plate is 0.3 l_c
+// deep and stops inside. Detecting the plate's contacts over its free travel (tried) does not
+// help. Candidate fixes: cap the rotation per step (sub-steps while h |w| is large), or a
+// bounded penetration correction. Enable with the fix.
 TEST(Stability, DISABLED_AMillionFoldLoadStepNeverPushesThePlateThroughTheGrain) {
   WorldSettings settings;
   settings.time_step = kPaperTimeStep;
