@@ -15,7 +15,9 @@
 //    grains of generation < 4 (N2); the coordination number per grain and its mean against
 //    d / d_max; the edges of the force network;
 //  - averages over realizations (averages.h): pointwise mean and standard deviation of curves on
-//    a common grid, and the resampling of a CVF onto such a grid (linear in ln x).
+//    a common grid, and the resampling of a CVF onto such a grid (linear in ln x);
+//  - the one recipe from a snapshot's fragments to the reported PSD and fits, with the fragment
+//    counts that say whether a fit means anything (psd_recipe.h).
 //
 // Everything is a pure function of plain data (spans of doubles, size samples, contact records);
 // thin adapters read a dynamics::World or a fracture::Fracture. Nothing here modifies the world
@@ -31,3 +33,4 @@
 #include "crush/analysis/contact_statistics.h"
 #include "crush/analysis/fits.h"
 #include "crush/analysis/psd.h"
+#include "crush/analysis/psd_recipe.h"
