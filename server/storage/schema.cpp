@@ -111,6 +111,16 @@ CREATE TABLE checkpoints (
 ) STRICT;
 )sql";
 
+// Version 2: the step each PSD snapshot was taken after (-1 for snapshots stored by version 1,
+// which did not record it), a job's warnings (overshoot, snapshots sharing a step), and each
+// series sample's phase (0: not recorded) and progress (NULL: not recorded).
+constexpr const char* kSchemaV2 = R"sql(
+ALTER TABLE psd_snapshots ADD COLUMN step INTEGER NOT NULL DEFAULT -1;
+ALTER TABLE jobs ADD COLUMN warnings TEXT NOT NULL DEFAULT '';
+ALTER TABLE series ADD COLUMN phase INTEGER NOT NULL DEFAULT 0;
+ALTER TABLE series ADD COLUMN progress REAL;
+)sql";
+
 struct Migration {
   int to_version;
   const char* sql;
@@ -119,6 +129,7 @@ struct Migration {
 // Append-only: a released migration is never edited; a schema change is a new entry.
 constexpr Migration kMigrations[] = {
     {1, kSchemaV1},
+    {2, kSchemaV2},
 };
 static_assert(sizeof(kMigrations) / sizeof(kMigrations[0]) == kSchemaVersion);
 
@@ -142,6 +153,14 @@ Status check_known(const sql::Connection& c, int64_t version) {
 }
 
 }  // namespace
+
+const char* migration_sql(int to_version) {
+  for (const Migration& m : kMigrations) {
+    if (m.to_version == to_version)
+      return m.sql;
+  }
+  return nullptr;
+}
 
 Status prepare_database(sql::Connection& c) {
   // Read-only inspection first: a refused file must stay byte-for-byte unchanged.

@@ -9,7 +9,7 @@
 namespace crush::storage {
 
 // The newest schema this build knows. Version 0 is an empty file.
-inline constexpr int kSchemaVersion = 1;
+inline constexpr int kSchemaVersion = 2;
 // PRAGMA application_id of a crush store ("CRSH"), so that another program's database is refused.
 inline constexpr int64_t kApplicationId = 0x43525348;
 
@@ -20,6 +20,10 @@ inline constexpr int64_t kApplicationId = 0x43525348;
 // 3. migrates an older version to kSchemaVersion in one IMMEDIATE transaction (re-checking the
 //    version inside it, in case another process migrated first).
 Status prepare_database(sql::Connection& writer);
+
+// The SQL that migrates version to_version - 1 to to_version (nullptr for an unknown version);
+// tests build files of older versions with it.
+const char* migration_sql(int to_version);
 
 // Per-connection settings of a reader (foreign keys, query_only).
 Status prepare_reader(sql::Connection& reader);

@@ -118,7 +118,25 @@ Result<StudyRow> read_study(const Statement& s) {
 
 constexpr const char* kJobColumns =
     "study_id, id, seed, sweep_value, state, error, progress, step, stop_reason, create_time_ms, "
-    "update_time_ms";
+    "update_time_ms, warnings";
+
+// A job's warnings are one TEXT cell: the sentences joined by newlines (they hold none).
+std::string join_lines(const std::vector<std::string>& lines) {
+  std::string text;
+  for (const std::string& line : lines)
+    text += (text.empty() ? "" : "\n") + line;
+  return text;
+}
+
+std::vector<std::string> split_lines(const std::string& text) {
+  std::vector<std::string> lines;
+  for (size_t begin = 0; begin < text.size();) {
+    const size_t end = std::min(text.find('\n', begin), text.size());
+    lines.push_back(text.substr(begin, end - begin));
+    begin = end + 1;
+  }
+  return lines;
+}
 
 JobRow read_job(const Statement& s) {
   JobRow row;
@@ -133,6 +151,7 @@ JobRow read_job(const Statement& s) {
   row.stop_reason = s.text(8);
   row.create_time_ms = s.integer(9);
   row.update_time_ms = s.integer(10);
+  row.warnings = split_lines(s.text(11));
   return row;
 }
 
@@ -150,7 +169,8 @@ EventRow read_event(const Statement& s) {
 }
 
 constexpr const char* kPsdColumns =
-    "study_id, job_id, snapshot, trigger, target, plate_height, plate_force, diameters, volumes";
+    "study_id, job_id, snapshot, trigger, target, plate_height, plate_force, diameters, volumes, "
+    "step";
 
 Result<PsdRow> read_psd(const Statement& s) {
   PsdRow row;
@@ -171,6 +191,7 @@ Result<PsdRow> read_psd(const Statement& s) {
   }
   row.diameters = std::move(d).value();
   row.volumes = std::move(v).value();
+  row.step = s.integer(9);
   return row;
 }
 
@@ -650,8 +671,8 @@ Result<StudyRow> Store::create_study(StudyRow study, std::vector<JobRow> jobs) {
     }
     Result<Statement> job_ins = c.prepare(
         "INSERT INTO jobs (study_id, id, ordinal, seed, sweep_value, state, error, progress, "
-        "step, stop_reason, create_time_ms, update_time_ms) "
-        "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12)");
+        "step, stop_reason, create_time_ms, update_time_ms, warnings) "
+        "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13)");
     if (!job_ins.ok()) {
       return job_ins.error();
     }
@@ -668,7 +689,8 @@ Result<StudyRow> Store::create_study(StudyRow study, std::vector<JobRow> jobs) {
           .bind_int(9, j.step)
           .bind_text(10, j.stop_reason)
           .bind_int(11, j.create_time_ms)
-          .bind_int(12, j.update_time_ms);
+          .bind_int(12, j.update_time_ms)
+          .bind_text(13, join_lines(j.warnings));
       Status r = job_ins->run();
       if (!r) {
         return r;
@@ -838,7 +860,7 @@ Status Store::update_job(const JobRow& job) {
   return impl_->write([&](Connection& c) -> Status {
     Result<Statement> upd = c.prepare(
         "UPDATE jobs SET state = ?3, error = ?4, progress = ?5, step = ?6, stop_reason = ?7, "
-        "update_time_ms = ?8 WHERE study_id = ?1 AND id = ?2");
+        "update_time_ms = ?8, warnings = ?9 WHERE study_id = ?1 AND id = ?2");
     if (!upd.ok()) {
       return upd.error();
     }
@@ -849,7 +871,8 @@ Status Store::update_job(const JobRow& job) {
         .bind_real(5, job.progress)
         .bind_int(6, job.step)
         .bind_text(7, job.stop_reason)
-        .bind_int(8, update_time);
+        .bind_int(8, update_time)
+        .bind_text(9, join_lines(job.warnings));
     if (Status r = upd->run(); !r) {
       return r;
     }
@@ -880,7 +903,7 @@ Result<std::vector<JobRow>> Store::jobs_in_states(const std::vector<JobState>& s
   // The list holds only validated small integers, so it is safe to splice into the SQL.
   std::string columns;
   for (const char* col : {"study_id", "id", "seed", "sweep_value", "state", "error", "progress",
-                          "step", "stop_reason", "create_time_ms", "update_time_ms"}) {
+                          "step", "stop_reason", "create_time_ms", "update_time_ms", "warnings"}) {
     columns += (columns.empty() ? "j." : ", j.") + std::string(col);
   }
   const std::string sql = "SELECT " + columns +
@@ -1030,8 +1053,8 @@ Status Store::append_series(std::vector<SeriesRow> rows) {
     Result<Statement> ins = c.prepare(
         "INSERT OR REPLACE INTO series (study_id, job_id, step, time, plate_displacement, "
         "plate_height, plate_force, plate_force_peak, fracture_area, fragments, kinetic_energy, "
-        "sweeps, residual, steps_per_second) "
-        "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14)");
+        "sweeps, residual, steps_per_second, phase, progress) "
+        "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16)");
     if (!ins.ok()) {
       return ins.error();
     }
@@ -1049,7 +1072,9 @@ Status Store::append_series(std::vector<SeriesRow> rows) {
           .bind_real(11, r.kinetic_energy)
           .bind_int(12, r.sweeps)
           .bind_real(13, r.residual)
-          .bind_real(14, r.steps_per_second);
+          .bind_real(14, r.steps_per_second)
+          .bind_int(15, r.phase)
+          .bind_real(16, r.progress);
       if (Status s = ins->run(); !s) {
         return s;
       }
@@ -1070,7 +1095,8 @@ Result<std::vector<SeriesRow>> Store::series(const std::string& study_id, const 
             c,
             "SELECT study_id, job_id, step, time, plate_displacement, plate_height, plate_force, "
             "plate_force_peak, fracture_area, fragments, kinetic_energy, sweeps, residual, "
-            "steps_per_second FROM series WHERE study_id = ?1 AND job_id = ?2 AND step > ?3 "
+            "steps_per_second, phase, progress FROM series WHERE study_id = ?1 AND job_id = ?2 "
+            "AND step > ?3 "
             "ORDER BY step LIMIT ?4",
             [&](Statement& s) {
               s.bind_text(1, study_id)
@@ -1094,6 +1120,8 @@ Result<std::vector<SeriesRow>> Store::series(const std::string& study_id, const 
               r.sweeps = s.integer(11);
               r.residual = s.real(12);
               r.steps_per_second = s.real(13);
+              r.phase = static_cast<int>(s.integer(14));
+              r.progress = s.real(15);
               return r;
             }),
         study_id, job_id);
@@ -1115,8 +1143,8 @@ Status Store::save_psd(PsdRow row) {
     }
     Result<Statement> ins = c.prepare(
         "INSERT OR REPLACE INTO psd_snapshots (study_id, job_id, snapshot, trigger, target, "
-        "plate_height, plate_force, diameters, volumes) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, "
-        "?9)");
+        "plate_height, plate_force, diameters, volumes, step) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, "
+        "?8, ?9, ?10)");
     if (!ins.ok()) {
       return ins.error();
     }
@@ -1128,7 +1156,8 @@ Status Store::save_psd(PsdRow row) {
         .bind_real(6, row.plate_height)
         .bind_real(7, row.plate_force)
         .bind_blob(8, diameters)
-        .bind_blob(9, volumes);
+        .bind_blob(9, volumes)
+        .bind_int(10, row.step);
     return ins->run();
   });
 }
@@ -1154,7 +1183,7 @@ Result<std::vector<PsdRow>> Store::study_psds(const std::string& study_id) {
         collect<PsdRow>(
             c,
             std::string("SELECT p.study_id, p.job_id, p.snapshot, p.trigger, p.target, "
-                        "p.plate_height, p.plate_force, p.diameters, p.volumes ") +
+                        "p.plate_height, p.plate_force, p.diameters, p.volumes, p.step ") +
                 "FROM psd_snapshots p JOIN jobs j ON j.study_id = p.study_id AND "
                 "j.id = p.job_id WHERE p.study_id = ?1 ORDER BY j.ordinal, p.snapshot",
             [&](Statement& s) { s.bind_text(1, study_id); }, read_psd),

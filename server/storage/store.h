@@ -87,6 +87,7 @@ struct JobRow {
   std::string stop_reason;
   int64_t create_time_ms = 0;
   int64_t update_time_ms = 0;
+  std::vector<std::string> warnings;  // one sentence each, without newlines
 };
 
 struct JobCounts {
@@ -124,6 +125,8 @@ struct SeriesRow {
   int64_t sweeps = 0;
   double residual = 0.0;  // may be NaN
   double steps_per_second = 0.0;
+  int phase = 0;          // crush.v1.Phase; 0: not recorded (schema version 1)
+  double progress = 0.0;  // [0, 1]; NaN: not recorded (schema version 1)
 };
 
 // One PSD snapshot of a job; (study_id, job_id, index) is the key.
@@ -133,10 +136,11 @@ struct PsdRow {
   int index = 0;
   std::string trigger;  // "height" or "load"
   double target = 0.0;
-  double plate_height = 0.0;
-  double plate_force = 0.0;
+  double plate_height = 0.0;  // m, actual, when it was taken
+  double plate_force = 0.0;   // N, actual, when it was taken
   std::vector<double> diameters;
   std::vector<double> volumes;
+  int64_t step = -1;  // the step it was taken after; -1: not recorded (schema version 1)
 };
 
 struct FragmentRow {
@@ -190,8 +194,8 @@ class Store {
   Result<std::vector<JobRow>> list_jobs(const std::string& study_id);
   Result<JobRow> get_job(const std::string& study_id, const std::string& job_id);
   Result<JobCounts> job_counts(const std::string& study_id);
-  // Updates state, error, progress, step, stop_reason and update time (and the study's update
-  // time). kNotFound if the job does not exist.
+  // Updates state, error, progress, step, stop_reason, warnings and update time (and the
+  // study's update time). kNotFound if the job does not exist.
   Status update_job(const JobRow& job);
   // Jobs of every study in any of the states (restart recovery: queued and running jobs), by
   // study creation then job order.

@@ -19,6 +19,8 @@
 
 #include <gtest/gtest.h>
 
+#include "storage/schema.h"
+#include "storage/sqlite_db.h"
 #include "storage/store.h"
 
 namespace crush::storage {
@@ -407,14 +409,14 @@ TEST_F(StoreTest, ReopenKeepsEverythingAndFindsUnfinishedJobs) {
     ghost.study_id = "a";
     ghost.id = "99";
     EXPECT_EQ(store->update_job(ghost).error().code, ErrorCode::kNotFound);
-    EXPECT_EQ(store->schema_version().value(), 1);
+    EXPECT_EQ(store->schema_version().value(), kSchemaVersion);
   }
-  EXPECT_EQ(header_field(path_, 60), 1u);           // user_version
+  EXPECT_EQ(header_field(path_, 60), static_cast<uint32_t>(kSchemaVersion));  // user_version
   EXPECT_EQ(header_field(path_, 68), 0x43525348u);  // application_id "CRSH"
 
   auto store = open_store();
   ASSERT_TRUE(store);
-  EXPECT_EQ(store->schema_version().value(), 1);
+  EXPECT_EQ(store->schema_version().value(), kSchemaVersion);
   auto a = store->get_study("a");
   ASSERT_TRUE(a.ok());
   EXPECT_EQ(a->sweep_values, (std::vector<double>{0.3, 0.4}));
@@ -444,6 +446,52 @@ TEST_F(StoreTest, ReopenKeepsEverythingAndFindsUnfinishedJobs) {
             ErrorCode::kInvalidArgument);
 }
 
+TEST_F(StoreTest, AVersionOneFileIsMigratedKeepingItsRowsAndMarkingStepsUnknown) {
+  {  // A file as crushd with schema version 1 left it: one job, one PSD snapshot.
+    auto c = sql::Connection::open(path_, sql::Connection::Role::kWriter);
+    ASSERT_TRUE(c.ok()) << c.error().message;
+    ASSERT_TRUE((*c)->exec(migration_sql(1)).ok());
+    ASSERT_TRUE((*c)->exec("PRAGMA application_id = 1129468744; PRAGMA user_version = 1;").ok());
+    ASSERT_TRUE((*c)->exec("INSERT INTO studies VALUES ('a', '{}', NULL, '', x'', 0, 1, 2);"
+                           "INSERT INTO jobs VALUES ('a', '0', 0, 7, 0.0, 3, '', 1.0, 900, 'load',"
+                           " 1, 2);"
+                           "INSERT INTO psd_snapshots VALUES ('a', '0', 0, 'load', 2e4, 0.03, "
+                           "2.1e4, x'000000000000f03f', x'0000000000000040');")
+                    .ok());
+  }
+  auto store = open_store();
+  ASSERT_TRUE(store);
+  EXPECT_EQ(store->schema_version().value(), kSchemaVersion);
+  const JobRow job = store->get_job("a", "0").value();
+  EXPECT_EQ(job.step, 900);
+  EXPECT_EQ(job.stop_reason, "load");
+  EXPECT_TRUE(job.warnings.empty());
+  const std::vector<PsdRow> psds = store->psds("a", "0").value();
+  ASSERT_EQ(psds.size(), 1u);
+  EXPECT_EQ(psds[0].step, -1);  // not recorded by version 1
+  EXPECT_DOUBLE_EQ(psds[0].plate_force, 2.1e4);
+  EXPECT_EQ(psds[0].diameters, (std::vector<double>{1.0}));
+  EXPECT_EQ(psds[0].volumes, (std::vector<double>{2.0}));
+}
+
+TEST_F(StoreTest, SnapshotStepsAndJobWarningsReadBackAsWritten) {
+  auto store = open_store();
+  ASSERT_TRUE(store);
+  ASSERT_TRUE(store->create_study(study("s", 1), jobs(1)).ok());
+  PsdRow row{"s", "0", 0, "load", 2e4, 0.03, 8.5e4, {1.0}, {2.0}, 4321};
+  ASSERT_TRUE(store->save_psd(row).ok());
+  EXPECT_EQ(store->psds("s", "0")->front().step, 4321);
+  EXPECT_EQ(store->study_psds("s")->front().step, 4321);
+  JobRow job = store->get_job("s", "0").value();
+  job.warnings = {"loading.stop.load: overshot", "second: \"quoted\", with, commas"};
+  ASSERT_TRUE(store->update_job(job).ok());
+  EXPECT_EQ(store->get_job("s", "0")->warnings, job.warnings);
+  EXPECT_EQ(store->list_jobs("s")->front().warnings, job.warnings);
+  job.warnings.clear();
+  ASSERT_TRUE(store->update_job(job).ok());
+  EXPECT_TRUE(store->get_job("s", "0")->warnings.empty());
+}
+
 TEST_F(StoreTest, NewerSchemaVersionIsRefusedAndLeftUnchanged) {
   {
     auto store = open_store();
@@ -457,7 +505,8 @@ TEST_F(StoreTest, NewerSchemaVersionIsRefusedAndLeftUnchanged) {
   ASSERT_FALSE(refused.ok());
   EXPECT_EQ(refused.error().code, ErrorCode::kFailedPrecondition);
   EXPECT_NE(refused.error().message.find("99"), std::string::npos) << refused.error().message;
-  EXPECT_NE(refused.error().message.find("version 1"), std::string::npos)
+  EXPECT_NE(refused.error().message.find("version " + std::to_string(kSchemaVersion)),
+            std::string::npos)
       << refused.error().message;
   EXPECT_EQ(read_bytes(path_), before);
   EXPECT_EQ(header_field(path_, 60), 99u);
