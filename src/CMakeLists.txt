@@ -27,7 +27,7 @@ crush_module(analysis
   PUBLIC_DEPS crush::fracture)
 
 crush_module(scene
-  SOURCES scene/scene_spec.cpp scene/simulation.cpp
+  SOURCES scene/scene_spec.cpp scene/simulation.cpp scene/run_report.cpp
   PUBLIC_DEPS crush::fracture)
 
 # Scene files and the proto translation: the only engine-side code that sees protobuf.
