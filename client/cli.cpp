@@ -127,6 +127,9 @@ int run_cli(int argc, char** argv, std::ostream& out, std::ostream& err) {
   psd_height->excludes(psd_load);
   psd_command->add_option("--bins", psd_args.bins, "log bins of the densities (default 20)")
       ->check(CLI::Range(2, 200));
+  psd_command->add_option("--sweep-value", psd_args.sweep_value,
+                          "of a study with a sweep: pool the realizations of this value "
+                          "(required with more than one value)");
   add_format_option(psd_command, &psd_format);
 
   NameArgs fragments_args;
@@ -151,6 +154,8 @@ int run_cli(int argc, char** argv, std::ostream& out, std::ostream& err) {
   CLI::Option* plot_load =
       plot_command->add_option("--load", plot_args.load, "PSD at this load, N");
   plot_height->excludes(plot_load);
+  plot_command->add_option("--sweep-value", plot_args.sweep_value,
+                           "of a study with a sweep: the PSD of this value's realizations");
 
   try {
     app.parse(argc, argv);

@@ -261,7 +261,8 @@ namespace {
 
 // The request for psd and plot: exactly one of height and load.
 bool distribution_request(const std::string& name, const std::optional<double>& height,
-                          const std::optional<double>& load, int bins, const Io& io,
+                          const std::optional<double>& load,
+                          const std::optional<double>& sweep_value, int bins, const Io& io,
                           v1::GetDistributionRequest* request) {
   if (height.has_value() == load.has_value()) {
     usage("give exactly one of --height M and --load N", io);
@@ -272,6 +273,8 @@ bool distribution_request(const std::string& name, const std::optional<double>& 
     request->set_plate_height(*height);
   if (load)
     request->set_plate_load(*load);
+  if (sweep_value)
+    request->set_sweep_value(*sweep_value);
   request->set_bins(bins);
   return true;
 }
@@ -283,7 +286,8 @@ int psd(Client& client, const DistributionArgs& args, const Io& io) {
   if (!check_name(name, true, true, io))
     return kExitUsage;
   v1::GetDistributionRequest request;
-  if (!distribution_request(name, args.height, args.load, args.bins, io, &request))
+  if (!distribution_request(name, args.height, args.load, args.sweep_value, args.bins, io,
+                            &request))
     return kExitUsage;
   v1::Distribution distribution;
   if (grpc::Status status = client.get_distribution(request, &distribution); !status.ok())
@@ -306,14 +310,18 @@ int plot(Client& client, const PlotArgs& args, const Io& io) {
     return report(plot_series(response, name + ": force and fracture area", files), io.err);
   }
   v1::GetDistributionRequest request;
-  if (!distribution_request(name, args.height, args.load, 0, io, &request))
+  if (!distribution_request(name, args.height, args.load, args.sweep_value, 0, io, &request))
     return kExitUsage;
   v1::Distribution distribution;
   if (grpc::Status status = client.get_distribution(request, &distribution); !status.ok())
     return report(status, io.err);
   const std::string at = args.height ? "h = " + format_number(*args.height, false) + " m"
                                      : "F = " + format_number(*args.load, false) + " N";
-  const std::string title = name + ": PSD at " + at + " (" +
+  const std::string sweep = distribution.sweep_field().empty()
+                                ? std::string()
+                                : ", " + distribution.sweep_field() + " = " +
+                                      format_number(distribution.sweep_value(), false);
+  const std::string title = name + ": PSD at " + at + sweep + " (" +
                             std::to_string(distribution.realizations()) + " realizations)";
   return report(plot_distribution(distribution, title, files), io.err);
 }

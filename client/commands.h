@@ -48,10 +48,11 @@ struct NameArgs {
 };
 
 struct DistributionArgs {
-  std::string name;              // a study (aggregated) or a job
-  std::optional<double> height;  // m
-  std::optional<double> load;    // N
-  int bins = 0;                  // 0: the server's default (20)
+  std::string name;                   // a study (aggregated) or a job
+  std::optional<double> height;       // m
+  std::optional<double> load;         // N
+  int bins = 0;                       // 0: the server's default (20)
+  std::optional<double> sweep_value;  // of a study with a sweep: whose realizations to pool
   OutputFormat format = OutputFormat::kTable;
 };
 
@@ -60,6 +61,7 @@ struct PlotArgs {
   std::string out_png;
   std::optional<double> height;  // m; with load absent too: the series plot of a job
   std::optional<double> load;    // N
+  std::optional<double> sweep_value;
 };
 
 int submit(Client& client, const SubmitArgs& args, const Io& io,

@@ -192,9 +192,28 @@ std::vector<std::string> split_csv_line(std::string_view line) {
   return cells;
 }
 
+namespace {
+
+const char* phase_name(v1::Phase phase) {
+  switch (phase) {
+    case v1::PREPARATION:
+      return "preparation";
+    case v1::LOADING:
+      return "loading";
+    case v1::DONE:
+      return "done";
+    default:
+      return "";
+  }
+}
+
+}  // namespace
+
 Table series_table(const v1::GetSeriesResponse& series, bool csv_precise) {
   Table table;
   table.columns = {{"step", "step"},
+                   {"phase", "phase", false},
+                   {"progress", "progress"},
                    {"time_s", "t [s]"},
                    {"u_z_m", "u_z [m]"},
                    {"h_m", "h [m]"},
@@ -207,12 +226,17 @@ Table series_table(const v1::GetSeriesResponse& series, bool csv_precise) {
                    {"residual", "residual"},
                    {"steps_per_s", "steps/s"}};
   const auto number = [&](double value) { return format_number(value, csv_precise); };
+  // Absent values (the plate before loading, a progress older servers did not record) are
+  // empty cells, never 0.
+  const auto present = [&](bool has, double value) { return has ? number(value) : std::string(); };
   for (const v1::SeriesSample& s : series.samples()) {
-    table.rows.push_back({integer(s.step()), number(s.time()), number(s.plate_displacement()),
-                          number(s.plate_height()), number(s.plate_force()),
-                          number(s.plate_force_peak()), number(s.fracture_area()),
-                          integer(s.fragments()), number(s.kinetic_energy()), integer(s.sweeps()),
-                          number(s.residual()), number(s.steps_per_second())});
+    table.rows.push_back(
+        {integer(s.step()), phase_name(s.phase()), present(s.has_progress(), s.progress()),
+         number(s.time()), present(s.has_plate_displacement(), s.plate_displacement()),
+         present(s.has_plate_height(), s.plate_height()),
+         present(s.has_plate_force(), s.plate_force()), number(s.plate_force_peak()),
+         number(s.fracture_area()), integer(s.fragments()), number(s.kinetic_energy()),
+         integer(s.sweeps()), number(s.residual()), number(s.steps_per_second())});
   }
   return table;
 }
@@ -266,8 +290,14 @@ Table distribution_table(const v1::Distribution& d, bool csv_precise) {
   table.rows.push_back({"log_normal_sigma", "", number(d.log_normal_sigma()), ""});
   table.rows.push_back(
       {"power_law_alpha", "", number(d.power_law_alpha()), number(d.power_law_alpha_error())});
+  table.rows.push_back({"log_normal_fragments", "", integer(d.log_normal_fragments()), ""});
+  table.rows.push_back({"log_normal_meaningful", "", integer(d.log_normal_meaningful()), ""});
+  table.rows.push_back({"power_law_fragments", "", integer(d.power_law_fragments()), ""});
+  table.rows.push_back({"power_law_meaningful", "", integer(d.power_law_meaningful()), ""});
   table.rows.push_back({"realizations", "", integer(d.realizations()), ""});
   table.rows.push_back({"fragments", "", integer(d.fragments()), ""});
+  if (!d.sweep_field().empty())
+    table.rows.push_back({"sweep_value", "", number(d.sweep_value()), ""});
   return table;
 }
 
@@ -330,42 +360,111 @@ void write_fragments(const v1::GetFragmentsResponse& fragments, OutputFormat for
   }
 }
 
+namespace {
+
+// "h 0.025 m" / "F 20000 N" of a snapshot's trigger.
+std::string target_text(const std::string& trigger, double value) {
+  return trigger == "height" ? "h " + format_number(value, false) + " m"
+                             : "F " + format_number(value, false) + " N";
+}
+
+// The indices [first, last) of the grid worth printing: from the last point before the CVF
+// leaves 0 to the first point where it reaches 1 (the rest repeats 0 or 1).
+std::pair<int, int> informative_range(const v1::Distribution& d) {
+  const int n = std::min(d.x_size(), d.cumulative_volume_fraction_size());
+  int first = 0;
+  while (first + 1 < n && d.cumulative_volume_fraction(first + 1) == 0.0)
+    ++first;
+  int last = n;
+  while (last - 1 > first && d.cumulative_volume_fraction(last - 2) >= 1.0)
+    --last;
+  return {first, last};
+}
+
+std::string fit_note(int fragments, bool meaningful, const char* range) {
+  return "  (" + integer(fragments) + " fragments with " + range + ")" +
+         (meaningful ? "" : "  NOT MEANINGFUL: too few fragments");
+}
+
+}  // namespace
+
 void write_distribution(const v1::Distribution& d, OutputFormat format, std::ostream& out) {
   if (format == OutputFormat::kJson)
     return write_json(d, out);
   if (format == OutputFormat::kCsv)
     return write_csv(distribution_table(d, true), out);
   const auto number = [](double value) { return format_number(value, false); };
-  write_key_values(
-      {{"name", d.name()},
-       {"realizations", integer(d.realizations())},
-       {"fragments", integer(d.fragments())},
-       {"log-normal fit", "mu " + number(d.log_normal_mu()) + "  sigma " +
-                              number(d.log_normal_sigma()) + "  (of ln(d/d_max), volume CDF)"},
-       {"power-law tail", "alpha " + number(d.power_law_alpha()) + " +- " +
-                              number(d.power_law_alpha_error()) + "  (density above 0.2 d_max)"}},
-      out);
+  std::vector<std::pair<std::string, std::string>> lines = {{"name", d.name()}};
+  if (!d.sweep_field().empty())
+    lines.push_back({"sweep value", d.sweep_field() + " = " + number(d.sweep_value())});
+  lines.push_back({"realizations", integer(d.realizations())});
+  lines.push_back({"fragments", integer(d.fragments())});
+  if (d.snapshots_size() > 0) {
+    const v1::SnapshotUsed& first = d.snapshots(0);
+    lines.push_back({"snapshot", "the one for " + target_text(first.trigger(), first.target()) +
+                                     " of each realization (below)"});
+  }
+  lines.push_back(
+      {"log-normal fit",
+       "mu " + number(d.log_normal_mu()) + "  sigma " + number(d.log_normal_sigma()) +
+           "  (of ln(d/d_max), volume CDF)" +
+           fit_note(d.log_normal_fragments(), d.log_normal_meaningful(), "d/d_max >= 0.001")});
+  lines.push_back(
+      {"power-law tail",
+       "alpha " + number(d.power_law_alpha()) + " +- " + number(d.power_law_alpha_error()) +
+           "  (density above 0.2 d_max)" +
+           fit_note(d.power_law_fragments(), d.power_law_meaningful(), "d/d_max >= 0.2")});
+  write_key_values(lines, out);
+  if (d.snapshots_size() > 0) {
+    Table snapshots;
+    snapshots.columns = {{"job", "job", false},      {"h_m", "h [m]"},
+                         {"force_N", "F [N]"},       {"step", "step"},
+                         {"fragments", "fragments"}, {"same_step", "same step as", false}};
+    for (const v1::SnapshotUsed& s : d.snapshots()) {
+      std::string same;
+      for (double target : s.same_step_targets())
+        same += (same.empty() ? "" : ", ") + target_text(s.trigger(), target);
+      snapshots.rows.push_back({s.job(), number(s.plate_height()), number(s.plate_force()),
+                                s.step() < 0 ? "?" : integer(s.step()), integer(s.fragments()),
+                                same});
+    }
+    out << '\n';
+    write_aligned(snapshots, out);
+  }
+  if (d.warnings_size() > 0) {
+    out << '\n';
+    for (const std::string& warning : d.warnings())
+      out << "warning: " << warning << '\n';
+  }
   Table cumulative;
   cumulative.columns = {{"x", "d/d_max"}, {"cvf", "CVF"}, {"cvf_sd", "CVF sd"}};
-  for (int i = 0; i < d.x_size(); ++i) {
-    cumulative.rows.push_back(
-        {number(d.x(i)),
-         i < d.cumulative_volume_fraction_size() ? number(d.cumulative_volume_fraction(i)) : "",
-         i < d.cumulative_volume_fraction_sd_size() ? number(d.cumulative_volume_fraction_sd(i))
-                                                    : ""});
+  const auto [first, last] = informative_range(d);
+  for (int i = first; i < last; ++i) {
+    cumulative.rows.push_back({number(d.x(i)), number(d.cumulative_volume_fraction(i)),
+                               i < d.cumulative_volume_fraction_sd_size()
+                                   ? number(d.cumulative_volume_fraction_sd(i))
+                                   : ""});
   }
-  out << '\n';
+  out << "\ncumulative volume fraction, where it changes (" << last - first << " of " << d.x_size()
+      << " grid points; the rest are 0 below and 1 above):\n";
   write_aligned(cumulative, out);
   Table densities;
   densities.columns = {{"bin_centre", "bin centre"},
-                       {"number_density", "number density"},
+                       {"fragments", "number density"},
                        {"volume_density", "volume density"}};
+  int empty_bins = 0;
   for (int i = 0; i < d.bin_centres_size(); ++i) {
-    densities.rows.push_back({number(d.bin_centres(i)),
-                              i < d.number_density_size() ? number(d.number_density(i)) : "",
-                              i < d.volume_density_size() ? number(d.volume_density(i)) : ""});
+    const double number_density = i < d.number_density_size() ? d.number_density(i) : 0.0;
+    const double volume_density = i < d.volume_density_size() ? d.volume_density(i) : 0.0;
+    if (number_density == 0.0 && volume_density == 0.0) {
+      ++empty_bins;
+      continue;
+    }
+    densities.rows.push_back(
+        {number(d.bin_centres(i)), number(number_density), number(volume_density)});
   }
-  out << '\n';
+  out << "\ndensities on log bins of d/d_max (" << densities.rows.size() << " non-empty bins; "
+      << empty_bins << " empty bins not shown):\n";
   write_aligned(densities, out);
 }
 
@@ -394,7 +493,8 @@ void write_study(const v1::Study& study, const v1::ListJobsResponse& jobs, Outpu
     return write_csv(jobs_table(jobs), out);
   std::string seeds;
   for (std::uint64_t seed : study.seeds()) {
-    if (!seeds.empty()) seeds += ' ';
+    if (!seeds.empty())
+      seeds += ' ';
     seeds += std::to_string(seed);
   }
   std::vector<std::pair<std::string, std::string>> lines = {
@@ -410,7 +510,8 @@ void write_study(const v1::Study& study, const v1::ListJobsResponse& jobs, Outpu
   if (!study.sweep().field().empty()) {
     std::string values;
     for (double value : study.sweep().values()) {
-      if (!values.empty()) values += ' ';
+      if (!values.empty())
+        values += ' ';
       values += format_number(value, false);
     }
     lines.push_back({"sweep", study.sweep().field() + " = " + values});
@@ -418,6 +519,10 @@ void write_study(const v1::Study& study, const v1::ListJobsResponse& jobs, Outpu
   write_key_values(lines, out);
   out << '\n';
   write_aligned(jobs_table(jobs), out);
+  for (const v1::Job& job : jobs.jobs()) {
+    for (const std::string& warning : job.warnings())
+      out << "warning: " << job.name() << ": " << warning << '\n';
+  }
 }
 
 void write_job(const v1::Job& job, OutputFormat format, std::ostream& out) {
@@ -438,6 +543,8 @@ void write_job(const v1::Job& job, OutputFormat format, std::ostream& out) {
                     {"created", format_unix_ms(job.create_time_unix_ms())},
                     {"updated", format_unix_ms(job.update_time_unix_ms())}},
                    out);
+  for (const std::string& warning : job.warnings())
+    out << "warning: " << warning << '\n';
 }
 
 }  // namespace crush::client

@@ -45,16 +45,18 @@ Table jobs_table(const crush::v1::ListJobsResponse& jobs);
 
 // A table of (quantity, x, value, sd) rows holding every number of the distribution: the
 // cumulative volume fraction on its d/d_max grid (with its spread over realizations), the
-// number and volume densities on the bin centres, then the fits and counts (x and sd empty
-// where they do not apply).
+// number and volume densities on the bin centres, then the fits, the fragments in each fit's
+// range and whether it is meaningful (1 or 0), and the counts (x and sd empty where they do not
+// apply). The snapshots used and the warnings are in the table and json forms.
 Table distribution_table(const crush::v1::Distribution& distribution, bool csv_precise);
 
 void write_series(const crush::v1::GetSeriesResponse& series, OutputFormat format,
                   std::ostream& out);
 void write_fragments(const crush::v1::GetFragmentsResponse& fragments, OutputFormat format,
                      std::ostream& out);
-// table: a summary (realizations, fragments, fits), then the CVF grid and the densities as two
-// aligned tables.
+// table: a summary (sweep value, realizations, fragments, fits with their fragment counts), the
+// snapshot each realization contributed, the warnings, then the CVF where it changes and the
+// non-empty density bins as aligned tables.
 void write_distribution(const crush::v1::Distribution& distribution, OutputFormat format,
                         std::ostream& out);
 void write_studies(const crush::v1::ListStudiesResponse& studies, OutputFormat format,

@@ -95,7 +95,7 @@ PlotFiles PlotFiles::for_png(const std::string& png) {
   return files;
 }
 
-// Columns of series_table: 3 u_z [m], 5 F [N], 7 A [m^2].
+// Columns of series_table: 5 u_z [m], 8 F peak [N], 9 A [m^2] (empty before loading).
 std::string series_plot_script(const PlotFiles& files, const std::string& title) {
   return preamble(files, title) +
          "set key top left\n"
@@ -105,8 +105,8 @@ std::string series_plot_script(const PlotFiles& files, const std::string& title)
          "set ytics nomirror\nset y2tics\n"
          "plot " +
          gnuplot_quoted(files.data) +
-         " skip 1 using ($3*100):($6/1000) with lines title 'F (peak per sample)', "
-         "'' skip 1 using ($3*100):($7*1e4) axes x1y2 with lines title 'A'\n";
+         " skip 1 using ($5*100):($8/1000) with lines title 'F (peak per sample)', "
+         "'' skip 1 using ($5*100):($9*1e4) axes x1y2 with lines title 'A'\n";
 }
 
 // Columns: 1 d/d_max, 2 CVF, 3 its standard deviation over realizations.

@@ -47,8 +47,8 @@ std::string event_line(const v1::Event& event) {
     case v1::Event::kPsd: {
       const v1::PsdSnapshot& p = event.psd();
       line << "psd trigger=" << p.trigger() << " target=" << number(p.target())
-           << " h_m=" << number(p.plate_height()) << " force_N=" << number(p.plate_force())
-           << " fragments=" << p.fragments();
+           << " step=" << p.step() << " h_m=" << number(p.plate_height())
+           << " force_N=" << number(p.plate_force()) << " fragments=" << p.fragments();
       break;
     }
     case v1::Event::kFractureCount:

@@ -66,6 +66,11 @@ if(CRUSH_BUILD_SERVICE)
     SOURCES service/service_test.cpp
     DEPS crush_rpc crush_client crush_health_proto)
 
+  # GetDistribution over a store filled by hand: which snapshot answers, and what it says.
+  crush_test(distribution_tests
+    SOURCES service/distribution_test.cpp
+    DEPS crush_jobs)
+
   crush_test(restart_tests
     SOURCES service/restart_test.cpp
     DEPS crush::scene_io crush::proto)

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <iomanip>
 #include <iostream>
+#include <limits>
 #include <new>
 #include <random>
 #include <sstream>
@@ -14,8 +15,10 @@
 #include <google/protobuf/util/json_util.h>
 
 #include "crush/analysis/analysis.h"
+#include "crush/scene/run_report.h"
 #include "crush/scene/scene_proto.h"
 #include "crush/scene/simulation.h"
+#include "jobs/distribution.h"
 
 namespace crush::jobs {
 namespace {
@@ -95,38 +98,63 @@ Result<crush::v1::Scene> with_field(const crush::v1::Scene& scene, const std::st
 // 4 MiB message limit.
 constexpr std::size_t kMaxSceneBytes = 1024 * 1024;
 
-double job_progress(const scene::SceneSpec& spec, const scene::Progress& p) {
-  if (p.phase == scene::Phase::kPreparation)
-    return 0.0;
-  if (p.phase == scene::Phase::kDone)
-    return 1.0;
-  const scene::StopSpec& stop = spec.loading.stop;
-  double progress = 0.0;
-  const double h0 = p.plate_height + p.plate_displacement;
-  if (stop.strain && h0 > 0)
-    progress = std::max(progress, p.plate_displacement / h0 / *stop.strain);
-  if (stop.height && h0 > *stop.height) {
-    progress = std::max(progress, p.plate_displacement / (h0 - *stop.height));
+crush::v1::Phase phase_message(scene::Phase phase) {
+  switch (phase) {
+    case scene::Phase::kPreparation:
+      return crush::v1::PREPARATION;
+    case scene::Phase::kLoading:
+      return crush::v1::LOADING;
+    case scene::Phase::kDone:
+      return crush::v1::DONE;
   }
-  if (stop.load)
-    progress = std::max(progress, p.plate_force / *stop.load);
-  return std::clamp(progress, 0.0, 0.999);
+  return crush::v1::PHASE_UNSPECIFIED;
 }
 
-crush::v1::SeriesSample sample_message(const scene::Progress& p) {
+// The stored form of a sample: the plate's u_z, h and F are NaN (NULL) while preparing, when
+// there is no plate.
+storage::SeriesRow series_row(const scene::SceneSpec& spec, const scene::Progress& p) {
+  const bool plate = p.phase != scene::Phase::kPreparation;
+  const double none = std::numeric_limits<double>::quiet_NaN();
+  storage::SeriesRow r;
+  r.step = p.step;
+  r.time = p.time;
+  r.plate_displacement = plate ? p.plate_displacement : none;
+  r.plate_height = plate ? p.plate_height : none;
+  r.plate_force = plate ? p.plate_force : none;
+  r.plate_force_peak = p.plate_force_peak;
+  r.fracture_area = p.fracture_area;
+  r.fragments = p.fragments;
+  r.kinetic_energy = p.kinetic_energy;
+  r.sweeps = p.sweeps;
+  r.residual = p.residual;
+  r.steps_per_second = p.steps_per_second;
+  r.phase = phase_message(p.phase);
+  r.progress = scene::stop_progress(spec, p);
+  return r;
+}
+
+// The one mapping from a stored sample to the API's (live events and GetSeries alike).
+crush::v1::SeriesSample sample_message(const storage::SeriesRow& r) {
   crush::v1::SeriesSample s;
-  s.set_step(p.step);
-  s.set_time(p.time);
-  s.set_plate_displacement(p.plate_displacement);
-  s.set_plate_height(p.plate_height);
-  s.set_plate_force(p.plate_force);
-  s.set_plate_force_peak(p.plate_force_peak);
-  s.set_fracture_area(p.fracture_area);
-  s.set_fragments(p.fragments);
-  s.set_kinetic_energy(p.kinetic_energy);
-  s.set_sweeps(p.sweeps);
-  s.set_residual(p.residual);
-  s.set_steps_per_second(p.steps_per_second);
+  s.set_step(r.step);
+  s.set_time(r.time);
+  if (!std::isnan(r.plate_displacement))
+    s.set_plate_displacement(r.plate_displacement);
+  if (!std::isnan(r.plate_height))
+    s.set_plate_height(r.plate_height);
+  if (!std::isnan(r.plate_force))
+    s.set_plate_force(r.plate_force);
+  s.set_plate_force_peak(r.plate_force_peak);
+  s.set_fracture_area(r.fracture_area);
+  s.set_fragments(static_cast<int>(r.fragments));
+  s.set_kinetic_energy(r.kinetic_energy);
+  s.set_sweeps(static_cast<int>(r.sweeps));
+  s.set_residual(r.residual);
+  s.set_steps_per_second(r.steps_per_second);
+  s.set_phase(crush::v1::Phase_IsValid(r.phase) ? static_cast<crush::v1::Phase>(r.phase)
+                                                : crush::v1::PHASE_UNSPECIFIED);
+  if (!std::isnan(r.progress))
+    s.set_progress(r.progress);
   return s;
 }
 
@@ -401,6 +429,8 @@ crush::v1::Job JobService::job_message(const storage::JobRow& row) {
   job.set_stop_reason(row.stop_reason);
   job.set_create_time_unix_ms(row.create_time_ms);
   job.set_update_time_unix_ms(row.update_time_ms);
+  for (const std::string& warning : row.warnings)
+    job.add_warnings(warning);
   return job;
 }
 
@@ -893,22 +923,10 @@ void JobService::run_job(const QueuedJob& queued) {
       // samples were emitted before.
       if (p.step <= last_emitted_step)
         continue;
-      storage::SeriesRow series_row;
-      series_row.study_id = queued.study_id;
-      series_row.job_id = queued.job_id;
-      series_row.step = p.step;
-      series_row.time = p.time;
-      series_row.plate_displacement = p.plate_displacement;
-      series_row.plate_height = p.plate_height;
-      series_row.plate_force = p.plate_force;
-      series_row.plate_force_peak = p.plate_force_peak;
-      series_row.fracture_area = p.fracture_area;
-      series_row.fragments = p.fragments;
-      series_row.kinetic_energy = p.kinetic_energy;
-      series_row.sweeps = p.sweeps;
-      series_row.residual = p.residual;
-      series_row.steps_per_second = p.steps_per_second;
-      rows.push_back(series_row);
+      storage::SeriesRow sample = series_row(*spec, p);
+      sample.study_id = queued.study_id;
+      sample.job_id = queued.job_id;
+      rows.push_back(std::move(sample));
     }
     if (!rows.empty()) {
       if (!persist(*running, false, [&] { return store_.append_series(rows); })) {
@@ -920,7 +938,7 @@ void JobService::run_job(const QueuedJob& queued) {
         const auto it = std::find_if(sim.series().begin(), sim.series().end(),
                                      [&](const scene::Progress& p) { return p.step == r.step; });
         Event event;
-        *event.mutable_sample() = sample_message(*it);
+        *event.mutable_sample() = sample_message(r);
         if (!persist(*running, false,
                      [&] { return emit(queued.study_id, queued.job_id, event); })) {
           stop_now(job);
@@ -946,7 +964,7 @@ void JobService::run_job(const QueuedJob& queued) {
       }
       if (!running->cancel) {  // a cancel has already written CANCELLING; do not undo it
         job.step = sim.current().step;
-        job.progress = job_progress(*spec, sim.current());
+        job.progress = scene::stop_progress(*spec, sim.current());
         job.update_time_ms = now_ms();
         if (!persist(*running, false, [&] { return store_.update_job(job); })) {
           stop_now(job);
@@ -967,6 +985,7 @@ void JobService::run_job(const QueuedJob& queued) {
       psd_row.plate_force = psd.at.plate_force;
       psd_row.diameters = psd.diameters;
       psd_row.volumes = psd.volumes;
+      psd_row.step = psd.at.step;
       if (!persist(*running, false, [&] { return store_.save_psd(psd_row); })) {
         stop_now(job);
         forget();
@@ -979,6 +998,7 @@ void JobService::run_job(const QueuedJob& queued) {
       snapshot->set_plate_height(psd.at.plate_height);
       snapshot->set_plate_force(psd.at.plate_force);
       snapshot->set_fragments(static_cast<int>(psd.diameters.size()));
+      snapshot->set_step(psd.at.step);
       if (!persist(*running, false, [&] { return emit(queued.study_id, queued.job_id, event); })) {
         stop_now(job);
         forget();
@@ -1012,6 +1032,7 @@ void JobService::run_job(const QueuedJob& queued) {
   }
   job.step = sim.current().step;
   job.stop_reason = sim.stop_reason();
+  job.warnings = scene::run_warnings(*spec, sim);
   finish(job, JobState::kSucceeded, "");
   forget();
 }
@@ -1056,21 +1077,8 @@ Result<crush::v1::GetSeriesResponse> JobService::get_series(
   if (!rows)
     return rows.error();
   crush::v1::GetSeriesResponse response;
-  for (const storage::SeriesRow& row : *rows) {
-    auto* s = response.add_samples();
-    s->set_step(row.step);
-    s->set_time(row.time);
-    s->set_plate_displacement(row.plate_displacement);
-    s->set_plate_height(row.plate_height);
-    s->set_plate_force(row.plate_force);
-    s->set_plate_force_peak(row.plate_force_peak);
-    s->set_fracture_area(row.fracture_area);
-    s->set_fragments(static_cast<int>(row.fragments));
-    s->set_kinetic_energy(row.kinetic_energy);
-    s->set_sweeps(static_cast<int>(row.sweeps));
-    s->set_residual(row.residual);
-    s->set_steps_per_second(row.steps_per_second);
-  }
+  for (const storage::SeriesRow& row : *rows)
+    *response.add_samples() = sample_message(row);
   if (static_cast<int>(rows->size()) == page_size) {
     response.set_next_page_token(std::to_string(rows->back().step));
   }
@@ -1112,94 +1120,31 @@ Result<crush::v1::Distribution> JobService::get_distribution(
   Result<std::pair<std::string, std::string>> parsed = parse_name(request.name());
   if (!parsed)
     return parsed.error();
-  if (request.at_case() == crush::v1::GetDistributionRequest::AT_NOT_SET) {
-    return Error::invalid_argument("at: one of plate_height (m) or plate_load (N) is required");
+  const auto& [study_id, job_id] = *parsed;
+  Result<storage::StudyRow> study = store_.get_study(study_id);
+  if (!study)
+    return study.error();
+  DistributionSource source;
+  source.study_id = study_id;
+  source.sweep_field = study->sweep_field;
+  source.sweep_values = study->sweep_values;
+  if (job_id.empty()) {
+    Result<std::vector<storage::JobRow>> jobs = store_.list_jobs(study_id);
+    if (!jobs)
+      return jobs.error();
+    source.jobs = std::move(*jobs);
+  } else {
+    Result<storage::JobRow> job = store_.get_job(study_id, job_id);
+    if (!job)
+      return job.error();
+    source.jobs.push_back(std::move(*job));
   }
-  const int bins = request.bins() == 0 ? 20 : request.bins();
-  if (bins < 2 || bins > 200)
-    return Error::invalid_argument("bins: must be in [2, 200]");
-  Result<std::vector<storage::PsdRow>> rows = parsed->second.empty()
-                                                  ? store_.study_psds(parsed->first)
-                                                  : store_.psds(parsed->first, parsed->second);
+  Result<std::vector<storage::PsdRow>> rows =
+      job_id.empty() ? store_.study_psds(study_id) : store_.psds(study_id, job_id);
   if (!rows)
     return rows.error();
-  const bool by_height = request.at_case() == crush::v1::GetDistributionRequest::kPlateHeight;
-  const double target = by_height ? request.plate_height() : request.plate_load();
-  if (!std::isfinite(target) || target <= 0.0) {
-    return Error::invalid_argument(
-        std::string(by_height ? "plate_height: must be > 0 m" : "plate_load: must be > 0 N") +
-        " and finite, got " + std::to_string(target));
-  }
-  // Per job, the snapshot of the right kind whose target is nearest the requested one.
-  std::map<std::string, const storage::PsdRow*> chosen;
-  for (const storage::PsdRow& row : *rows) {
-    if (row.trigger != (by_height ? "height" : "load"))
-      continue;
-    const storage::PsdRow*& best = chosen[row.job_id];
-    if (!best || std::abs(row.target - target) < std::abs(best->target - target))
-      best = &row;
-  }
-  if (chosen.empty()) {
-    return Error{ErrorCode::kNotFound,
-                 "no PSD snapshot at a plate " + std::string(by_height ? "height" : "load") +
-                     " for " + request.name() + " (ask for outputs.psd_heights or psd_loads)"};
-  }
-  Result<std::vector<double>> grid = analysis::geometric_grid(1e-3, 1.0, 100);
-  std::vector<std::vector<double>> curves;
-  std::vector<analysis::SizeSample> pooled;
-  std::vector<double> pooled_x;
-  for (const auto& [job_id, row] : chosen) {
-    std::vector<analysis::SizeSample> sample;
-    for (std::size_t i = 0; i < row->diameters.size(); ++i) {
-      sample.push_back({row->diameters[i], row->volumes[i]});
-    }
-    Result<analysis::CumulativeVolumeFraction> cvf = analysis::cumulative_volume_fraction(sample);
-    if (!cvf)
-      return cvf.error();
-    Result<std::vector<double>> curve = analysis::resample_cvf(cvf->x, cvf->fraction, *grid);
-    if (!curve)
-      return curve.error();
-    curves.push_back(*curve);
-    Result<std::vector<double>> x = analysis::normalised_diameters(sample);
-    if (x)
-      pooled_x.insert(pooled_x.end(), x->begin(), x->end());
-    const double d_max = cvf->reference_diameter;
-    for (const auto& s : sample)
-      pooled.push_back({s.diameter / d_max, s.volume});
-  }
-  Result<analysis::PointwiseStatistics> statistics = analysis::pointwise_statistics(curves);
-  if (!statistics)
-    return statistics.error();
-  crush::v1::Distribution distribution;
-  distribution.set_name(request.name());
-  distribution.set_realizations(static_cast<int>(chosen.size()));
-  distribution.set_fragments(static_cast<int>(pooled.size()));
-  for (std::size_t i = 0; i < grid->size(); ++i) {
-    distribution.add_x((*grid)[i]);
-    distribution.add_cumulative_volume_fraction(statistics->mean[i]);
-    distribution.add_cumulative_volume_fraction_sd(statistics->standard_deviation[i]);
-  }
-  analysis::LogBins log_bins;
-  log_bins.x_min = 1e-3;
-  log_bins.bin_count = bins;
-  if (Result<analysis::BinnedDensity> density = analysis::log_binned_density(pooled, log_bins, 1.0);
-      density) {
-    for (std::size_t b = 0; b < density->centres.size(); ++b) {
-      distribution.add_bin_centres(density->centres[b]);
-      distribution.add_number_density(density->number_density[b]);
-      distribution.add_volume_density(density->volume_density[b]);
-    }
-  }
-  if (Result<analysis::LogNormalCdfFit> fit = analysis::fit_log_normal_cdf(*grid, statistics->mean);
-      fit) {
-    distribution.set_log_normal_mu(fit->parameters.mu);
-    distribution.set_log_normal_sigma(fit->parameters.sigma);
-  }
-  if (Result<analysis::PowerLawFit> tail = analysis::fit_power_law_tail(pooled_x, 0.2); tail) {
-    distribution.set_power_law_alpha(tail->alpha);
-    distribution.set_power_law_alpha_error(tail->standard_error);
-  }
-  return distribution;
+  source.snapshots = std::move(*rows);
+  return distribution_of(request, source);
 }
 
 }  // namespace crush::jobs

@@ -1,0 +1,265 @@
+// GetDistribution over a store filled by hand (finished jobs and their PSD snapshots, no
+// simulation): which snapshot answers a request, that the answer names it, that sweep values
+// are never pooled, and that fits from few fragments are flagged.
+#include <algorithm>
+#include <filesystem>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "jobs/job_service.h"
+#include "storage/store.h"
+
+namespace crush::jobs {
+namespace {
+
+namespace fs = std::filesystem;
+using storage::JobRow;
+using storage::JobState;
+using storage::PsdRow;
+
+// n fragments with diameters spread log-uniformly below d_max = 0.05 m (volumes ~ d^3).
+PsdRow snapshot(const std::string& job, int index, const std::string& trigger, double target,
+                double h, double force, std::int64_t step, int n) {
+  PsdRow row;
+  row.job_id = job;
+  row.index = index;
+  row.trigger = trigger;
+  row.target = target;
+  row.plate_height = h;
+  row.plate_force = force;
+  row.step = step;
+  for (int i = 0; i < n; ++i) {
+    const double d = 0.05 * std::pow(1e-3, static_cast<double>(i) / std::max(1, n - 1) * 0.5);
+    row.diameters.push_back(d);
+    row.volumes.push_back(0.4 * d * d * d);
+  }
+  return row;
+}
+
+class DistributionTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    std::mt19937_64 random{std::random_device{}()};
+    path_ =
+        (fs::temp_directory_path() / ("crush-distribution-" + std::to_string(random()) + ".sqlite"))
+            .string();
+    auto store = storage::Store::open(path_);
+    ASSERT_TRUE(store.ok()) << store.error().message;
+    store_ = std::move(store).value();
+  }
+  void TearDown() override {
+    service_.reset();
+    store_.reset();
+    for (const char* suffix : {"", "-wal", "-shm"})
+      fs::remove(path_ + suffix);
+  }
+
+  // A finished study with one job per (sweep value, seed), then the service over the store.
+  void make_study(const std::vector<double>& sweep_values, int seeds,
+                  const std::vector<PsdRow>& snapshots, const std::string& stop_reason = "strain") {
+    storage::StudyRow study;
+    study.id = "s";
+    study.scene_json = "{}";
+    study.sweep_field = sweep_values.empty() ? "" : "loading.forceRate";
+    study.sweep_values = sweep_values;
+    std::vector<JobRow> jobs;
+    for (std::size_t v = 0; v < std::max<std::size_t>(1, sweep_values.size()); ++v) {
+      for (int seed = 0; seed < seeds; ++seed) {
+        JobRow job;
+        job.id = std::to_string(jobs.size());
+        job.seed = static_cast<std::uint64_t>(seed);
+        job.sweep_value = sweep_values.empty() ? 0.0 : sweep_values[v];
+        job.state = JobState::kSucceeded;
+        job.stop_reason = stop_reason;
+        jobs.push_back(job);
+      }
+    }
+    ASSERT_TRUE(store_->create_study(study, jobs).ok());
+    for (PsdRow row : snapshots) {
+      row.study_id = "s";
+      ASSERT_TRUE(store_->save_psd(row).ok());
+    }
+    auto service = JobService::start(*store_, {});
+    ASSERT_TRUE(service.ok()) << service.error().message;
+    service_ = std::move(service).value();
+  }
+
+  Result<crush::v1::Distribution> at_height(const std::string& name, double h) {
+    crush::v1::GetDistributionRequest request;
+    request.set_name(name);
+    request.set_plate_height(h);
+    return service_->get_distribution(request);
+  }
+  Result<crush::v1::Distribution> at_load(const std::string& name, double load,
+                                          std::optional<double> sweep_value = std::nullopt) {
+    crush::v1::GetDistributionRequest request;
+    request.set_name(name);
+    request.set_plate_load(load);
+    if (sweep_value)
+      request.set_sweep_value(*sweep_value);
+    return service_->get_distribution(request);
+  }
+
+  std::string path_;
+  std::unique_ptr<storage::Store> store_;
+  std::unique_ptr<JobService> service_;
+};
+
+// Heights 0.036, 0.032, 0.025 m recorded; the job stopped at h ~ 0.0171 m.
+std::vector<PsdRow> three_heights(const std::string& job) {
+  return {snapshot(job, 0, "height", 0.036, 0.03598, 1200, 400, 1),
+          snapshot(job, 1, "height", 0.032, 0.03197, 5600, 900, 3),
+          snapshot(job, 2, "height", 0.025, 0.02499, 9100, 1700, 9)};
+}
+
+TEST_F(DistributionTest, AHeightBelowEveryRecordedSnapshotIsNotFoundWithTheRecordedRange) {
+  make_study({}, 1, three_heights("0"));
+  Result<crush::v1::Distribution> below = at_height("studies/s", 0.01);
+  ASSERT_FALSE(below.ok());
+  EXPECT_EQ(below.error().code, ErrorCode::kNotFound);
+  EXPECT_NE(below.error().message.find("0.025"), std::string::npos) << below.error().message;
+  EXPECT_NE(below.error().message.find("0.036"), std::string::npos) << below.error().message;
+  EXPECT_EQ(at_height("studies/s/jobs/0", 0.01).error().code, ErrorCode::kNotFound);
+}
+
+TEST_F(DistributionTest, TheSnapshotAtOrJustBelowAHeightAnswersAndIsNamed) {
+  make_study({}, 1, three_heights("0"));
+  for (const auto& [asked, expected] : std::vector<std::pair<double, double>>{
+           {0.025, 0.025}, {0.03, 0.025}, {0.032, 0.032}, {0.0355, 0.032}, {0.05, 0.036}}) {
+    Result<crush::v1::Distribution> d = at_height("studies/s", asked);
+    ASSERT_TRUE(d.ok()) << d.error().message;
+    ASSERT_EQ(d->snapshots_size(), 1) << asked;
+    const crush::v1::SnapshotUsed& used = d->snapshots(0);
+    EXPECT_EQ(used.target(), expected) << asked;
+    EXPECT_LE(used.target(), asked);
+    EXPECT_EQ(used.job(), "studies/s/jobs/0");
+    EXPECT_EQ(used.trigger(), "height");
+    // The actual state it was taken at, as stored.
+    for (const PsdRow& row : three_heights("0")) {
+      if (row.target == expected) {
+        EXPECT_EQ(used.plate_height(), row.plate_height);
+        EXPECT_EQ(used.plate_force(), row.plate_force);
+        EXPECT_EQ(used.step(), row.step);
+        EXPECT_EQ(used.fragments(), static_cast<int>(row.diameters.size()));
+        EXPECT_EQ(d->fragments(), static_cast<int>(row.diameters.size()));
+      }
+    }
+  }
+}
+
+TEST_F(DistributionTest, ALoadAboveEveryRecordedSnapshotIsNotFoundAndTheNextOneUpAnswers) {
+  make_study({}, 1,
+             {snapshot("0", 0, "load", 20000, 0.04, 20100, 500, 20),
+              snapshot("0", 1, "load", 40000, 0.038, 40050, 800, 30)});
+  Result<crush::v1::Distribution> above = at_load("studies/s", 50000);
+  ASSERT_FALSE(above.ok());
+  EXPECT_EQ(above.error().code, ErrorCode::kNotFound);
+  EXPECT_NE(above.error().message.find("20000"), std::string::npos) << above.error().message;
+  EXPECT_NE(above.error().message.find("40000"), std::string::npos) << above.error().message;
+  Result<crush::v1::Distribution> between = at_load("studies/s", 30000);
+  ASSERT_TRUE(between.ok()) << between.error().message;
+  EXPECT_EQ(between->snapshots(0).target(), 40000);
+  EXPECT_GE(between->snapshots(0).plate_force(), 30000);
+  // A height query of a study that recorded only loads names what to ask for.
+  EXPECT_EQ(at_height("studies/s", 0.03).error().code, ErrorCode::kNotFound);
+}
+
+TEST_F(DistributionTest, SnapshotsTakenInOneStepAreMarkedAsOneState) {
+  // The force jumped from 14.6 to 85.4 kN in one step: three targets, one state.
+  make_study({}, 1,
+             {snapshot("0", 0, "load", 10000, 0.041, 10400, 300, 5),
+              snapshot("0", 1, "load", 20000, 0.039, 85400, 777, 9),
+              snapshot("0", 2, "load", 30000, 0.039, 85400, 777, 9),
+              snapshot("0", 3, "load", 40000, 0.039, 85400, 777, 9)},
+             "load");
+  Result<crush::v1::Distribution> d = at_load("studies/s", 30000);
+  ASSERT_TRUE(d.ok()) << d.error().message;
+  const crush::v1::SnapshotUsed& used = d->snapshots(0);
+  EXPECT_EQ(used.step(), 777);
+  EXPECT_EQ(used.plate_force(), 85400);
+  std::vector<double> same(used.same_step_targets().begin(), used.same_step_targets().end());
+  std::sort(same.begin(), same.end());
+  EXPECT_EQ(same, (std::vector<double>{20000, 40000}));
+  const bool warned = std::any_of(d->warnings().begin(), d->warnings().end(),
+                                  [](const std::string& w) { return w.find("777") != w.npos; });
+  EXPECT_TRUE(warned);
+  // The snapshot of its own step stands alone.
+  Result<crush::v1::Distribution> alone = at_load("studies/s", 10000);
+  ASSERT_TRUE(alone.ok());
+  EXPECT_EQ(alone->snapshots(0).same_step_targets_size(), 0);
+}
+
+TEST_F(DistributionTest, RealizationsOfDifferentSweepValuesAreNeverPooled) {
+  std::vector<PsdRow> rows;
+  for (int job = 0; job < 4; ++job)  // jobs 0, 1: 30000 N/s; 2, 3: 60000 N/s
+    rows.push_back(snapshot(std::to_string(job), 0, "load", 20000, 0.04, 20000, 100, 5 + job));
+  make_study({30000, 60000}, 2, rows);
+  Result<crush::v1::Distribution> pooled = at_load("studies/s", 20000);
+  ASSERT_FALSE(pooled.ok());
+  EXPECT_EQ(pooled.error().code, ErrorCode::kInvalidArgument);
+  EXPECT_NE(pooled.error().message.find("sweep_value"), std::string::npos);
+  EXPECT_NE(pooled.error().message.find("30000, 60000"), std::string::npos)
+      << pooled.error().message;
+
+  for (const auto& [value, jobs] : std::vector<std::pair<double, std::vector<std::string>>>{
+           {30000, {"0", "1"}}, {60000, {"2", "3"}}}) {
+    Result<crush::v1::Distribution> d = at_load("studies/s", 20000, value);
+    ASSERT_TRUE(d.ok()) << d.error().message;
+    EXPECT_EQ(d->realizations(), 2);
+    EXPECT_EQ(d->sweep_field(), "loading.forceRate");
+    EXPECT_EQ(d->sweep_value(), value);
+    ASSERT_EQ(d->snapshots_size(), 2);
+    for (int i = 0; i < 2; ++i)
+      EXPECT_EQ(d->snapshots(i).job(), "studies/s/jobs/" + jobs[static_cast<std::size_t>(i)]);
+    // Fragments: 5 + job each.
+    EXPECT_EQ(d->fragments(), 10 + std::stoi(jobs[0]) + std::stoi(jobs[1]));
+  }
+  Result<crush::v1::Distribution> unknown = at_load("studies/s", 20000, 45000);
+  ASSERT_FALSE(unknown.ok());
+  EXPECT_EQ(unknown.error().code, ErrorCode::kInvalidArgument);
+  EXPECT_NE(unknown.error().message.find("must be one of 30000, 60000"), std::string::npos)
+      << unknown.error().message;
+  // A job has one value: no sweep_value needed, and a different one is refused.
+  EXPECT_EQ(at_load("studies/s/jobs/2", 20000)->sweep_value(), 60000);
+  EXPECT_EQ(at_load("studies/s/jobs/2", 20000, 30000).error().code, ErrorCode::kInvalidArgument);
+}
+
+TEST_F(DistributionTest, FitsReportTheirFragmentCountsAndFewAreNotMeaningful) {
+  make_study({}, 2,
+             {snapshot("0", 0, "height", 0.03, 0.0299, 5000, 100, 3),
+              snapshot("1", 0, "height", 0.03, 0.0299, 5000, 100, 400)});
+  Result<crush::v1::Distribution> few = at_height("studies/s/jobs/0", 0.03);
+  ASSERT_TRUE(few.ok()) << few.error().message;
+  EXPECT_EQ(few->fragments(), 3);
+  EXPECT_LE(few->power_law_fragments(), 3);
+  EXPECT_FALSE(few->power_law_meaningful());
+  EXPECT_FALSE(few->log_normal_meaningful());
+  EXPECT_GE(few->warnings_size(), 2);
+
+  Result<crush::v1::Distribution> many = at_height("studies/s/jobs/1", 0.03);
+  ASSERT_TRUE(many.ok()) << many.error().message;
+  EXPECT_EQ(many->log_normal_fragments(), 400);
+  EXPECT_TRUE(many->log_normal_meaningful());
+  EXPECT_GE(many->power_law_fragments(), 50);
+  EXPECT_TRUE(many->power_law_meaningful());
+  EXPECT_EQ(many->warnings_size(), 0);
+}
+
+TEST_F(DistributionTest, ARealizationWithoutTheSnapshotIsLeftOutAndNamed) {
+  std::vector<PsdRow> rows = three_heights("0");
+  rows.push_back(snapshot("1", 0, "height", 0.036, 0.0359, 1300, 410, 1));  // stopped early
+  make_study({}, 2, rows, "plate_at_bottom");
+  Result<crush::v1::Distribution> d = at_height("studies/s", 0.025);
+  ASSERT_TRUE(d.ok()) << d.error().message;
+  EXPECT_EQ(d->realizations(), 1);
+  ASSERT_EQ(d->snapshots_size(), 1);
+  EXPECT_EQ(d->snapshots(0).job(), "studies/s/jobs/0");
+  const bool named = std::any_of(d->warnings().begin(), d->warnings().end(), [](const auto& w) {
+    return w.find("studies/s/jobs/1") != std::string::npos;
+  });
+  EXPECT_TRUE(named);
+}
+
+}  // namespace
+}  // namespace crush::jobs
