@@ -14,6 +14,12 @@ add_library(crush_rpc rpc/grpc_service.cpp)
 target_link_libraries(crush_rpc PUBLIC crush_jobs gRPC::grpc++ gRPC::grpc++_reflection)
 crush_target_warnings(crush_rpc)
 
-add_executable(crushd main.cpp demo.cpp run_command.cpp run_outputs.cpp serve_command.cpp)
-target_link_libraries(crushd PRIVATE crush_rpc crush::scene_io CLI11::CLI11)
+# `crushd run`: a scene run locally, and the files it leaves (a library, so tests can call it).
+add_library(crush_local_run run_command.cpp run_outputs.cpp)
+target_include_directories(crush_local_run PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(crush_local_run PUBLIC crush::scene_io crush::analysis)
+crush_target_warnings(crush_local_run)
+
+add_executable(crushd main.cpp demo.cpp serve_command.cpp)
+target_link_libraries(crushd PRIVATE crush_rpc crush_local_run crush::scene_io CLI11::CLI11)
 crush_target_warnings(crushd)

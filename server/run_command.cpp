@@ -10,6 +10,7 @@
 #include <ostream>
 #include <unistd.h>
 
+#include "crush/scene/run_report.h"
 #include "crush/scene/scene_file.h"
 #include "crush/scene/simulation.h"
 #include "run_outputs.h"
@@ -78,7 +79,8 @@ int run_scene(const RunOptions& options, std::ostream& out, std::ostream& err) {
   const auto progress = [&](const scene::Progress& p) {
     if (!draw_bar)
       return;
-    err << '\r' << std::setw(11) << scene::to_string(p.phase) << "  t " << std::fixed
+    err << '\r' << std::setw(11) << scene::to_string(p.phase) << std::fixed << std::setw(6)
+        << std::setprecision(1) << 100.0 * scene::stop_progress(*spec, p) << "%  t "
         << std::setprecision(3) << p.time << " s  u_z " << std::setprecision(2)
         << 100.0 * p.plate_displacement << " cm  F " << std::setprecision(2)
         << p.plate_force / 1000.0 << " kN  A " << std::setprecision(1) << 1e4 * p.fracture_area

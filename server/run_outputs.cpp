@@ -1,14 +1,26 @@
 #include "run_outputs.h"
 
 #include <algorithm>
+#include <cerrno>
 #include <cstdlib>
+#include <cstring>
+#include <fcntl.h>
 #include <filesystem>
 #include <fstream>
 #include <numeric>
+#include <optional>
 #include <ostream>
+#include <spawn.h>
+#include <sstream>
+#include <sys/wait.h>
+#include <unistd.h>
 #include <vector>
 
+#include <google/protobuf/struct.pb.h>
+#include <google/protobuf/util/json_util.h>
+
 #include "crush/analysis/analysis.h"
+#include "crush/scene/run_report.h"
 
 namespace crush::server {
 namespace {
@@ -40,8 +52,8 @@ Status write_psd(const scene::Simulation& sim, const std::string& path) {
   std::ofstream f(path);
   if (!f)
     return Error::invalid_argument("cannot write " + path);
-  f << "snapshot,trigger,target,h_m,force_N,diameter_m,volume_m3,d_over_dmax,cumulative_volume_"
-       "fraction\n";
+  f << "snapshot,trigger,target,step,h_m,force_N,diameter_m,volume_m3,d_over_dmax,"
+       "cumulative_volume_fraction\n";
   f.precision(10);
   int index = 0;
   for (const scene::PsdSnapshot& psd : sim.psd_snapshots()) {
@@ -54,9 +66,9 @@ Status write_psd(const scene::Simulation& sim, const std::string& path) {
     double cumulative = 0.0;
     for (std::size_t i : order) {
       cumulative += psd.volumes[i];
-      f << index << ',' << psd.trigger << ',' << psd.target << ',' << psd.at.plate_height << ','
-        << psd.at.plate_force << ',' << psd.diameters[i] << ',' << psd.volumes[i] << ','
-        << psd.diameters[i] / d_max << ',' << cumulative / total << '\n';
+      f << index << ',' << psd.trigger << ',' << psd.target << ',' << psd.at.step << ','
+        << psd.at.plate_height << ',' << psd.at.plate_force << ',' << psd.diameters[i] << ','
+        << psd.volumes[i] << ',' << psd.diameters[i] / d_max << ',' << cumulative / total << '\n';
     }
     f << "\n\n";  // gnuplot data blocks
     ++index;
@@ -99,24 +111,81 @@ Status write_networks(const scene::Simulation& sim, const std::string& path) {
   return Status::Ok();
 }
 
+google::protobuf::Value number_value(double value) {
+  google::protobuf::Value v;
+  v.set_number_value(value);
+  return v;
+}
+
+google::protobuf::Value string_value(const std::string& text) {
+  google::protobuf::Value v;
+  v.set_string_value(text);
+  return v;
+}
+
+// summary.json: printed by protobuf's JSON printer (a Struct), so any scene name or message
+// is escaped as JSON requires.
 Status write_summary(const scene::Simulation& sim, const scene::SceneSpec& spec,
-                     const std::string& path, const std::string& stop_reason) {
+                     const std::string& path, const std::string& stop_reason,
+                     const std::vector<std::string>& warnings) {
+  const scene::Progress p = sim.current();
+  google::protobuf::Struct summary;
+  auto& fields = *summary.mutable_fields();
+  fields["scene"] = string_value(spec.name);
+  fields["seed"] = number_value(static_cast<double>(spec.seed));
+  fields["stop_reason"] = string_value(stop_reason);
+  fields["interrupted"].set_bool_value(stop_reason == "interrupted");
+  fields["steps"] = number_value(static_cast<double>(p.step));
+  fields["time_s"] = number_value(p.time);
+  fields["u_z_m"] = number_value(p.plate_displacement);
+  fields["h_m"] = number_value(p.plate_height);
+  fields["force_N"] = number_value(p.plate_force);
+  fields["fracture_area_m2"] = number_value(p.fracture_area);
+  fields["fragments"] = number_value(p.fragments);
+  fields["fragments_ever"] = number_value(p.fragments_ever);
+  fields["sweep_cap_steps"] = number_value(static_cast<double>(sim.sweep_cap_steps()));
+  auto* snapshots = fields["psd_snapshots"].mutable_list_value();
+  for (const scene::PsdSnapshot& psd : sim.psd_snapshots()) {
+    google::protobuf::Struct snapshot;
+    auto& s = *snapshot.mutable_fields();
+    s["trigger"] = string_value(psd.trigger);
+    s["target"] = number_value(psd.target);
+    s["step"] = number_value(static_cast<double>(psd.at.step));
+    s["h_m"] = number_value(psd.at.plate_height);
+    s["force_N"] = number_value(psd.at.plate_force);
+    s["fragments"] = number_value(static_cast<double>(psd.diameters.size()));
+    *snapshots->add_values()->mutable_struct_value() = snapshot;
+  }
+  auto* networks = fields["network_snapshots"].mutable_list_value();
+  for (const scene::NetworkSnapshot& network : sim.network_snapshots()) {
+    google::protobuf::Struct snapshot;
+    auto& s = *snapshot.mutable_fields();
+    s["target_load_N"] = number_value(network.target_load);
+    s["step"] = number_value(static_cast<double>(network.at.step));
+    s["h_m"] = number_value(network.at.plate_height);
+    s["force_N"] = number_value(network.at.plate_force);
+    *networks->add_values()->mutable_struct_value() = snapshot;
+  }
+  auto* warning_list = fields["warnings"].mutable_list_value();
+  for (const std::string& warning : warnings)
+    *warning_list->add_values() = string_value(warning);
+  std::ostringstream hash;
+  hash << std::hex << sim.state_hash();
+  fields["state_hash"] = string_value(hash.str());
+
+  google::protobuf::util::JsonPrintOptions options;
+  options.add_whitespace = true;
+  options.preserve_proto_field_names = true;
+  std::string json;
+  if (const auto printed = google::protobuf::util::MessageToJsonString(summary, &json, options);
+      !printed.ok()) {
+    return Error::internal("summary.json: " + std::string(printed.message()));
+  }
   std::ofstream f(path);
+  f << json;
+  f.close();
   if (!f)
     return Error::invalid_argument("cannot write " + path);
-  const scene::Progress p = sim.current();
-  f.precision(10);
-  f << "{\n  \"scene\": \"" << spec.name << "\",\n  \"seed\": " << spec.seed
-    << ",\n  \"stop_reason\": \"" << stop_reason
-    << "\",\n  \"interrupted\": " << (stop_reason == "interrupted" ? "true" : "false")
-    << ",\n  \"steps\": " << p.step << ",\n  \"time_s\": " << p.time
-    << ",\n  \"u_z_m\": " << p.plate_displacement << ",\n  \"force_N\": " << p.plate_force
-    << ",\n  \"fracture_area_m2\": " << p.fracture_area << ",\n  \"fragments\": " << p.fragments
-    << ",\n  \"fragments_ever\": " << p.fragments_ever
-    << ",\n  \"sweep_cap_steps\": " << sim.sweep_cap_steps()
-    << ",\n  \"psd_snapshots\": " << sim.psd_snapshots().size()
-    << ",\n  \"network_snapshots\": " << sim.network_snapshots().size() << ",\n  \"state_hash\": \""
-    << std::hex << sim.state_hash() << std::dec << "\"\n}\n";
   return Status::Ok();
 }
 
@@ -127,57 +196,88 @@ std::vector<analysis::SizeSample> sample_of(const scene::PsdSnapshot& psd) {
   return sample;
 }
 
-// Per PSD snapshot: number and volume densities of d/d_max on log bins, and the log-normal CDF
-// fitted to the CVF (its PDF drawn beside the density); one gnuplot block per snapshot.
-Status write_psd_density(const scene::Simulation& sim, const std::string& path,
-                         const std::string& fits_path) {
+std::string number_text(double value) {
+  std::ostringstream text;
+  text << value;
+  return text.str();
+}
+
+// "h 0.036 m" or "F 20000 N": what a snapshot was asked for.
+std::string target_label(const scene::PsdSnapshot& psd) {
+  return psd.trigger == "height" ? "h " + number_text(psd.target) + " m"
+                                 : "F " + number_text(psd.target) + " N";
+}
+
+// Every PSD snapshot measured by the one recipe (analysis/psd_recipe.h) that the service uses
+// for a job, so a local run and GetDistribution of the same snapshot agree. A snapshot that
+// cannot be measured (no fragments) is nullopt, and a warning says why.
+using Measurements = std::vector<std::optional<analysis::PsdMeasurement>>;
+Measurements measure_snapshots(const scene::Simulation& sim, std::vector<std::string>& warnings) {
+  Measurements measurements;
+  for (const scene::PsdSnapshot& psd : sim.psd_snapshots()) {
+    const std::vector<std::vector<analysis::SizeSample>> one{sample_of(psd)};
+    Result<analysis::PsdMeasurement> m = analysis::measure_psd(one);
+    const std::string where = "PSD snapshot at " + target_label(psd) + ": ";
+    if (!m) {
+      warnings.push_back(where + m.error().message);
+      measurements.emplace_back();
+      continue;
+    }
+    for (const std::string& warning : analysis::fit_warnings(*m))
+      warnings.push_back(where + warning);
+    measurements.push_back(std::move(*m));
+  }
+  return measurements;
+}
+
+// Per PSD snapshot: number and volume densities of d/d_max on log bins with the fitted
+// log-normal PDF beside them (one gnuplot block per snapshot), and the fits with the fragments
+// in their ranges.
+Status write_psd_density(const scene::Simulation& sim, const Measurements& measurements,
+                         const std::string& path, const std::string& fits_path) {
   std::ofstream f(path);
   std::ofstream fits(fits_path);
   if (!f || !fits)
     return Error::invalid_argument("cannot write " + path);
   f << "snapshot,x_centre,number_density,volume_density,log_normal_pdf\n";
-  fits << "snapshot,trigger,target,fragments,log_normal_mu,log_normal_sigma,cdf_rms,"
-          "power_law_alpha,power_law_alpha_se\n";
+  fits << "snapshot,trigger,target,step,h_m,force_N,fragments,log_normal_mu,log_normal_sigma,"
+          "cdf_rms,log_normal_fragments,log_normal_meaningful,power_law_alpha,power_law_alpha_se,"
+          "power_law_fragments,power_law_meaningful\n";
   f.precision(10);
   fits.precision(10);
-  int index = 0;
-  for (const scene::PsdSnapshot& psd : sim.psd_snapshots()) {
-    const auto sample = sample_of(psd);
-    analysis::LogBins bins;
-    bins.x_min = 1e-2;
-    bins.bin_count = 20;
-    Result<analysis::BinnedDensity> density = analysis::log_binned_density(sample, bins);
-    Result<analysis::CumulativeVolumeFraction> cvf = analysis::cumulative_volume_fraction(sample);
-    Result<analysis::LogNormalCdfFit> fit =
-        cvf && cvf->x.size() >= 3
-            ? analysis::fit_log_normal_cdf(cvf->x, cvf->fraction)
-            : Result<analysis::LogNormalCdfFit>(Error::invalid_argument("few"));
-    Result<std::vector<double>> x = analysis::normalised_diameters(sample);
-    Result<analysis::PowerLawFit> tail =
-        x ? analysis::fit_power_law_tail(*x, 0.2) : Result<analysis::PowerLawFit>(x.error());
-    if (density) {
-      for (std::size_t b = 0; b < density->centres.size(); ++b) {
-        const double c = density->centres[b];
-        f << index << ',' << c << ',' << density->number_density[b] << ','
-          << density->volume_density[b] << ','
-          << (fit ? analysis::log_normal_pdf(c, fit->parameters) : 0.0) << '\n';
+  for (std::size_t index = 0; index < measurements.size(); ++index) {
+    const scene::PsdSnapshot& psd = sim.psd_snapshots()[index];
+    if (!measurements[index]) {
+      f << "\n\n";
+      fits << index << ',' << psd.trigger << ',' << psd.target << ',' << psd.at.step << ','
+           << psd.at.plate_height << ',' << psd.at.plate_force << ",0,,,,0,0,,,0,0\n";
+      continue;
+    }
+    const analysis::PsdMeasurement& m = *measurements[index];
+    if (m.density) {
+      for (std::size_t b = 0; b < m.density->centres.size(); ++b) {
+        const double c = m.density->centres[b];
+        f << index << ',' << c << ',' << m.density->number_density[b] << ','
+          << m.density->volume_density[b] << ','
+          << (m.log_normal ? analysis::log_normal_pdf(c, m.log_normal->parameters) : 0.0) << '\n';
       }
     }
     f << "\n\n";
-    fits << index << ',' << psd.trigger << ',' << psd.target << ',' << sample.size() << ',';
-    if (fit) {
-      fits << fit->parameters.mu << ',' << fit->parameters.sigma << ',' << fit->residual_rms;
+    fits << index << ',' << psd.trigger << ',' << psd.target << ',' << psd.at.step << ','
+         << psd.at.plate_height << ',' << psd.at.plate_force << ',' << m.fragments << ',';
+    if (m.log_normal) {
+      fits << m.log_normal->parameters.mu << ',' << m.log_normal->parameters.sigma << ','
+           << m.log_normal->residual_rms;
     } else {
       fits << ",,";
     }
-    fits << ',';
-    if (tail) {
-      fits << tail->alpha << ',' << tail->standard_error;
+    fits << ',' << m.log_normal_fragments << ',' << (m.log_normal_meaningful ? 1 : 0) << ',';
+    if (m.power_law) {
+      fits << m.power_law->alpha << ',' << m.power_law->standard_error;
     } else {
       fits << ',';
     }
-    fits << '\n';
-    ++index;
+    fits << ',' << m.power_law_fragments << ',' << (m.power_law_meaningful ? 1 : 0) << '\n';
   }
   return Status::Ok();
 }
@@ -236,78 +336,145 @@ bool have_gnuplot() {
   return std::system("command -v gnuplot >/dev/null 2>&1") == 0;
 }
 
-void plot(const std::string& dir, bool sim_has_networks, std::ostream& log) {
-  const std::string script = path_in(dir, "plots.gp");
-  std::ofstream gp(script);
+// A gnuplot single-quoted string, in which '' stands for one quote.
+std::string quoted(const std::string& text) {
+  std::string out = "'";
+  for (char c : text)
+    out += c == '\'' ? std::string("''") : std::string(1, c);
+  return out + "'";
+}
+
+// The legend of a snapshot: what it was asked for, and where it was actually taken.
+std::string snapshot_title(const scene::Progress& at, const std::string& asked) {
+  std::ostringstream text;
+  text.precision(4);
+  text << asked << " (taken at h " << at.plate_height << " m, F " << at.plate_force / 1000.0
+       << " kN, step " << at.step << ")";
+  return text.str();
+}
+
+// The plot script. It names its files relative to the output directory, which is gnuplot's
+// working directory (run_gnuplot), so no path is ever spliced into it.
+std::string plot_script(const scene::Simulation& sim, const scene::SceneSpec& spec,
+                        const Measurements& measurements) {
+  const std::string scene_name = spec.name.empty() ? "scene" : spec.name;
+  std::ostringstream gp;
+  gp.precision(10);
   gp << "set terminal pngcairo size 900,600 noenhanced\n"
         "set datafile separator ','\n"
-        "set key autotitle columnhead\n"
-        "set output '"
-     << path_in(dir, "force_area.png")
-     << "'\n"
+        "set grid\n"
+        "set output 'force_area.png'\n"
+     << "set title " << quoted(scene_name + ": top plate force and fracture area") << "\n"
+     << "set key top left\n"
         "set xlabel 'plate displacement u_z [cm]'\n"
         "set ylabel 'top plate force F [kN]'\n"
         "set y2label 'fracture area A [cm^2]'\n"
-        "set y2tics\nset ytics nomirror\nset grid\n"
-        "plot '"
-     << path_in(dir, "series.csv")
-     << "' using ($4*100):($15/1000) with lines title 'F (peak per sample)', "
-        "'' using ($4*100):($7*1e4) axes x1y2 with lines title 'A'\n"
-        "unset y2label\nunset y2tics\n"
-        "set output '"
-     << path_in(dir, "psd.png")
-     << "'\n"
-        "set logscale x\nset xlabel 'd / d_max'\nset ylabel 'cumulative volume fraction'\n"
-        "set yrange [0:1.05]\n"
-        "stats '"
-     << path_in(dir, "psd.csv")
-     << "' using 1 nooutput\n"
-        "plot for [i=0:STATS_blocks-1] '"
-     << path_in(dir, "psd.csv")
-     << "' index i using 8:9 "
-        "with steps title sprintf('snapshot %d', i)\n"
-        "set output '"
-     << path_in(dir, "psd_density.png")
-     << "'\n"
-        "set logscale y\nset yrange [*:*]\nset xlabel 'd / d_max'\n"
-        "set ylabel 'volume density (points) and fitted log-normal PDF (lines)'\n"
-        "stats '"
-     << path_in(dir, "psd_density.csv")
-     << "' using 1 nooutput\n"
-        "plot for [i=0:STATS_blocks-1] '"
-     << path_in(dir, "psd_density.csv")
-     << "' index i "
-        "using 2:($4>0?$4:1/0) with points title sprintf('snapshot %d', i), "
-        "for [i=0:STATS_blocks-1] '' index i using 2:($5>0?$5:1/0) with lines notitle\n"
-        "unset logscale\n";
-  if (sim_has_networks) {
-    gp << "set output '" << path_in(dir, "anisotropy.png")
-       << "'\n"
-          "set xlabel 'zenith angle phi [deg]'\nset ylabel '<f_n>*(phi)'\nset yrange [0:1.05]\n"
-          "stats '"
-       << path_in(dir, "anisotropy.csv")
-       << "' using 1 nooutput\n"
-          "plot for [i=0:STATS_blocks-1] '"
-       << path_in(dir, "anisotropy.csv")
-       << "' index i "
-          "using 3:4 with linespoints title sprintf('all, snapshot %d', i), "
-          "for [i=0:STATS_blocks-1] '' index i using 3:5 with lines dt 2 "
-          "title sprintf('generation < 4, snapshot %d', i)\n"
-          "set output '"
-       << path_in(dir, "coordination.png")
-       << "'\n"
-          "set xlabel 'd / d_max'\nset ylabel 'mean coordination number z'\nset logscale y\n"
-          "set yrange [*:*]\n"
-          "plot for [i=0:STATS_blocks-1] '"
-       << path_in(dir, "coordination.csv")
-       << "' index i "
-          "using 3:($5>0?$5:1/0) with linespoints title sprintf('snapshot %d', i)\n";
+        "set y2tics\nset ytics nomirror\n"
+        "plot 'series.csv' skip 1 using ($4*100):($15/1000) with lines title 'F (peak per "
+        "sample)', '' skip 1 using ($4*100):($7*1e4) axes x1y2 with lines title 'A'\n"
+        "unset y2label\nunset y2tics\nset ytics mirror\n";
+  if (!measurements.empty()) {
+    double x_low = 1.0;  // the smallest d/d_max of any snapshot
+    for (const scene::PsdSnapshot& psd : sim.psd_snapshots()) {
+      if (psd.diameters.empty())
+        continue;
+      const auto [smallest, largest] =
+          std::minmax_element(psd.diameters.begin(), psd.diameters.end());
+      x_low = std::min(x_low, *smallest / *largest);
+    }
+    gp << "set output 'psd.png'\n"
+       << "set title " << quoted(scene_name + ": cumulative volume fraction of d / d_max") << "\n"
+       << "set logscale x\nset xrange [" << x_low / 1.5 << ":1.2]\n"
+       << "set xlabel 'd / d_max'\nset ylabel 'cumulative volume fraction'\n"
+          "set yrange [0:1.05]\nset key bottom right\n"
+          "Phi(x, mu, sigma) = 0.5 * erfc(-(log(x) - mu) / (sigma * sqrt(2)))\n"
+          "plot ";
+    for (std::size_t i = 0; i < measurements.size(); ++i) {
+      const scene::PsdSnapshot& psd = sim.psd_snapshots()[i];
+      gp << (i ? ", " : "") << "'psd.csv' skip 1 index " << i << " using 9:10 with steps lw 2 lc "
+         << i + 1 << " title " << quoted(snapshot_title(psd.at, target_label(psd)));
+      if (!measurements[i])
+        continue;
+      if (const auto& fit = measurements[i]->log_normal) {
+        gp << ", Phi(x, " << fit->parameters.mu << ", " << fit->parameters.sigma
+           << ") with lines dt 2 lc " << i + 1 << " title "
+           << quoted("log-normal fit" + std::string(measurements[i]->log_normal_meaningful
+                                                        ? ""
+                                                        : " (too few fragments)"));
+      }
+    }
+    gp << "\nset output 'psd_density.png'\n"
+       << "set title " << quoted(scene_name + ": volume density of d / d_max") << "\n"
+       << "set logscale xy\nset yrange [*:*]\nset key top left\n"
+          "set ylabel 'volume density (points), fitted log-normal PDF (lines)'\nplot ";
+    for (std::size_t i = 0; i < measurements.size(); ++i) {
+      gp << (i ? ", " : "") << "'psd_density.csv' skip 1 index " << i
+         << " using 2:($4>0?$4:1/0) with points pt 7 lc " << i + 1 << " title "
+         << quoted(target_label(sim.psd_snapshots()[i])) << ", '' index " << i
+         << " using 2:($5>0?$5:1/0) with lines lc " << i + 1 << " notitle";
+    }
+    gp << "\nunset logscale\nset xrange [*:*]\n";
   }
-  gp.close();
-  const std::string command = "gnuplot '" + script + "' 2>" + path_in(dir, "plots.log");
-  if (std::system(command.c_str()) != 0) {
-    log << "plots: gnuplot failed, see " << path_in(dir, "plots.log") << '\n';
+  const auto& networks = sim.network_snapshots();
+  if (!networks.empty()) {
+    gp << "set output 'anisotropy.png'\n"
+       << "set title " << quoted(scene_name + ": mean normal contact force by zenith angle")
+       << "\nset xlabel 'zenith angle phi [deg]'\nset ylabel '<f_n>*(phi)'\nset yrange [0:*]\n"
+          "set key top right\nplot ";
+    for (std::size_t i = 0; i < networks.size(); ++i) {
+      const std::string load = "F " + number_text(networks[i].target_load) + " N";
+      gp << (i ? ", " : "") << "'anisotropy.csv' skip 1 index " << i
+         << " using 3:4 with linespoints lc " << i + 1 << " title " << quoted("all, " + load)
+         << ", '' skip 1 index " << i << " using 3:5 with lines dt 2 lc " << i + 1 << " title "
+         << quoted("generation < 4, " + load);
+    }
+    gp << "\nset output 'coordination.png'\n"
+       << "set title " << quoted(scene_name + ": mean coordination number by size") << "\n"
+       << "set xlabel 'd / d_max'\nset ylabel 'mean coordination number z'\nset yrange [0:*]\n"
+          "set key top left\nplot ";
+    for (std::size_t i = 0; i < networks.size(); ++i) {
+      gp << (i ? ", " : "") << "'coordination.csv' skip 1 index " << i
+         << " using 3:5 with linespoints lc " << i + 1 << " title "
+         << quoted(
+                snapshot_title(networks[i].at, "F " + number_text(networks[i].target_load) + " N"));
+    }
+    gp << "\n";
   }
+  return gp.str();
+}
+
+// Runs gnuplot on dir/plots.gp with dir as its working directory and its output in
+// dir/plots.log, without a shell (so no path is ever quoted for one). Returns why it failed:
+// the exit status and the first lines of the log.
+std::optional<std::string> run_gnuplot(const std::string& dir) {
+  const std::string log_path = path_in(dir, "plots.log");
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_addchdir_np(&actions, dir.c_str());
+  posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, log_path.c_str(),
+                                   O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  posix_spawn_file_actions_adddup2(&actions, STDOUT_FILENO, STDERR_FILENO);
+  char program[] = "gnuplot";
+  char script[] = "plots.gp";
+  char* argv[] = {program, script, nullptr};
+  pid_t pid = 0;
+  const int spawned = posix_spawnp(&pid, "gnuplot", &actions, nullptr, argv, environ);
+  posix_spawn_file_actions_destroy(&actions);
+  if (spawned != 0)
+    return std::string("cannot start gnuplot: ") + std::strerror(spawned);
+  int status = 0;
+  if (waitpid(pid, &status, 0) != pid)
+    return std::string("lost gnuplot: ") + std::strerror(errno);
+  if (WIFEXITED(status) && WEXITSTATUS(status) == 0)
+    return std::nullopt;
+  std::ifstream log(log_path);
+  std::string lines, line;
+  for (int n = 0; n < 5 && std::getline(log, line); ++n)
+    lines += "\n    " + line;
+  return "gnuplot failed (" +
+         (WIFEXITED(status) ? "exit status " + std::to_string(WEXITSTATUS(status))
+                            : std::string("killed by a signal")) +
+         "); the whole log is " + log_path + (lines.empty() ? "" : ":" + lines);
 }
 
 }  // namespace
@@ -325,8 +492,10 @@ Status write_run_outputs(const scene::Simulation& sim, const scene::SceneSpec& s
   }
   if (Status s = write_networks(sim, path_in(dir, "networks.csv")); !s)
     return s;
-  if (Status s =
-          write_psd_density(sim, path_in(dir, "psd_density.csv"), path_in(dir, "psd_fits.csv"));
+  std::vector<std::string> warnings = scene::run_warnings(spec, sim);
+  const Measurements measurements = measure_snapshots(sim, warnings);
+  if (Status s = write_psd_density(sim, measurements, path_in(dir, "psd_density.csv"),
+                                   path_in(dir, "psd_fits.csv"));
       !s) {
     return s;
   }
@@ -335,15 +504,26 @@ Status write_run_outputs(const scene::Simulation& sim, const scene::SceneSpec& s
       !s) {
     return s;
   }
-  if (Status s = write_summary(sim, spec, path_in(dir, "summary.json"), stop_reason); !s)
-    return s;
   if (plots) {
-    if (have_gnuplot()) {
-      plot(dir, !sim.network_snapshots().empty(), log);
+    if (!have_gnuplot()) {
+      warnings.push_back(
+          "plots: gnuplot is not installed (deploy/bootstrap.sh installs "
+          "gnuplot-nox); the data files are written");
     } else {
-      log << "plots: gnuplot not installed (deploy/bootstrap.sh installs gnuplot-nox)\n";
+      std::ofstream script(path_in(dir, "plots.gp"));
+      script << plot_script(sim, spec, measurements);
+      script.close();
+      if (!script) {
+        warnings.push_back("plots: cannot write " + path_in(dir, "plots.gp"));
+      } else if (std::optional<std::string> failed = run_gnuplot(dir)) {
+        warnings.push_back("plots: " + *failed);
+      }
     }
   }
+  if (Status s = write_summary(sim, spec, path_in(dir, "summary.json"), stop_reason, warnings); !s)
+    return s;
+  for (const std::string& warning : warnings)
+    log << "warning: " << warning << '\n';
   return Status::Ok();
 }
 

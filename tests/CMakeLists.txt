@@ -64,12 +64,18 @@ if(CRUSH_BUILD_SERVICE)
 
   crush_test(service_tests
     SOURCES service/service_test.cpp
-    DEPS crush_rpc crush_client crush_health_proto)
+    DEPS crush_rpc crush_client crush_health_proto crush_local_run)
 
   # GetDistribution over a store filled by hand: which snapshot answers, and what it says.
   crush_test(distribution_tests
     SOURCES service/distribution_test.cpp
     DEPS crush_jobs)
+
+  # crushd run's files: summary.json, plots and their log, the warnings.
+  crush_test(local_run_tests
+    SOURCES service/local_run_test.cpp
+    DEPS crush_local_run)
+  target_compile_definitions(local_run_tests PRIVATE CRUSH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
   crush_test(restart_tests
     SOURCES service/restart_test.cpp

@@ -18,10 +18,13 @@
 #include <gtest/gtest.h>
 
 #include "client/cli.h"
+#include "crush/scene/scene_file.h"
+#include "crush/scene/simulation.h"
 #include "crush/v1/crush_service.grpc.pb.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "jobs/job_service.h"
 #include "rpc/grpc_service.h"
+#include "run_outputs.h"
 #include "storage/store.h"
 
 namespace crush {
@@ -195,6 +198,77 @@ TEST_F(ServiceFixture, SubmitWatchToSucceededAndQueryTheDistribution) {
     EXPECT_GE(distribution.cumulative_volume_fraction(i),
               distribution.cumulative_volume_fraction(i - 1));
   }
+}
+
+TEST_F(ServiceFixture, AHeightBelowTheRecordedSnapshotsIsNotFoundWithTheRecordedRange) {
+  const crush::v1::Study study = submit(kFastScene, 1);
+  ASSERT_TRUE(watch(study.name()).second.ok());
+  crush::v1::GetDistributionRequest request;
+  request.set_name(study.name());
+  request.set_plate_height(0.01);  // the job stopped above it (strain 0.35)
+  crush::v1::Distribution distribution;
+  grpc::ClientContext context;
+  const grpc::Status status = stub_->GetDistribution(&context, request, &distribution);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::NOT_FOUND) << status.error_message();
+  EXPECT_NE(status.error_message().find("0.029"), std::string::npos) << status.error_message();
+  EXPECT_NE(status.error_message().find("0.036"), std::string::npos) << status.error_message();
+}
+
+// One recipe: `crushd run` and GetDistribution of the same job measure a snapshot alike.
+TEST_F(ServiceFixture, TheLocalRunAndTheServiceGiveTheSameFitsForTheSameSnapshot) {
+  const crush::v1::Study study = submit(kFastScene, 1);
+  ASSERT_TRUE(watch(study.name()).second.ok());
+  crush::v1::GetDistributionRequest request;
+  request.set_name(study.name() + "/jobs/0");
+  request.set_plate_height(0.029);
+  crush::v1::Distribution served;
+  grpc::ClientContext context;
+  ASSERT_TRUE(stub_->GetDistribution(&context, request, &served).ok());
+
+  Result<scene::SceneSpec> spec = scene::parse_scene_json(kFastScene);
+  ASSERT_TRUE(spec.ok()) << spec.error().message;
+  spec->seed = study.seeds(0);
+  auto sim = scene::Simulation::create(*spec);
+  ASSERT_TRUE(sim.ok()) << sim.error().message;
+  Result<scene::RunSummary> summary = (*sim)->run();
+  ASSERT_TRUE(summary.ok()) << summary.error().message;
+  const std::string dir = database_ + ".local";
+  std::filesystem::create_directories(dir);
+  std::ostringstream log;
+  ASSERT_TRUE(server::write_run_outputs(**sim, *spec, dir, false, log, summary->stop_reason).ok());
+  std::ifstream fits(dir + "/psd_fits.csv");
+  std::string header, line;
+  std::getline(fits, header);
+  std::vector<std::string> row;
+  while (std::getline(fits, line)) {
+    std::vector<std::string> cells;
+    std::stringstream cells_in(line);
+    for (std::string cell; std::getline(cells_in, cell, ',');)
+      cells.push_back(cell);
+    if (cells.size() > 2 && std::stod(cells[2]) == 0.029)
+      row = cells;
+  }
+  std::filesystem::remove_all(dir);
+  // snapshot,trigger,target,step,h_m,force_N,fragments,log_normal_mu,log_normal_sigma,cdf_rms,
+  // log_normal_fragments,log_normal_meaningful,power_law_alpha,power_law_alpha_se,
+  // power_law_fragments,power_law_meaningful
+  ASSERT_EQ(row.size(), 16u) << header;
+  ASSERT_EQ(served.snapshots_size(), 1);
+  EXPECT_EQ(std::stoll(row[3]), served.snapshots(0).step());
+  EXPECT_EQ(std::stoi(row[6]), served.fragments());
+  const auto same = [](const std::string& local, double remote) {
+    EXPECT_NEAR(std::stod(local), remote, 1e-8 * std::max(1.0, std::abs(remote)));
+  };
+  same(row[7], served.log_normal_mu());
+  same(row[8], served.log_normal_sigma());
+  EXPECT_EQ(std::stoi(row[10]), served.log_normal_fragments());
+  EXPECT_EQ(row[11] == "1", served.log_normal_meaningful());
+  if (!row[12].empty()) {
+    same(row[12], served.power_law_alpha());
+    same(row[13], served.power_law_alpha_error());
+  }
+  EXPECT_EQ(std::stoi(row[14]), served.power_law_fragments());
+  EXPECT_EQ(row[15] == "1", served.power_law_meaningful());
 }
 
 TEST_F(ServiceFixture, ReconnectingFromSequenceKYieldsExactlyTheEventsAfterK) {
@@ -898,6 +972,33 @@ TEST_F(ServiceFixture, TheCliSubmitsWatchesAndReadsTheDistributionAsCsvAndJson) 
   crush::v1::Distribution distribution;
   ASSERT_TRUE(google::protobuf::util::JsonStringToMessage(out, &distribution).ok()) << out;
   EXPECT_EQ(distribution.realizations(), 2);
+
+  // The table says which snapshot each realization contributed, and prints the CVF only where
+  // it changes: at most one row at 0 and one at 1.
+  ASSERT_EQ(crush_cli({"psd", study, "--height", "0.029", "--server", server}, &out, &err), 0)
+      << err;
+  for (const crush::v1::SnapshotUsed& used : distribution.snapshots()) {
+    const std::string job_line = out.substr(out.find(used.job()), 200);
+    EXPECT_NE(job_line.find(std::to_string(used.step())), std::string::npos) << out;
+  }
+  EXPECT_NE(out.find("fragments with d/d_max >= 0.2"), std::string::npos) << out;
+  {
+    std::istringstream table(out.substr(out.find("cumulative volume fraction, where")));
+    std::getline(table, line);  // the caption
+    std::getline(table, line);  // the header
+    int zeros = 0, ones = 0, rows_shown = 0;
+    while (std::getline(table, line) && !line.empty()) {
+      std::istringstream cells(line);
+      double x = 0, cvf = 0;
+      cells >> x >> cvf;
+      zeros += cvf == 0.0;
+      ones += cvf == 1.0;
+      ++rows_shown;
+    }
+    EXPECT_LE(zeros, 1) << out;
+    EXPECT_LE(ones, 1) << out;
+    EXPECT_GT(rows_shown, 1) << out;
+  }
 
   // A bad scene field gets exit code 2 and the server's message naming it.
   EXPECT_EQ(crush_cli({"submit", scene_file, "--set", "grains.vertexCount=3", "--server", server},
