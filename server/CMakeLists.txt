@@ -17,7 +17,8 @@ crush_target_warnings(crush_rpc)
 # `crushd run`: a scene run locally, and the files it leaves (a library, so tests can call it).
 add_library(crush_local_run run_command.cpp run_outputs.cpp)
 target_include_directories(crush_local_run PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(crush_local_run PUBLIC crush::scene_io crush::analysis)
+target_link_libraries(crush_local_run PUBLIC crush::scene_io crush::analysis
+                                      PRIVATE nlohmann_json::nlohmann_json)
 crush_target_warnings(crush_local_run)
 
 add_executable(crushd main.cpp demo.cpp serve_command.cpp)

@@ -109,7 +109,7 @@ int run_scene(const RunOptions& options, std::ostream& out, std::ostream& err) {
   }
   const scene::Progress& last = summary->final_state;
   out << "stopped by " << summary->stop_reason << " after " << last.step << " steps: u_z "
-      << 100.0 * last.plate_displacement << " cm, F " << last.plate_force / 1000.0 << " kN, "
+      << 100.0 * last.plate_displacement << " cm, F " << last.plate_force / 1000.0 + 0.0 << " kN, "
       << last.fragments << " fragments (" << last.fragments_ever << " ever), A "
       << 1e4 * last.fracture_area << " cm2\noutputs in " << options.out_dir << '\n';
   return summary->cancelled ? 130 : 0;

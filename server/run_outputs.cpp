@@ -7,6 +7,7 @@
 #include <fcntl.h>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <numeric>
 #include <optional>
 #include <ostream>
@@ -15,9 +16,6 @@
 #include <sys/wait.h>
 #include <unistd.h>
 #include <vector>
-
-#include <google/protobuf/struct.pb.h>
-#include <google/protobuf/util/json_util.h>
 
 #include "crush/analysis/analysis.h"
 #include "crush/scene/run_report.h"
@@ -111,78 +109,57 @@ Status write_networks(const scene::Simulation& sim, const std::string& path) {
   return Status::Ok();
 }
 
-google::protobuf::Value number_value(double value) {
-  google::protobuf::Value v;
-  v.set_number_value(value);
-  return v;
+// A force as reported: -0 (no contact, F = -0 * wall force) reads as 0.
+double reported_force(double newtons) {
+  return newtons + 0.0;
 }
 
-google::protobuf::Value string_value(const std::string& text) {
-  google::protobuf::Value v;
-  v.set_string_value(text);
-  return v;
-}
-
-// summary.json: printed by protobuf's JSON printer (a Struct), so any scene name or message
-// is escaped as JSON requires.
+// summary.json, written by a JSON library (so any scene name or message is escaped as JSON
+// requires), keys in the order below.
 Status write_summary(const scene::Simulation& sim, const scene::SceneSpec& spec,
                      const std::string& path, const std::string& stop_reason,
                      const std::vector<std::string>& warnings) {
+  using Json = nlohmann::ordered_json;
   const scene::Progress p = sim.current();
-  google::protobuf::Struct summary;
-  auto& fields = *summary.mutable_fields();
-  fields["scene"] = string_value(spec.name);
-  fields["seed"] = number_value(static_cast<double>(spec.seed));
-  fields["stop_reason"] = string_value(stop_reason);
-  fields["interrupted"].set_bool_value(stop_reason == "interrupted");
-  fields["steps"] = number_value(static_cast<double>(p.step));
-  fields["time_s"] = number_value(p.time);
-  fields["u_z_m"] = number_value(p.plate_displacement);
-  fields["h_m"] = number_value(p.plate_height);
-  fields["force_N"] = number_value(p.plate_force);
-  fields["fracture_area_m2"] = number_value(p.fracture_area);
-  fields["fragments"] = number_value(p.fragments);
-  fields["fragments_ever"] = number_value(p.fragments_ever);
-  fields["sweep_cap_steps"] = number_value(static_cast<double>(sim.sweep_cap_steps()));
-  auto* snapshots = fields["psd_snapshots"].mutable_list_value();
+  Json summary;
+  summary["scene"] = spec.name;
+  summary["seed"] = spec.seed;
+  summary["stop_reason"] = stop_reason;
+  summary["interrupted"] = stop_reason == "interrupted";
+  summary["steps"] = p.step;
+  summary["time_s"] = p.time;
+  summary["u_z_m"] = p.plate_displacement;
+  summary["h_m"] = p.plate_height;
+  summary["force_N"] = reported_force(p.plate_force);
+  summary["fracture_area_m2"] = p.fracture_area;
+  summary["fragments"] = p.fragments;
+  summary["fragments_ever"] = p.fragments_ever;
+  summary["sweep_cap_steps"] = sim.sweep_cap_steps();
+  summary["warnings"] = warnings;
+  summary["psd_snapshots"] = Json::array();
   for (const scene::PsdSnapshot& psd : sim.psd_snapshots()) {
-    google::protobuf::Struct snapshot;
-    auto& s = *snapshot.mutable_fields();
-    s["trigger"] = string_value(psd.trigger);
-    s["target"] = number_value(psd.target);
-    s["step"] = number_value(static_cast<double>(psd.at.step));
-    s["h_m"] = number_value(psd.at.plate_height);
-    s["force_N"] = number_value(psd.at.plate_force);
-    s["fragments"] = number_value(static_cast<double>(psd.diameters.size()));
-    *snapshots->add_values()->mutable_struct_value() = snapshot;
+    summary["psd_snapshots"].push_back({{"trigger", psd.trigger},
+                                        {"target", psd.target},
+                                        {"step", psd.at.step},
+                                        {"h_m", psd.at.plate_height},
+                                        {"force_N", reported_force(psd.at.plate_force)},
+                                        {"fragments", psd.diameters.size()}});
   }
-  auto* networks = fields["network_snapshots"].mutable_list_value();
+  summary["network_snapshots"] = Json::array();
   for (const scene::NetworkSnapshot& network : sim.network_snapshots()) {
-    google::protobuf::Struct snapshot;
-    auto& s = *snapshot.mutable_fields();
-    s["target_load_N"] = number_value(network.target_load);
-    s["step"] = number_value(static_cast<double>(network.at.step));
-    s["h_m"] = number_value(network.at.plate_height);
-    s["force_N"] = number_value(network.at.plate_force);
-    *networks->add_values()->mutable_struct_value() = snapshot;
+    summary["network_snapshots"].push_back({{"target_load_N", network.target_load},
+                                            {"step", network.at.step},
+                                            {"h_m", network.at.plate_height},
+                                            {"force_N", reported_force(network.at.plate_force)},
+                                            {"contacts", network.contacts.size()}});
   }
-  auto* warning_list = fields["warnings"].mutable_list_value();
-  for (const std::string& warning : warnings)
-    *warning_list->add_values() = string_value(warning);
   std::ostringstream hash;
   hash << std::hex << sim.state_hash();
-  fields["state_hash"] = string_value(hash.str());
-
-  google::protobuf::util::JsonPrintOptions options;
-  options.add_whitespace = true;
-  options.preserve_proto_field_names = true;
-  std::string json;
-  if (const auto printed = google::protobuf::util::MessageToJsonString(summary, &json, options);
-      !printed.ok()) {
-    return Error::internal("summary.json: " + std::string(printed.message()));
-  }
+  summary["state_hash"] = hash.str();
   std::ofstream f(path);
-  f << json;
+  // Invalid UTF-8 (not from a parsed scene file, but possible in a SceneSpec) is replaced, not
+  // thrown.
+  f << summary.dump(2, ' ', false, Json::error_handler_t::replace) << '\n';
   f.close();
   if (!f)
     return Error::invalid_argument("cannot write " + path);
@@ -348,79 +325,132 @@ std::string quoted(const std::string& text) {
 std::string snapshot_title(const scene::Progress& at, const std::string& asked) {
   std::ostringstream text;
   text.precision(4);
-  text << asked << " (taken at h " << at.plate_height << " m, F " << at.plate_force / 1000.0
-       << " kN, step " << at.step << ")";
+  text << asked << " (taken at h " << at.plate_height << " m, F "
+       << reported_force(at.plate_force) / 1000.0 << " kN, step " << at.step << ")";
   return text.str();
+}
+
+// The plot script. It names its files relative to the output directory, which is gnuplot's
+// working directory (run_gnuplot), so no path is ever spliced into it.
+// The scene's name as a plot title: at most 80 characters.
+std::string plot_title(const scene::SceneSpec& spec) {
+  const std::string name = spec.name.empty() ? "unnamed scene" : spec.name;
+  return name.size() <= 80 ? name : name.substr(0, 77) + "...";
+}
+
+// The CDF of one snapshot as a gnuplot datablock drawn `with steps`: it rises from 0 at the
+// smallest d/d_max by each fragment's volume fraction and runs on at 1 to x_right.
+void cdf_datablock(std::ostream& gp, const std::string& name, const scene::PsdSnapshot& psd,
+                   double x_right) {
+  const Result<analysis::CumulativeVolumeFraction> cvf =
+      analysis::cumulative_volume_fraction(sample_of(psd));
+  gp << name << " << EOD\n";
+  if (cvf) {
+    gp << cvf->x.front() << ' ' << 0.0 << '\n';
+    for (std::size_t i = 0; i < cvf->x.size(); ++i)
+      gp << cvf->x[i] << ' ' << cvf->fraction[i] << '\n';
+    gp << x_right << ' ' << 1.0 << '\n';
+  }
+  gp << "EOD\n";
 }
 
 // The plot script. It names its files relative to the output directory, which is gnuplot's
 // working directory (run_gnuplot), so no path is ever spliced into it.
 std::string plot_script(const scene::Simulation& sim, const scene::SceneSpec& spec,
                         const Measurements& measurements) {
-  const std::string scene_name = spec.name.empty() ? "scene" : spec.name;
+  const std::string title = quoted(plot_title(spec));
   std::ostringstream gp;
   gp.precision(10);
   gp << "set terminal pngcairo size 900,600 noenhanced\n"
         "set datafile separator ','\n"
         "set grid\n"
         "set output 'force_area.png'\n"
-     << "set title " << quoted(scene_name + ": top plate force and fracture area") << "\n"
+     << "set title " << title << "\n"
      << "set key top left\n"
         "set xlabel 'plate displacement u_z [cm]'\n"
-        "set ylabel 'top plate force F [kN]'\n"
+        "set ylabel 'top plate force F [kN] (peak per sample)'\n"
         "set y2label 'fracture area A [cm^2]'\n"
         "set y2tics\nset ytics nomirror\n"
-        "plot 'series.csv' skip 1 using ($4*100):($15/1000) with lines title 'F (peak per "
-        "sample)', '' skip 1 using ($4*100):($7*1e4) axes x1y2 with lines title 'A'\n"
+        "plot 'series.csv' skip 1 using ($4*100):($15/1000) with lines title 'F', "
+        "'' skip 1 using ($4*100):($7*1e4) axes x1y2 with lines title 'A'\n"
         "unset y2label\nunset y2tics\nset ytics mirror\n";
-  if (!measurements.empty()) {
-    double x_low = 1.0;  // the smallest d/d_max of any snapshot
-    for (const scene::PsdSnapshot& psd : sim.psd_snapshots()) {
+  const auto& snapshots = sim.psd_snapshots();
+  if (!snapshots.empty()) {
+    // x runs over the data: from the smallest d/d_max of any snapshot to 1.
+    double x_low = 1.0;
+    for (const scene::PsdSnapshot& psd : snapshots) {
       if (psd.diameters.empty())
         continue;
       const auto [smallest, largest] =
           std::minmax_element(psd.diameters.begin(), psd.diameters.end());
       x_low = std::min(x_low, *smallest / *largest);
     }
-    gp << "set output 'psd.png'\n"
-       << "set title " << quoted(scene_name + ": cumulative volume fraction of d / d_max") << "\n"
-       << "set logscale x\nset xrange [" << x_low / 1.5 << ":1.2]\n"
-       << "set xlabel 'd / d_max'\nset ylabel 'cumulative volume fraction'\n"
-          "set yrange [0:1.05]\nset key bottom right\n"
+    const bool log_x = 1.0 / x_low > 10.0;  // a log axis only where sizes span a decade
+    const double x_left = log_x ? x_low / 1.5 : std::max(0.0, x_low - 0.05 * (1.0 - x_low) - 0.01);
+    const double x_right = log_x ? 1.2 : 1.01;
+    for (std::size_t i = 0; i < snapshots.size(); ++i)
+      cdf_datablock(gp, "$cdf" + std::to_string(i), snapshots[i], x_right);
+    gp << "set datafile separator whitespace\n"
+       << "set output 'psd.png'\n"
+       << "set title " << title << "\n"
+       << (log_x ? "set logscale x\n" : "unset logscale x\n") << "set xrange [" << x_left << ":"
+       << x_right << "]\n"
+       << "set xlabel 'd / d_max'\n"
+          "set ylabel 'cumulative volume fraction (steps: data, dashed: log-normal fit)'\n"
+          "set yrange [0:1.05]\nset key below\n"
           "Phi(x, mu, sigma) = 0.5 * erfc(-(log(x) - mu) / (sigma * sqrt(2)))\n"
           "plot ";
-    for (std::size_t i = 0; i < measurements.size(); ++i) {
-      const scene::PsdSnapshot& psd = sim.psd_snapshots()[i];
-      gp << (i ? ", " : "") << "'psd.csv' skip 1 index " << i << " using 9:10 with steps lw 2 lc "
-         << i + 1 << " title " << quoted(snapshot_title(psd.at, target_label(psd)));
-      if (!measurements[i])
-        continue;
-      if (const auto& fit = measurements[i]->log_normal) {
-        gp << ", Phi(x, " << fit->parameters.mu << ", " << fit->parameters.sigma
-           << ") with lines dt 2 lc " << i + 1 << " title "
-           << quoted("log-normal fit" + std::string(measurements[i]->log_normal_meaningful
-                                                        ? ""
-                                                        : " (too few fragments)"));
+    for (std::size_t i = 0; i < snapshots.size(); ++i) {
+      gp << (i ? ", " : "") << "$cdf" << i << " using 1:2 with steps lw 2 lc " << i + 1 << " title "
+         << quoted(snapshot_title(snapshots[i].at, target_label(snapshots[i])));
+      if (measurements[i] && measurements[i]->log_normal) {
+        const analysis::LogNormal& fit = measurements[i]->log_normal->parameters;
+        gp << ", Phi(x, " << fit.mu << ", " << fit.sigma << ") with lines dt 2 lc " << i + 1
+           << " title "
+           << quoted(measurements[i]->log_normal_meaningful ? "fit" : "fit (too few fragments)");
       }
     }
-    gp << "\nset output 'psd_density.png'\n"
-       << "set title " << quoted(scene_name + ": volume density of d / d_max") << "\n"
-       << "set logscale xy\nset yrange [*:*]\nset key top left\n"
-          "set ylabel 'volume density (points), fitted log-normal PDF (lines)'\nplot ";
-    for (std::size_t i = 0; i < measurements.size(); ++i) {
-      gp << (i ? ", " : "") << "'psd_density.csv' skip 1 index " << i
-         << " using 2:($4>0?$4:1/0) with points pt 7 lc " << i + 1 << " title "
-         << quoted(target_label(sim.psd_snapshots()[i])) << ", '' index " << i
-         << " using 2:($5>0?$5:1/0) with lines lc " << i + 1 << " notitle";
+    // The density's y range follows the data points, not the fitted PDF's tails.
+    double y_low = 0.0, y_high = 0.0;
+    for (const auto& m : measurements) {
+      if (!m || !m->density)
+        continue;
+      for (double v : m->density->volume_density) {
+        if (v > 0.0) {
+          y_low = y_low > 0.0 ? std::min(y_low, v) : v;
+          y_high = std::max(y_high, v);
+        }
+      }
     }
-    gp << "\nunset logscale\nset xrange [*:*]\n";
+    if (y_high > 0.0) {
+      gp << "\nset datafile separator ','\n"
+         << "set output 'psd_density.png'\n"
+         << "set title " << title
+         << "\n"
+         // Log bins: a log x over the bins, whatever the CDF's axis.
+         << "set logscale xy\nset xrange [*:*]\nset yrange [" << y_low / 3.0 << ":" << y_high * 3.0
+         << "]\n"
+         << "set key top left\n"
+            "set ylabel 'volume density of d / d_max (points: data, lines: log-normal fit)'\n"
+            "plot ";
+      for (std::size_t i = 0; i < snapshots.size(); ++i) {
+        gp << (i ? ", " : "") << "'psd_density.csv' skip 1 index " << i
+           << " using 2:($4>0?$4:1/0) with points pt 7 lc " << i + 1 << " title "
+           << quoted(target_label(snapshots[i]));
+        if (measurements[i] && measurements[i]->log_normal) {
+          gp << ", '' skip 1 index " << i << " using 2:($5>0?$5:1/0) with lines lc " << i + 1
+             << " notitle";
+        }
+      }
+    }
+    gp << "\nunset logscale\nset xrange [*:*]\nset datafile separator ','\n";
   }
   const auto& networks = sim.network_snapshots();
   if (!networks.empty()) {
     gp << "set output 'anisotropy.png'\n"
-       << "set title " << quoted(scene_name + ": mean normal contact force by zenith angle")
+       << "set title " << title
        << "\nset xlabel 'zenith angle phi [deg]'\nset ylabel '<f_n>*(phi)'\nset yrange [0:*]\n"
-          "set key top right\nplot ";
+          "set key below\nplot ";
     for (std::size_t i = 0; i < networks.size(); ++i) {
       const std::string load = "F " + number_text(networks[i].target_load) + " N";
       gp << (i ? ", " : "") << "'anisotropy.csv' skip 1 index " << i
@@ -429,9 +459,9 @@ std::string plot_script(const scene::Simulation& sim, const scene::SceneSpec& sp
          << quoted("generation < 4, " + load);
     }
     gp << "\nset output 'coordination.png'\n"
-       << "set title " << quoted(scene_name + ": mean coordination number by size") << "\n"
+       << "set title " << title << "\n"
        << "set xlabel 'd / d_max'\nset ylabel 'mean coordination number z'\nset yrange [0:*]\n"
-          "set key top left\nplot ";
+          "set key below\nplot ";
     for (std::size_t i = 0; i < networks.size(); ++i) {
       gp << (i ? ", " : "") << "'coordination.csv' skip 1 index " << i
          << " using 3:5 with linespoints lc " << i + 1 << " title "

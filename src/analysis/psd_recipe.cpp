@@ -20,6 +20,10 @@ Status check_recipe(const PsdRecipe& recipe) {
   return Status::Ok();
 }
 
+std::string fragments_text(int count) {
+  return std::to_string(count) + (count == 1 ? " fragment" : " fragments");
+}
+
 std::string shortest(double value) {
   char text[32];
   std::snprintf(text, sizeof text, "%g", value);
@@ -85,16 +89,16 @@ Result<PsdMeasurement> measure_psd(std::span<const std::vector<SizeSample>> real
 std::vector<std::string> fit_warnings(const PsdMeasurement& m, const PsdRecipe& recipe) {
   std::vector<std::string> warnings;
   if (!m.log_normal_meaningful) {
-    warnings.push_back("log-normal fit: " + std::to_string(m.log_normal_fragments) +
-                       " fragments with d/d_max >= " + shortest(recipe.x_min) +
+    warnings.push_back("log-normal fit: " + fragments_text(m.log_normal_fragments) +
+                       " with d/d_max >= " + shortest(recipe.x_min) +
                        (m.log_normal ? ", fewer than the " +
                                            std::to_string(recipe.min_log_normal_fragments) +
                                            " a fit needs; mu and sigma are not meaningful"
                                      : "; no fit (every fragment has one size)"));
   }
   if (!m.power_law_meaningful) {
-    warnings.push_back("power-law tail: " + std::to_string(m.power_law_fragments) +
-                       " fragments with d/d_max >= " + shortest(recipe.tail_x_min) +
+    warnings.push_back("power-law tail: " + fragments_text(m.power_law_fragments) +
+                       " with d/d_max >= " + shortest(recipe.tail_x_min) +
                        (m.power_law
                             ? ", fewer than the " + std::to_string(recipe.min_power_law_fragments) +
                                   " a fit needs; alpha is not meaningful"
