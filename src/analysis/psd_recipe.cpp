@@ -1,5 +1,6 @@
 #include "crush/analysis/psd_recipe.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 
@@ -28,6 +29,31 @@ std::string shortest(double value) {
   char text[32];
   std::snprintf(text, sizeof text, "%g", value);
   return text;
+}
+
+// The log-normal CDF fitted to the mean CVF read at every fragment's x >= x_min (each
+// realization's CVF is exact at its own fragments), so the fit does not depend on the reporting
+// grid: with one realization it is the fit to its raw CVF.
+Result<LogNormalCdfFit> fit_to_mean_cvf(std::span<const std::vector<SizeSample>> realizations,
+                                        std::vector<double> pooled_x, const PsdRecipe& recipe) {
+  std::sort(pooled_x.begin(), pooled_x.end());
+  pooled_x.erase(std::unique(pooled_x.begin(), pooled_x.end()), pooled_x.end());
+  pooled_x.erase(pooled_x.begin(),
+                 std::lower_bound(pooled_x.begin(), pooled_x.end(), recipe.x_min));
+  std::vector<std::vector<double>> curves;
+  for (const std::vector<SizeSample>& sample : realizations) {
+    Result<CumulativeVolumeFraction> cvf = cumulative_volume_fraction(sample);
+    if (!cvf)
+      return cvf.error();
+    Result<std::vector<double>> curve = resample_cvf(cvf->x, cvf->fraction, pooled_x);
+    if (!curve)
+      return curve.error();
+    curves.push_back(std::move(*curve));
+  }
+  Result<PointwiseStatistics> mean = pointwise_statistics(curves);
+  if (!mean)
+    return mean.error();
+  return fit_log_normal_cdf(pooled_x, mean->mean);
 }
 
 }  // namespace
@@ -76,7 +102,7 @@ Result<PsdMeasurement> measure_psd(std::span<const std::vector<SizeSample>> real
   bins.bin_count = recipe.bin_count;
   if (Result<BinnedDensity> density = log_binned_density(pooled, bins, 1.0); density)
     m.density = std::move(*density);
-  if (Result<LogNormalCdfFit> fit = fit_log_normal_cdf(m.x, m.cvf_mean); fit)
+  if (Result<LogNormalCdfFit> fit = fit_to_mean_cvf(realizations, pooled_x, recipe); fit)
     m.log_normal = *fit;
   if (Result<PowerLawFit> tail = fit_power_law_tail(pooled_x, recipe.tail_x_min); tail)
     m.power_law = *tail;

@@ -8,7 +8,9 @@
 //  2. each realization's cumulative volume fraction resampled on a geometric grid over
 //     [x_min, 1] (averages.h), then the pointwise mean and standard deviation over k;
 //  3. number and volume densities on log bins over [x_min, 1] of all realizations' x;
-//  4. log-normal: the CDF fitted by least squares to the mean CVF on the grid (fits.h);
+//  4. log-normal: the CDF fitted by least squares to the mean CVF read at every fragment's
+//     x >= x_min (fits.h), not on the reporting grid, whose 7 % steps would bias it; with one
+//     realization this is the fit to its raw CVF;
 //  5. power-law tail: maximum likelihood on the pooled x >= tail_x_min (fits.h).
 // A fit is "meaningful" when its range holds at least the recipe's minimum of fragments: below
 // it the numbers are still reported (with the count), but they say more about the few

@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include "crush/analysis/averages.h"
+#include "crush/analysis/fits.h"
 #include "crush/common/random.h"
 
 namespace crush::analysis {
@@ -51,6 +52,24 @@ TEST(PsdRecipe, OneRealizationIsItsOwnResampledCvfWithNoSpread) {
   EXPECT_EQ(m->x.front(), PsdRecipe{}.x_min);
   EXPECT_EQ(m->x.back(), 1.0);
   EXPECT_EQ(m->cvf_mean.back(), 1.0);
+}
+
+TEST(PsdRecipe, TheLogNormalFitOfOneRealizationIsTheFitToItsRawCvfWhateverTheGrid) {
+  // Sizes within 30 % of each other: a grid of 7 % steps would see them as a few points.
+  const std::vector<std::vector<SizeSample>> one{fragments(7, 40, 0.035, 0.05)};
+  Result<CumulativeVolumeFraction> cvf = cumulative_volume_fraction(one[0]);
+  ASSERT_TRUE(cvf.ok());
+  Result<LogNormalCdfFit> raw = fit_log_normal_cdf(cvf->x, cvf->fraction);
+  ASSERT_TRUE(raw.ok()) << raw.error().message;
+  for (int grid_points : {20, 100, 1000}) {
+    PsdRecipe recipe;
+    recipe.grid_points = grid_points;
+    Result<PsdMeasurement> m = measure_psd(one, recipe);
+    ASSERT_TRUE(m.ok()) << m.error().message;
+    ASSERT_TRUE(m->log_normal.has_value());
+    EXPECT_NEAR(m->log_normal->parameters.mu, raw->parameters.mu, 1e-9) << grid_points;
+    EXPECT_NEAR(m->log_normal->parameters.sigma, raw->parameters.sigma, 1e-9) << grid_points;
+  }
 }
 
 TEST(PsdRecipe, CountsTheFragmentsInEachFitRangeOverAllRealizations) {
