@@ -4,7 +4,7 @@
 #   rpc/      the only grpcpp code (crush_rpc)
 add_subdirectory(storage)
 
-add_library(crush_jobs jobs/job_service.cpp jobs/distribution.cpp)
+add_library(crush_jobs jobs/job_service.cpp jobs/snapshot_query.cpp)
 target_include_directories(crush_jobs PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(crush_jobs PUBLIC crush_storage crush::scene_io crush::analysis crush::proto
                                         Threads::Threads)

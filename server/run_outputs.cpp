@@ -27,6 +27,11 @@ std::string path_in(const std::string& dir, const char* name) {
   return (std::filesystem::path(dir) / name).string();
 }
 
+// A force as reported: -0 (no contact, F = -0 * wall force) reads as 0.
+double reported_force(double newtons) {
+  return newtons + 0.0;
+}
+
 Status write_series(const scene::Simulation& sim, const std::string& path) {
   std::ofstream f(path);
   if (!f)
@@ -65,8 +70,9 @@ Status write_psd(const scene::Simulation& sim, const std::string& path) {
     for (std::size_t i : order) {
       cumulative += psd.volumes[i];
       f << index << ',' << psd.trigger << ',' << psd.target << ',' << psd.at.step << ','
-        << psd.at.plate_height << ',' << psd.at.plate_force << ',' << psd.diameters[i] << ','
-        << psd.volumes[i] << ',' << psd.diameters[i] / d_max << ',' << cumulative / total << '\n';
+        << psd.at.plate_height << ',' << reported_force(psd.at.plate_force) << ','
+        << psd.diameters[i] << ',' << psd.volumes[i] << ',' << psd.diameters[i] / d_max << ','
+        << cumulative / total << '\n';
     }
     f << "\n\n";  // gnuplot data blocks
     ++index;
@@ -107,11 +113,6 @@ Status write_networks(const scene::Simulation& sim, const std::string& path) {
     ++index;
   }
   return Status::Ok();
-}
-
-// A force as reported: -0 (no contact, F = -0 * wall force) reads as 0.
-double reported_force(double newtons) {
-  return newtons + 0.0;
 }
 
 // summary.json, written by a JSON library (so any scene name or message is escaped as JSON
@@ -227,7 +228,8 @@ Status write_psd_density(const scene::Simulation& sim, const Measurements& measu
     if (!measurements[index]) {
       f << "\n\n";
       fits << index << ',' << psd.trigger << ',' << psd.target << ',' << psd.at.step << ','
-           << psd.at.plate_height << ',' << psd.at.plate_force << ",0,,,,0,0,,,0,0\n";
+           << psd.at.plate_height << ',' << reported_force(psd.at.plate_force)
+           << ",0,,,,0,0,,,0,0\n";
       continue;
     }
     const analysis::PsdMeasurement& m = *measurements[index];
@@ -241,7 +243,8 @@ Status write_psd_density(const scene::Simulation& sim, const Measurements& measu
     }
     f << "\n\n";
     fits << index << ',' << psd.trigger << ',' << psd.target << ',' << psd.at.step << ','
-         << psd.at.plate_height << ',' << psd.at.plate_force << ',' << m.fragments << ',';
+         << psd.at.plate_height << ',' << reported_force(psd.at.plate_force) << ',' << m.fragments
+         << ',';
     if (m.log_normal) {
       fits << m.log_normal->parameters.mu << ',' << m.log_normal->parameters.sigma << ','
            << m.log_normal->residual_rms;
@@ -259,50 +262,49 @@ Status write_psd_density(const scene::Simulation& sim, const Measurements& measu
   return Status::Ok();
 }
 
-// Per network snapshot: <f_n>*(phi) for all grain contacts and for grains of generation < 4
-// (paper N1, N2), and the mean coordination number against d/d_max.
+// Per network snapshot, by the one recipe (analysis/network_recipe.h) the service uses for a
+// job: <f_n>*(phi) for all grain pairs and for grains of generation < 4 (paper N1, N2), and the
+// mean coordination number against d/d_max with its exponential fit.
 Status write_network_statistics(const scene::Simulation& sim, const std::string& anisotropy_path,
-                                const std::string& coordination_path) {
+                                const std::string& coordination_path,
+                                std::vector<std::string>& warnings) {
   std::ofstream a(anisotropy_path);
   std::ofstream z(coordination_path);
   if (!a || !z)
     return Error::invalid_argument("cannot write " + anisotropy_path);
   a << "snapshot,load_N,phi_deg,fn_star_all,fn_star_generation_below_4\n";
-  z << "snapshot,load_N,x_centre,grains,mean_coordination,sd\n";
+  z << "snapshot,load_N,x_centre,grains,mean_coordination,sd,fit_amplitude,fit_rate\n";
   int index = 0;
   for (const scene::NetworkSnapshot& n : sim.network_snapshots()) {
-    std::vector<analysis::PairForce> pairs;
+    std::vector<analysis::PointForce> points;
     for (const auto& c : n.contacts) {
-      analysis::PairForce p;
-      p.grain_a = std::min(c.grain_a, c.grain_b);
-      p.grain_b = std::max(c.grain_a, c.grain_b);
-      p.normal = analysis::Vec3(c.normal[0], c.normal[1], c.normal[2]);
-      p.normal_force = c.normal_force;
-      p.point_count = 1;
-      pairs.push_back(p);
+      points.push_back({c.grain_a, c.grain_b, analysis::Vec3(c.normal[0], c.normal[1], c.normal[2]),
+                        c.normal_force});
     }
-    auto all = analysis::normal_force_by_zenith(pairs, 18);
-    auto young_pairs = analysis::pairs_below_generation(pairs, n.generations, 4);
-    auto young = young_pairs ? analysis::normal_force_by_zenith(*young_pairs, 18)
-                             : Result<std::vector<analysis::AngularBin>>(young_pairs.error());
-    if (all) {
-      for (std::size_t b = 0; b < all->size(); ++b) {
-        a << index << ',' << n.target_load << ',' << (*all)[b].phi_centre << ','
-          << (*all)[b].normalised << ',' << (young ? (*young)[b].normalised : 0.0) << '\n';
+    const std::vector<analysis::NetworkSample> one{
+        {analysis::pairs_of_points(points), n.diameters, n.generations}};
+    Result<analysis::NetworkMeasurement> m = analysis::measure_network(one);
+    if (!m) {
+      warnings.push_back("network snapshot at F " + number_text(n.target_load) +
+                         " N: " + m.error().message);
+    } else {
+      for (std::size_t b = 0; b < m->phi_centre.size(); ++b) {
+        a << index << ',' << n.target_load << ',' << m->phi_centre[b] << ',' << m->fn_star_all[b]
+          << ',' << m->fn_star_young[b] << '\n';
+      }
+      for (const analysis::SizeBin& bin : m->coordination) {
+        if (bin.count == 0)
+          continue;
+        z << index << ',' << n.target_load << ',' << bin.x_centre << ',' << bin.count << ','
+          << bin.mean << ',' << bin.standard_deviation << ',';
+        if (m->coordination_fit)
+          z << m->coordination_fit->amplitude << ',' << m->coordination_fit->rate;
+        else
+          z << ',';
+        z << '\n';
       }
     }
     a << "\n\n";
-    auto coordination = analysis::coordination_numbers(pairs, static_cast<int>(n.diameters.size()));
-    if (coordination) {
-      if (auto bins = analysis::coordination_by_size(*coordination, n.diameters, 10); bins) {
-        for (const auto& bin : *bins) {
-          if (bin.count == 0)
-            continue;
-          z << index << ',' << n.target_load << ',' << bin.x_centre << ',' << bin.count << ','
-            << bin.mean << ',' << bin.standard_deviation << '\n';
-        }
-      }
-    }
     z << "\n\n";
     ++index;
   }
@@ -530,7 +532,7 @@ Status write_run_outputs(const scene::Simulation& sim, const scene::SceneSpec& s
     return s;
   }
   if (Status s = write_network_statistics(sim, path_in(dir, "anisotropy.csv"),
-                                          path_in(dir, "coordination.csv"));
+                                          path_in(dir, "coordination.csv"), warnings);
       !s) {
     return s;
   }

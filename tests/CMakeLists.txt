@@ -41,7 +41,7 @@ crush_test(fracture_tests
 crush_test(analysis_tests
   SOURCES unit/analysis/psd_test.cpp unit/analysis/fits_test.cpp
           unit/analysis/contact_statistics_test.cpp unit/analysis/averages_test.cpp
-          unit/analysis/psd_recipe_test.cpp
+          unit/analysis/psd_recipe_test.cpp unit/analysis/network_recipe_test.cpp
   DEPS crush::analysis)
 
 crush_test(scene_tests

@@ -18,7 +18,7 @@
 #include "crush/scene/run_report.h"
 #include "crush/scene/scene_proto.h"
 #include "crush/scene/simulation.h"
-#include "jobs/distribution.h"
+#include "jobs/snapshot_query.h"
 
 namespace crush::jobs {
 namespace {
@@ -156,6 +156,24 @@ crush::v1::SeriesSample sample_message(const storage::SeriesRow& r) {
   if (!std::isnan(r.progress))
     s.set_progress(r.progress);
   return s;
+}
+
+// The stored form of a network snapshot: its contact points flat, (a, b, n, f_n) each.
+storage::NetworkRow network_row_of(const scene::NetworkSnapshot& n, int index) {
+  storage::NetworkRow row;
+  row.index = index;
+  row.target_load = n.target_load;
+  row.plate_height = n.at.plate_height;
+  row.plate_force = n.at.plate_force;
+  row.step = n.at.step;
+  for (const scene::NetworkSnapshot::Contact& c : n.contacts) {
+    row.pairs.insert(row.pairs.end(),
+                     {static_cast<double>(c.grain_a), static_cast<double>(c.grain_b), c.normal[0],
+                      c.normal[1], c.normal[2], c.normal_force});
+  }
+  row.diameters = n.diameters;
+  row.generations.assign(n.generations.begin(), n.generations.end());
+  return row;
 }
 
 // Page tokens are decimal numbers this service handed out; anything else is a bad argument.
@@ -878,6 +896,7 @@ void JobService::run_job(const QueuedJob& queued) {
     }
   }
   std::size_t series_seen = 0;
+  std::size_t networks_saved = 0;
 
   const double started = wall_seconds();
   double last_checkpoint = started;
@@ -1005,6 +1024,18 @@ void JobService::run_job(const QueuedJob& queued) {
         return;
       }
     }
+    // Network snapshots have no event; saving one again after a resume replaces it.
+    for (; networks_saved < sim.network_snapshots().size(); ++networks_saved) {
+      storage::NetworkRow network_row =
+          network_row_of(sim.network_snapshots()[networks_saved], static_cast<int>(networks_saved));
+      network_row.study_id = queued.study_id;
+      network_row.job_id = queued.job_id;
+      if (!persist(*running, false, [&] { return store_.save_network(network_row); })) {
+        stop_now(job);
+        forget();
+        return;
+      }
+    }
     if (wall_seconds() - last_checkpoint > options_.checkpoint_interval) {
       const std::vector<std::uint8_t> bytes = sim.checkpoint();
       const std::int64_t step = sim.current().step;
@@ -1115,36 +1146,67 @@ Result<crush::v1::GetFragmentsResponse> JobService::get_fragments(
   return response;
 }
 
-Result<crush::v1::Distribution> JobService::get_distribution(
-    const crush::v1::GetDistributionRequest& request) {
-  Result<std::pair<std::string, std::string>> parsed = parse_name(request.name());
+Result<StudyJobs> JobService::study_jobs(const std::string& name) {
+  Result<std::pair<std::string, std::string>> parsed = parse_name(name);
   if (!parsed)
     return parsed.error();
   const auto& [study_id, job_id] = *parsed;
   Result<storage::StudyRow> study = store_.get_study(study_id);
   if (!study)
     return study.error();
-  DistributionSource source;
-  source.study_id = study_id;
-  source.sweep_field = study->sweep_field;
-  source.sweep_values = study->sweep_values;
+  StudyJobs jobs{study_id, study->sweep_field, study->sweep_values, {}};
   if (job_id.empty()) {
-    Result<std::vector<storage::JobRow>> jobs = store_.list_jobs(study_id);
-    if (!jobs)
-      return jobs.error();
-    source.jobs = std::move(*jobs);
+    Result<std::vector<storage::JobRow>> all = store_.list_jobs(study_id);
+    if (!all)
+      return all.error();
+    jobs.jobs = std::move(*all);
   } else {
     Result<storage::JobRow> job = store_.get_job(study_id, job_id);
     if (!job)
       return job.error();
-    source.jobs.push_back(std::move(*job));
+    jobs.jobs.push_back(std::move(*job));
   }
+  return jobs;
+}
+
+Result<crush::v1::Distribution> JobService::get_distribution(
+    const crush::v1::GetDistributionRequest& request) {
+  Result<StudyJobs> study = study_jobs(request.name());
+  if (!study)
+    return study.error();
+  const bool whole_study = parse_name(request.name())->second.empty();
   Result<std::vector<storage::PsdRow>> rows =
-      job_id.empty() ? store_.study_psds(study_id) : store_.psds(study_id, job_id);
+      whole_study ? store_.study_psds(study->study_id)
+                  : store_.psds(study->study_id, study->jobs.front().id);
   if (!rows)
     return rows.error();
-  source.snapshots = std::move(*rows);
-  return distribution_of(request, source);
+  return distribution_of(request, *study, *rows);
+}
+
+Result<JobService::NetworkQuery> JobService::network_query(const std::string& name) {
+  Result<StudyJobs> study = study_jobs(name);
+  if (!study)
+    return study.error();
+  Result<std::vector<storage::NetworkRow>> rows =
+      parse_name(name)->second.empty() ? store_.study_networks(study->study_id)
+                                       : store_.networks(study->study_id, study->jobs.front().id);
+  if (!rows)
+    return rows.error();
+  return NetworkQuery{std::move(*study), std::move(*rows)};
+}
+
+Result<crush::v1::Anisotropy> JobService::get_anisotropy(
+    const crush::v1::GetNetworkRequest& request) {
+  Result<NetworkQuery> query = network_query(request.name());
+  return query ? anisotropy_of(request, query->study, query->rows)
+               : Result<crush::v1::Anisotropy>(query.error());
+}
+
+Result<crush::v1::Coordination> JobService::get_coordination(
+    const crush::v1::GetNetworkRequest& request) {
+  Result<NetworkQuery> query = network_query(request.name());
+  return query ? coordination_of(request, query->study, query->rows)
+               : Result<crush::v1::Coordination>(query.error());
 }
 
 }  // namespace crush::jobs

@@ -27,6 +27,7 @@
 
 #include "crush/common/result.h"
 #include "crush/v1/crush_service.pb.h"
+#include "jobs/snapshot_query.h"
 #include "storage/store.h"
 
 namespace crush::jobs {
@@ -66,6 +67,8 @@ class JobService {
       const crush::v1::GetDistributionRequest& request);
   Result<crush::v1::GetFragmentsResponse> get_fragments(
       const crush::v1::GetFragmentsRequest& request);
+  Result<crush::v1::Anisotropy> get_anisotropy(const crush::v1::GetNetworkRequest& request);
+  Result<crush::v1::Coordination> get_coordination(const crush::v1::GetNetworkRequest& request);
 
   // Watching. A watch names a study or a job; events_after returns the persisted events after a
   // sequence number (at most `limit`); finished() says whether no more can come.
@@ -109,6 +112,13 @@ class JobService {
   };
 
   JobService(storage::Store& store, ServiceOptions options);
+  // The study of a study or job name with its jobs (all of them, or the one named).
+  Result<StudyJobs> study_jobs(const std::string& name);
+  struct NetworkQuery {
+    StudyJobs study;
+    std::vector<storage::NetworkRow> rows;  // the network snapshots of its jobs
+  };
+  Result<NetworkQuery> network_query(const std::string& name);
   // Checks a job name, that the job exists, a page size (default 1000, at most 10000) and a
   // page token (a number from an earlier page; `token_if_empty` when absent).
   Result<JobPage> job_page(const std::string& job_name, int page_size,

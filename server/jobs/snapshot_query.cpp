@@ -1,4 +1,4 @@
-#include "jobs/distribution.h"
+#include "jobs/snapshot_query.h"
 
 #include <algorithm>
 #include <cmath>
@@ -7,6 +7,7 @@
 #include <optional>
 #include <set>
 
+#include "crush/analysis/network_recipe.h"
 #include "crush/analysis/psd_recipe.h"
 
 namespace crush::jobs {
@@ -35,39 +36,154 @@ std::string job_name(const std::string& study_id, const std::string& job_id) {
   return "studies/" + study_id + "/jobs/" + job_id;
 }
 
-// The sweep value whose realizations are aggregated; nullopt: the study has no sweep.
-Result<std::optional<double>> chosen_sweep_value(const crush::v1::GetDistributionRequest& request,
-                                                 const DistributionSource& source) {
-  if (source.sweep_field.empty() || source.sweep_values.empty()) {
-    if (request.has_sweep_value()) {
-      return Error::invalid_argument("sweep_value: studies/" + source.study_id +
+// The sweep value whose realizations are pooled; nullopt: the study has no sweep.
+Result<std::optional<double>> chosen_sweep_value(const std::optional<double>& requested,
+                                                 const StudyJobs& study) {
+  if (study.sweep_field.empty() || study.sweep_values.empty()) {
+    if (requested) {
+      return Error::invalid_argument("sweep_value: studies/" + study.study_id +
                                      " has no sweep; leave sweep_value unset");
     }
     return std::optional<double>();
   }
-  if (!request.has_sweep_value()) {
-    if (source.sweep_values.size() == 1)
-      return std::optional<double>(source.sweep_values.front());
-    if (source.jobs.size() == 1)  // a job has exactly one value
-      return std::optional<double>(source.jobs.front().sweep_value);
+  if (!requested) {
+    if (study.sweep_values.size() == 1)
+      return std::optional<double>(study.sweep_values.front());
+    if (study.jobs.size() == 1)  // a job has exactly one value
+      return std::optional<double>(study.jobs.front().sweep_value);
     return Error::invalid_argument(
-        "sweep_value: studies/" + source.study_id + " sweeps " + source.sweep_field + " over " +
-        list_of(source.sweep_values) +
+        "sweep_value: studies/" + study.study_id + " sweeps " + study.sweep_field + " over " +
+        list_of(study.sweep_values) +
         "; give one of them (realizations of different sweep values are never pooled)");
   }
-  for (double value : source.sweep_values) {
-    if (same_value(value, request.sweep_value()))
+  for (double value : study.sweep_values) {
+    if (same_value(value, *requested))
       return std::optional<double>(value);
   }
-  return Error::invalid_argument("sweep_value: must be one of " + list_of(source.sweep_values) +
-                                 " (" + source.sweep_field + "), got " +
-                                 number(request.sweep_value()));
+  return Error::invalid_argument("sweep_value: must be one of " + list_of(study.sweep_values) +
+                                 " (" + study.sweep_field + "), got " + number(*requested));
+}
+
+// A stored snapshot as the choice sees it.
+struct Candidate {
+  std::string job_id;
+  int index = 0;
+  double target = 0.0;
+  std::int64_t step = -1;  // -1: not recorded
+};
+
+// The snapshots that answer a request: one per pooled job that has the chosen target.
+struct Choice {
+  std::optional<double> sweep_value;
+  double target = 0.0;
+  std::vector<std::size_t> chosen;             // indices into the candidates, in job order
+  std::vector<std::vector<double>> same_step;  // per chosen: the job's other targets in its step
+  std::vector<std::string> warnings;
+};
+
+struct Ask {
+  std::optional<double> sweep_value;
+  double wanted = 0.0;
+  bool at_or_below = false;  // heights: at or just below; loads: at or just above
+  std::string kind;          // "PSD" or "network"
+  std::string trigger;       // "height" or "load"
+  const char* unit = " N";
+  std::string outputs_field;  // where a scene asks for them, e.g. outputs.network_loads
+};
+
+Result<Choice> choose(const Ask& ask, const StudyJobs& study,
+                      const std::vector<Candidate>& candidates) {
+  Result<std::optional<double>> sweep_value = chosen_sweep_value(ask.sweep_value, study);
+  if (!sweep_value)
+    return sweep_value.error();
+  if (*sweep_value && study.jobs.size() == 1 &&
+      !same_value(**sweep_value, study.jobs.front().sweep_value)) {
+    return Error::invalid_argument(
+        "sweep_value: " + job_name(study.study_id, study.jobs.front().id) + " has sweep value " +
+        number(study.jobs.front().sweep_value) + ", got " + number(**sweep_value));
+  }
+  std::set<std::string> pooled;
+  for (const storage::JobRow& job : study.jobs) {
+    if (!*sweep_value || same_value(job.sweep_value, **sweep_value))
+      pooled.insert(job.id);
+  }
+  std::set<double> targets;
+  for (const Candidate& c : candidates) {
+    if (pooled.count(c.job_id))
+      targets.insert(c.target);
+  }
+  const std::string what = study.jobs.size() == 1 ? job_name(study.study_id, study.jobs.front().id)
+                                                  : "studies/" + study.study_id;
+  if (targets.empty()) {
+    return Error{ErrorCode::kNotFound, "no " + ask.kind + " snapshot at a plate " + ask.trigger +
+                                           " for " + what + " (ask for " + ask.outputs_field + ")"};
+  }
+  std::optional<double> target;
+  if (ask.at_or_below) {  // the largest target <= wanted
+    for (double t : targets) {
+      if (t <= ask.wanted)
+        target = t;
+    }
+  } else {  // the smallest target >= wanted
+    for (auto t = targets.rbegin(); t != targets.rend(); ++t) {
+      if (*t >= ask.wanted)
+        target = *t;
+    }
+  }
+  if (!target) {
+    return Error{ErrorCode::kNotFound,
+                 "no " + ask.kind + " snapshot of " + what + " at or " +
+                     (ask.at_or_below ? "below plate_height " : "above plate_load ") +
+                     number(ask.wanted) + ask.unit + ": the recorded " + ask.trigger + "s are " +
+                     list_of({targets.begin(), targets.end()}) + ask.unit + " (from " +
+                     number(*targets.begin()) + " to " + number(*targets.rbegin()) + ask.unit +
+                     ")"};
+  }
+  Choice choice;
+  choice.sweep_value = *sweep_value;
+  choice.target = *target;
+  std::set<std::string> answered;
+  for (std::size_t i = 0; i < candidates.size(); ++i) {
+    const Candidate& c = candidates[i];
+    if (c.target != *target || !pooled.count(c.job_id) || !answered.insert(c.job_id).second)
+      continue;
+    choice.chosen.push_back(i);
+    std::vector<double> same;
+    for (const Candidate& other : candidates) {
+      if (other.job_id == c.job_id && other.index != c.index && c.step >= 0 && other.step == c.step)
+        same.push_back(other.target);
+    }
+    if (!same.empty()) {
+      choice.warnings.push_back(job_name(study.study_id, c.job_id) + ": the " + ask.kind +
+                                " snapshot for " + ask.trigger + " " + number(c.target) + ask.unit +
+                                " was taken in step " + std::to_string(c.step) +
+                                " with those for " + list_of(same) +
+                                ": one state under several targets");
+    }
+    choice.same_step.push_back(std::move(same));
+  }
+  for (const storage::JobRow& job : study.jobs) {
+    if (pooled.count(job.id) && !answered.count(job.id)) {
+      choice.warnings.push_back(job_name(study.study_id, job.id) + " has no " + ask.kind +
+                                " snapshot at " + ask.trigger + " " + number(*target) + ask.unit +
+                                " (stop reason '" + job.stop_reason +
+                                "'); it is not in the aggregate");
+    }
+  }
+  return choice;
+}
+
+Result<double> checked_load(double load) {
+  if (!std::isfinite(load) || load <= 0.0)
+    return Error::invalid_argument("plate_load: must be > 0 N and finite, got " + number(load));
+  return load;
 }
 
 }  // namespace
 
 Result<crush::v1::Distribution> distribution_of(const crush::v1::GetDistributionRequest& request,
-                                                const DistributionSource& source) {
+                                                const StudyJobs& study,
+                                                const std::vector<storage::PsdRow>& snapshots) {
   if (request.at_case() == crush::v1::GetDistributionRequest::AT_NOT_SET) {
     return Error::invalid_argument("at: one of plate_height (m) or plate_load (N) is required");
   }
@@ -75,108 +191,56 @@ Result<crush::v1::Distribution> distribution_of(const crush::v1::GetDistribution
   if (bins < 2 || bins > 200)
     return Error::invalid_argument("bins: must be in [2, 200], got " + std::to_string(bins));
   const bool by_height = request.at_case() == crush::v1::GetDistributionRequest::kPlateHeight;
-  const std::string trigger = by_height ? "height" : "load";
-  const char* unit = by_height ? " m" : " N";
-  const double wanted = by_height ? request.plate_height() : request.plate_load();
-  if (!std::isfinite(wanted) || wanted <= 0.0) {
+  Ask ask;
+  ask.wanted = by_height ? request.plate_height() : request.plate_load();
+  if (!std::isfinite(ask.wanted) || ask.wanted <= 0.0) {
     return Error::invalid_argument(
         std::string(by_height ? "plate_height: must be > 0 m" : "plate_load: must be > 0 N") +
-        " and finite, got " + number(wanted));
+        " and finite, got " + number(ask.wanted));
   }
-  Result<std::optional<double>> sweep_value = chosen_sweep_value(request, source);
-  if (!sweep_value)
-    return sweep_value.error();
-  if (*sweep_value && source.jobs.size() == 1 &&
-      !same_value(**sweep_value, source.jobs.front().sweep_value)) {
-    return Error::invalid_argument(
-        "sweep_value: " + job_name(source.study_id, source.jobs.front().id) + " has sweep value " +
-        number(source.jobs.front().sweep_value) + ", got " + number(**sweep_value));
-  }
-  std::set<std::string> included_jobs;
-  for (const storage::JobRow& job : source.jobs) {
-    if (!*sweep_value || same_value(job.sweep_value, **sweep_value))
-      included_jobs.insert(job.id);
-  }
-
-  // The recorded targets of this kind, and the one that answers the request.
-  std::set<double> targets;
-  for (const storage::PsdRow& row : source.snapshots) {
-    if (row.trigger == trigger && included_jobs.count(row.job_id))
-      targets.insert(row.target);
-  }
-  const std::string what = source.jobs.size() == 1
-                               ? job_name(source.study_id, source.jobs.front().id)
-                               : "studies/" + source.study_id;
-  if (targets.empty()) {
-    return Error{ErrorCode::kNotFound, "no PSD snapshot at a plate " + trigger + " for " + what +
-                                           " (ask for outputs.psd_" + trigger + "s)"};
-  }
-  std::optional<double> target;
-  if (by_height) {  // at or just below: the largest target <= h
-    for (double t : targets) {
-      if (t <= wanted)
-        target = t;
-    }
-  } else {  // at or just above: the smallest target >= F
-    for (auto t = targets.rbegin(); t != targets.rend(); ++t) {
-      if (*t >= wanted)
-        target = *t;
+  if (request.has_sweep_value())
+    ask.sweep_value = request.sweep_value();
+  ask.at_or_below = by_height;
+  ask.kind = "PSD";
+  ask.trigger = by_height ? "height" : "load";
+  ask.unit = by_height ? " m" : " N";
+  ask.outputs_field = by_height ? "outputs.psd_heights" : "outputs.psd_loads";
+  std::vector<Candidate> candidates;
+  std::vector<const storage::PsdRow*> rows;
+  for (const storage::PsdRow& row : snapshots) {
+    if (row.trigger == ask.trigger) {
+      candidates.push_back({row.job_id, row.index, row.target, row.step});
+      rows.push_back(&row);
     }
   }
-  if (!target) {
-    return Error{ErrorCode::kNotFound,
-                 "no PSD snapshot of " + what + " at or " +
-                     (by_height ? "below plate_height " : "above plate_load ") + number(wanted) +
-                     unit + ": the recorded " + trigger + "s are " +
-                     list_of({targets.begin(), targets.end()}) + unit + " (from " +
-                     number(*targets.begin()) + " to " + number(*targets.rbegin()) + unit + ")"};
-  }
+  Result<Choice> choice = choose(ask, study, candidates);
+  if (!choice)
+    return choice.error();
 
   crush::v1::Distribution distribution;
   distribution.set_name(request.name());
-  distribution.set_sweep_field(*sweep_value ? source.sweep_field : "");
-  distribution.set_sweep_value(sweep_value->value_or(0.0));
+  distribution.set_sweep_field(choice->sweep_value ? study.sweep_field : "");
+  distribution.set_sweep_value(choice->sweep_value.value_or(0.0));
   std::vector<std::vector<analysis::SizeSample>> realizations;
-  std::set<std::string> answered;
-  for (const storage::PsdRow& row : source.snapshots) {
-    if (row.trigger != trigger || row.target != *target || !included_jobs.count(row.job_id) ||
-        !answered.insert(row.job_id).second)
-      continue;
+  for (std::size_t k = 0; k < choice->chosen.size(); ++k) {
+    const storage::PsdRow& row = *rows[choice->chosen[k]];
     std::vector<analysis::SizeSample> sample;
     for (std::size_t i = 0; i < row.diameters.size(); ++i)
       sample.push_back({row.diameters[i], row.volumes[i]});
     realizations.push_back(std::move(sample));
     crush::v1::SnapshotUsed* used = distribution.add_snapshots();
-    used->set_job(job_name(source.study_id, row.job_id));
+    used->set_job(job_name(study.study_id, row.job_id));
     used->set_trigger(row.trigger);
     used->set_target(row.target);
     used->set_plate_height(row.plate_height);
     used->set_plate_force(row.plate_force);
     used->set_step(row.step);
     used->set_fragments(static_cast<int>(row.diameters.size()));
-    std::vector<double> same_step;
-    for (const storage::PsdRow& other : source.snapshots) {
-      if (other.job_id == row.job_id && other.index != row.index && other.step >= 0 &&
-          other.step == row.step) {
-        used->add_same_step_targets(other.target);
-        same_step.push_back(other.target);
-      }
-    }
-    if (!same_step.empty()) {
-      distribution.add_warnings(used->job() + ": the snapshot for " + trigger + " " +
-                                number(row.target) + unit + " was taken in step " +
-                                std::to_string(row.step) + " with those for " + list_of(same_step) +
-                                ": one state under several targets (h " + number(row.plate_height) +
-                                " m, F " + number(row.plate_force) + " N)");
-    }
+    for (double target : choice->same_step[k])
+      used->add_same_step_targets(target);
   }
-  for (const storage::JobRow& job : source.jobs) {
-    if (included_jobs.count(job.id) && !answered.count(job.id)) {
-      distribution.add_warnings(job_name(source.study_id, job.id) + " has no snapshot at " +
-                                trigger + " " + number(*target) + unit + " (stop reason '" +
-                                job.stop_reason + "'); it is not in the aggregate");
-    }
-  }
+  for (const std::string& warning : choice->warnings)
+    distribution.add_warnings(warning);
 
   analysis::PsdRecipe recipe;
   recipe.bin_count = bins;
@@ -212,6 +276,166 @@ Result<crush::v1::Distribution> distribution_of(const crush::v1::GetDistribution
   for (const std::string& warning : analysis::fit_warnings(*m, recipe))
     distribution.add_warnings(warning);
   return distribution;
+}
+
+namespace {
+
+// The network snapshots that answer a GetNetworkRequest, with the answer's common fields.
+struct NetworkAnswer {
+  Choice choice;
+  std::vector<const storage::NetworkRow*> rows;  // the chosen ones, in job order
+  std::vector<analysis::NetworkSample> samples;
+};
+
+Result<NetworkAnswer> network_answer(const crush::v1::GetNetworkRequest& request,
+                                     const StudyJobs& study,
+                                     const std::vector<storage::NetworkRow>& snapshots) {
+  Result<double> load = checked_load(request.plate_load());
+  if (!load)
+    return load.error();
+  Ask ask;
+  ask.wanted = *load;
+  if (request.has_sweep_value())
+    ask.sweep_value = request.sweep_value();
+  ask.kind = "network";
+  ask.trigger = "load";
+  ask.outputs_field = "outputs.network_loads";
+  std::vector<Candidate> candidates;
+  for (const storage::NetworkRow& row : snapshots)
+    candidates.push_back({row.job_id, row.index, row.target_load, row.step});
+  Result<Choice> choice = choose(ask, study, candidates);
+  if (!choice)
+    return choice.error();
+  NetworkAnswer answer;
+  for (std::size_t index : choice->chosen) {
+    const storage::NetworkRow& row = snapshots[index];
+    answer.rows.push_back(&row);
+    std::vector<analysis::PointForce> points;
+    for (std::size_t p = 0; p + 6 <= row.pairs.size(); p += 6) {
+      points.push_back({static_cast<int>(row.pairs[p]), static_cast<int>(row.pairs[p + 1]),
+                        analysis::Vec3(row.pairs[p + 2], row.pairs[p + 3], row.pairs[p + 4]),
+                        row.pairs[p + 5]});
+    }
+    analysis::NetworkSample sample;
+    sample.pairs = analysis::pairs_of_points(points);
+    sample.diameters = row.diameters;
+    for (double g : row.generations)
+      sample.generations.push_back(static_cast<int>(g));
+    answer.samples.push_back(std::move(sample));
+  }
+  answer.choice = std::move(*choice);
+  return answer;
+}
+
+// Fills the fields every network answer has (name, realizations, sweep, snapshots, warnings).
+template <typename Message>
+void describe(const crush::v1::GetNetworkRequest& request, const StudyJobs& study,
+              const NetworkAnswer& answer, Message& message) {
+  message.set_name(request.name());
+  message.set_realizations(static_cast<int>(answer.rows.size()));
+  message.set_sweep_field(answer.choice.sweep_value ? study.sweep_field : "");
+  message.set_sweep_value(answer.choice.sweep_value.value_or(0.0));
+  for (std::size_t k = 0; k < answer.rows.size(); ++k) {
+    const storage::NetworkRow& row = *answer.rows[k];
+    crush::v1::NetworkSnapshotUsed* used = message.add_snapshots();
+    used->set_job(job_name(study.study_id, row.job_id));
+    used->set_target(row.target_load);
+    used->set_plate_height(row.plate_height);
+    used->set_plate_force(row.plate_force);
+    used->set_step(row.step);
+    used->set_contacts(static_cast<int>(answer.samples[k].pairs.size()));
+    used->set_grains(static_cast<int>(row.diameters.size()));
+    for (double target : answer.choice.same_step[k])
+      used->add_same_step_targets(target);
+  }
+  for (const std::string& warning : answer.choice.warnings)
+    message.add_warnings(warning);
+}
+
+Result<int> network_bins(int requested, int default_bins) {
+  const int bins = requested == 0 ? default_bins : requested;
+  if (bins < 2 || bins > 90)
+    return Error::invalid_argument("bins: must be in [2, 90], got " + std::to_string(bins));
+  return bins;
+}
+
+struct MeasuredNetwork {
+  NetworkAnswer answer;
+  analysis::NetworkMeasurement measurement;
+};
+
+// The answering snapshots measured by the recipe, with `bins` (request.bins(), checked) in the
+// recipe's setting `bins_setting`.
+Result<MeasuredNetwork> measured(const crush::v1::GetNetworkRequest& request,
+                                 const StudyJobs& study,
+                                 const std::vector<storage::NetworkRow>& snapshots,
+                                 int analysis::NetworkRecipe::*bins_setting) {
+  analysis::NetworkRecipe recipe;
+  Result<int> bins = network_bins(request.bins(), recipe.*bins_setting);
+  if (!bins)
+    return bins.error();
+  recipe.*bins_setting = *bins;
+  Result<NetworkAnswer> answer = network_answer(request, study, snapshots);
+  if (!answer)
+    return answer.error();
+  Result<analysis::NetworkMeasurement> m = analysis::measure_network(answer->samples, recipe);
+  if (!m)
+    return m.error();
+  return MeasuredNetwork{std::move(*answer), std::move(*m)};
+}
+
+}  // namespace
+
+Result<crush::v1::Anisotropy> anisotropy_of(const crush::v1::GetNetworkRequest& request,
+                                            const StudyJobs& study,
+                                            const std::vector<storage::NetworkRow>& snapshots) {
+  Result<MeasuredNetwork> measured_network =
+      measured(request, study, snapshots, &analysis::NetworkRecipe::angle_bins);
+  if (!measured_network)
+    return measured_network.error();
+  const analysis::NetworkMeasurement* m = &measured_network->measurement;
+  crush::v1::Anisotropy anisotropy;
+  describe(request, study, measured_network->answer, anisotropy);
+  for (std::size_t b = 0; b < m->phi_centre.size(); ++b) {
+    anisotropy.add_phi_centre(m->phi_centre[b]);
+    anisotropy.add_fn_star_all(m->fn_star_all[b]);
+    anisotropy.add_fn_star_all_sd(m->fn_star_all_sd[b]);
+    anisotropy.add_fn_star_young(m->fn_star_young[b]);
+    anisotropy.add_fn_star_young_sd(m->fn_star_young_sd[b]);
+  }
+  anisotropy.set_contacts(m->contacts);
+  anisotropy.set_young_contacts(m->young_contacts);
+  return anisotropy;
+}
+
+Result<crush::v1::Coordination> coordination_of(const crush::v1::GetNetworkRequest& request,
+                                                const StudyJobs& study,
+                                                const std::vector<storage::NetworkRow>& snapshots) {
+  Result<MeasuredNetwork> measured_network =
+      measured(request, study, snapshots, &analysis::NetworkRecipe::size_bins);
+  if (!measured_network)
+    return measured_network.error();
+  const analysis::NetworkMeasurement* m = &measured_network->measurement;
+  const analysis::NetworkRecipe recipe;
+  crush::v1::Coordination coordination;
+  describe(request, study, measured_network->answer, coordination);
+  for (const analysis::SizeBin& bin : m->coordination) {
+    coordination.add_x_centre(bin.x_centre);
+    coordination.add_grains(bin.count);
+    coordination.add_mean_coordination(bin.mean);
+    coordination.add_mean_coordination_sd(bin.standard_deviation);
+  }
+  if (m->coordination_fit) {
+    coordination.set_fit_amplitude(m->coordination_fit->amplitude);
+    coordination.set_fit_rate(m->coordination_fit->rate);
+    coordination.set_fit_rate_error(m->coordination_fit->rate_standard_error);
+    coordination.set_fit_bins(m->coordination_fit->count);
+  } else {
+    coordination.add_warnings("no exponential fit: fewer than 3 bins with d/d_max in [" +
+                              number(recipe.fit_x_lo) + ", " + number(recipe.fit_x_hi) +
+                              "] and a mean coordination > 0");
+  }
+  return coordination;
 }
 
 }  // namespace crush::jobs

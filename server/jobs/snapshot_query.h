@@ -1,9 +1,11 @@
-// The PSD query behind GetDistribution: which stored snapshot of each realization answers a
-// request, and the aggregate over them (the analysis module's one recipe, psd_recipe.h).
+// The snapshot queries behind GetDistribution, GetAnisotropy and GetCoordination: which stored
+// snapshot of each realization answers a request, and the aggregate over them (the analysis
+// module's recipes, psd_recipe.h and network_recipe.h).
 //
 // Choosing the snapshot. A request names a plate height ("the snapshot at or just below this
 // height": the largest recorded height target <= h) or a load ("at or just above": the smallest
-// recorded load target >= F). The target is chosen once over the realizations, so all of them
+// recorded load target >= F; network snapshots are by load only). The target is chosen once
+// over the realizations, so all of them
 // are measured at the same target; a request outside the recorded targets is NOT_FOUND with the
 // recorded range, never the nearest snapshot. A realization without a snapshot at that target
 // (it stopped earlier) is left out and named in a warning.
@@ -21,19 +23,25 @@
 
 namespace crush::jobs {
 
-// What the query reads from the store: the study's sweep, the jobs asked for (one job, or every
-// job of the study, in job order) and their PSD snapshots.
-struct DistributionSource {
+// What a query reads from the store: the study's sweep and the jobs asked for (one job, or
+// every job of the study, in job order).
+struct StudyJobs {
   std::string study_id;
   std::string sweep_field;
   std::vector<double> sweep_values;
   std::vector<storage::JobRow> jobs;
-  std::vector<storage::PsdRow> snapshots;
 };
 
 // The request's sweep_value, plate_height / plate_load and bins are checked here; the message of
 // an error names the field and the allowed values.
 Result<crush::v1::Distribution> distribution_of(const crush::v1::GetDistributionRequest& request,
-                                                const DistributionSource& source);
+                                                const StudyJobs& study,
+                                                const std::vector<storage::PsdRow>& snapshots);
+Result<crush::v1::Anisotropy> anisotropy_of(const crush::v1::GetNetworkRequest& request,
+                                            const StudyJobs& study,
+                                            const std::vector<storage::NetworkRow>& snapshots);
+Result<crush::v1::Coordination> coordination_of(const crush::v1::GetNetworkRequest& request,
+                                                const StudyJobs& study,
+                                                const std::vector<storage::NetworkRow>& snapshots);
 
 }  // namespace crush::jobs

@@ -157,6 +157,16 @@ class Server::Impl final : public CrushService::CallbackService {
                                          crush::v1::GetFragmentsResponse* response) override {
     return unary(c, response, [&] { return service_.get_fragments(*request); });
   }
+  grpc::ServerUnaryReactor* GetAnisotropy(grpc::CallbackServerContext* c,
+                                          const crush::v1::GetNetworkRequest* request,
+                                          crush::v1::Anisotropy* response) override {
+    return unary(c, response, [&] { return service_.get_anisotropy(*request); });
+  }
+  grpc::ServerUnaryReactor* GetCoordination(grpc::CallbackServerContext* c,
+                                            const crush::v1::GetNetworkRequest* request,
+                                            crush::v1::Coordination* response) override {
+    return unary(c, response, [&] { return service_.get_coordination(*request); });
+  }
 
   grpc::ServerWriteReactor<crush::v1::Event>* WatchStudy(
       grpc::CallbackServerContext* c, const crush::v1::WatchStudyRequest* request) override {

@@ -113,12 +113,27 @@ CREATE TABLE checkpoints (
 
 // Version 2: the step each PSD snapshot was taken after (-1 for snapshots stored by version 1,
 // which did not record it), a job's warnings (overshoot, snapshots sharing a step), and each
-// series sample's phase (0: not recorded) and progress (NULL: not recorded).
+// series sample's phase (0: not recorded) and progress (NULL: not recorded); the contact
+// networks of outputs.network_loads (version 1 did not keep them).
 constexpr const char* kSchemaV2 = R"sql(
 ALTER TABLE psd_snapshots ADD COLUMN step INTEGER NOT NULL DEFAULT -1;
 ALTER TABLE jobs ADD COLUMN warnings TEXT NOT NULL DEFAULT '';
 ALTER TABLE series ADD COLUMN phase INTEGER NOT NULL DEFAULT 0;
 ALTER TABLE series ADD COLUMN progress REAL;
+CREATE TABLE network_snapshots (
+  study_id       TEXT NOT NULL,
+  job_id         TEXT NOT NULL,
+  snapshot       INTEGER NOT NULL,
+  target_load    REAL,
+  plate_height   REAL,
+  plate_force    REAL,
+  step           INTEGER NOT NULL,
+  pairs          BLOB NOT NULL,                  -- (a, b, nx, ny, nz, f_n) per contact point
+  diameters      BLOB NOT NULL,
+  generations    BLOB NOT NULL,
+  PRIMARY KEY (study_id, job_id, snapshot),
+  FOREIGN KEY (study_id, job_id) REFERENCES jobs (study_id, id) ON DELETE CASCADE
+) STRICT;
 )sql";
 
 struct Migration {

@@ -1191,6 +1191,97 @@ Result<std::vector<PsdRow>> Store::study_psds(const std::string& study_id) {
   });
 }
 
+constexpr const char* kNetworkColumns =
+    "study_id, job_id, snapshot, target_load, plate_height, plate_force, step, pairs, diameters, "
+    "generations";
+
+Result<NetworkRow> read_network(const Statement& s) {
+  NetworkRow row;
+  row.study_id = s.text(0);
+  row.job_id = s.text(1);
+  row.index = static_cast<int>(s.integer(2));
+  row.target_load = s.real(3);
+  row.plate_height = s.real(4);
+  row.plate_force = s.real(5);
+  row.step = s.integer(6);
+  Result<std::vector<double>> pairs = decode_doubles(s.blob(7), "network pairs");
+  Result<std::vector<double>> diameters = decode_doubles(s.blob(8), "network diameters");
+  Result<std::vector<double>> generations = decode_doubles(s.blob(9), "network generations");
+  if (!pairs.ok())
+    return pairs.error();
+  if (!diameters.ok())
+    return diameters.error();
+  if (!generations.ok())
+    return generations.error();
+  row.pairs = std::move(pairs).value();
+  row.diameters = std::move(diameters).value();
+  row.generations = std::move(generations).value();
+  return row;
+}
+
+Status Store::save_network(NetworkRow row) {
+  if (row.pairs.size() % 6 != 0 || row.diameters.size() != row.generations.size()) {
+    return invalid("network snapshot " + std::to_string(row.index) + " of " +
+                   job_name(row.study_id, row.job_id) +
+                   " is malformed: pairs must hold 6 numbers each and every grain a diameter and "
+                   "a generation");
+  }
+  const std::string pairs = encode_doubles(row.pairs);
+  const std::string diameters = encode_doubles(row.diameters);
+  const std::string generations = encode_doubles(row.generations);
+  return impl_->write([&](Connection& c) -> Status {
+    if (Status s = require_job(c, row.study_id, row.job_id); !s) {
+      return s;
+    }
+    Result<Statement> ins =
+        c.prepare(std::string("INSERT OR REPLACE INTO network_snapshots (") + kNetworkColumns +
+                  ") VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10)");
+    if (!ins.ok()) {
+      return ins.error();
+    }
+    ins->bind_text(1, row.study_id)
+        .bind_text(2, row.job_id)
+        .bind_int(3, row.index)
+        .bind_real(4, row.target_load)
+        .bind_real(5, row.plate_height)
+        .bind_real(6, row.plate_force)
+        .bind_int(7, row.step)
+        .bind_blob(8, pairs)
+        .bind_blob(9, diameters)
+        .bind_blob(10, generations);
+    return ins->run();
+  });
+}
+
+Result<std::vector<NetworkRow>> Store::networks(const std::string& study_id,
+                                                const std::string& job_id) {
+  return impl_->read<std::vector<NetworkRow>>([&](Connection& c) {
+    return or_missing_job(
+        c,
+        collect<NetworkRow>(
+            c,
+            std::string("SELECT ") + kNetworkColumns +
+                " FROM network_snapshots WHERE study_id = ?1 AND job_id = ?2 ORDER BY snapshot",
+            [&](Statement& s) { s.bind_text(1, study_id).bind_text(2, job_id); }, read_network),
+        study_id, job_id);
+  });
+}
+
+Result<std::vector<NetworkRow>> Store::study_networks(const std::string& study_id) {
+  return impl_->read<std::vector<NetworkRow>>([&](Connection& c) {
+    return or_missing_study(
+        c,
+        collect<NetworkRow>(
+            c,
+            "SELECT n.study_id, n.job_id, n.snapshot, n.target_load, n.plate_height, "
+            "n.plate_force, n.step, n.pairs, n.diameters, n.generations FROM network_snapshots n "
+            "JOIN jobs j ON j.study_id = n.study_id AND j.id = n.job_id WHERE n.study_id = ?1 "
+            "ORDER BY j.ordinal, n.snapshot",
+            [&](Statement& s) { s.bind_text(1, study_id); }, read_network),
+        study_id);
+  });
+}
+
 Status Store::save_fragments(const std::string& study_id, const std::string& job_id,
                              std::vector<FragmentRow> rows) {
   constexpr auto kMaxId = static_cast<uint64_t>(std::numeric_limits<int64_t>::max());

@@ -143,6 +143,21 @@ struct PsdRow {
   int64_t step = -1;  // the step it was taken after; -1: not recorded (schema version 1)
 };
 
+// One contact-network snapshot of a job; (study_id, job_id, index) is the key.
+struct NetworkRow {
+  std::string study_id;
+  std::string job_id;
+  int index = 0;
+  double target_load = 0.0;   // N, the requested outputs.network_loads entry
+  double plate_height = 0.0;  // m, actual
+  double plate_force = 0.0;   // N, actual
+  int64_t step = 0;
+  // Per grain-grain contact point: grain_a, grain_b, n_x, n_y, n_z, normal force (N), flat.
+  std::vector<double> pairs;
+  std::vector<double> diameters;    // m, per grain
+  std::vector<double> generations;  // per grain (whole numbers)
+};
+
 struct FragmentRow {
   uint64_t id = 0;  // at most INT64_MAX
   uint64_t parent = 0;
@@ -223,6 +238,10 @@ class Store {
   Status save_psd(PsdRow row);
   Result<std::vector<PsdRow>> psds(const std::string& study_id, const std::string& job_id);
   Result<std::vector<PsdRow>> study_psds(const std::string& study_id);
+  // Inserts or replaces the network snapshot (study, job, index).
+  Status save_network(NetworkRow row);
+  Result<std::vector<NetworkRow>> networks(const std::string& study_id, const std::string& job_id);
+  Result<std::vector<NetworkRow>> study_networks(const std::string& study_id);
   // Replaces the job's whole fragment table in one transaction.
   Status save_fragments(const std::string& study_id, const std::string& job_id,
                         std::vector<FragmentRow> rows);

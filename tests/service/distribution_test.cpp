@@ -57,7 +57,8 @@ class DistributionTest : public ::testing::Test {
 
   // A finished study with one job per (sweep value, seed), then the service over the store.
   void make_study(const std::vector<double>& sweep_values, int seeds,
-                  const std::vector<PsdRow>& snapshots, const std::string& stop_reason = "strain") {
+                  const std::vector<PsdRow>& snapshots, const std::string& stop_reason = "strain",
+                  const std::vector<storage::NetworkRow>& networks = {}) {
     storage::StudyRow study;
     study.id = "s";
     study.scene_json = "{}";
@@ -79,6 +80,10 @@ class DistributionTest : public ::testing::Test {
     for (PsdRow row : snapshots) {
       row.study_id = "s";
       ASSERT_TRUE(store_->save_psd(row).ok());
+    }
+    for (storage::NetworkRow row : networks) {
+      row.study_id = "s";
+      ASSERT_TRUE(store_->save_network(row).ok());
     }
     auto service = JobService::start(*store_, {});
     ASSERT_TRUE(service.ok()) << service.error().message;
@@ -259,6 +264,64 @@ TEST_F(DistributionTest, ARealizationWithoutTheSnapshotIsLeftOutAndNamed) {
     return w.find("studies/s/jobs/1") != std::string::npos;
   });
   EXPECT_TRUE(named);
+}
+
+// Grains 0-1-2 in a column (normals along z), grain 3 alone; the force scales the pairs.
+storage::NetworkRow network(const std::string& job, int index, double target, double force,
+                            std::int64_t step) {
+  storage::NetworkRow row;
+  row.job_id = job;
+  row.index = index;
+  row.target_load = target;
+  row.plate_height = 0.04;
+  row.plate_force = force;
+  row.step = step;
+  row.pairs = {0, 1, 0, 0, 1, force / 10, 1, 2, 0, 0, 1, force / 5};
+  row.diameters = {0.05, 0.04, 0.03, 0.02};
+  row.generations = {0, 1, 4, 5};
+  return row;
+}
+
+TEST_F(DistributionTest, NetworkAnswersUseTheSnapshotAtOrAboveTheLoadOfEveryRealization) {
+  make_study({}, 2, {}, "load",
+             {network("0", 0, 15000, 15100, 300), network("0", 1, 25000, 25600, 500),
+              network("1", 0, 15000, 15050, 310), network("1", 1, 25000, 25020, 520)});
+  crush::v1::GetNetworkRequest request;
+  request.set_name("studies/s");
+  request.set_plate_load(20000);
+  Result<crush::v1::Anisotropy> anisotropy = service_->get_anisotropy(request);
+  ASSERT_TRUE(anisotropy.ok()) << anisotropy.error().message;
+  EXPECT_EQ(anisotropy->realizations(), 2);
+  ASSERT_EQ(anisotropy->snapshots_size(), 2);
+  EXPECT_EQ(anisotropy->snapshots(0).target(), 25000);
+  EXPECT_EQ(anisotropy->snapshots(0).step(), 500);
+  EXPECT_EQ(anisotropy->snapshots(1).plate_force(), 25020);
+  EXPECT_EQ(anisotropy->contacts(), 4);  // two pairs per realization
+  ASSERT_EQ(anisotropy->phi_centre_size(), 18);
+  // Normals along z: all the force is in the first and last zenith bins.
+  EXPECT_DOUBLE_EQ(anisotropy->fn_star_all(0), 1.0);
+  EXPECT_DOUBLE_EQ(anisotropy->fn_star_all(17), 1.0);
+  EXPECT_DOUBLE_EQ(anisotropy->fn_star_all(9), 0.0);
+
+  Result<crush::v1::Coordination> coordination = service_->get_coordination(request);
+  ASSERT_TRUE(coordination.ok()) << coordination.error().message;
+  int grains = 0;
+  double z_sum = 0.0;
+  for (int b = 0; b < coordination->x_centre_size(); ++b) {
+    grains += coordination->grains(b);
+    z_sum += coordination->grains(b) * coordination->mean_coordination(b);
+  }
+  EXPECT_EQ(grains, 8);              // four grains in each realization, pooled
+  EXPECT_DOUBLE_EQ(z_sum, 2 * 4.0);  // z = 1, 2, 1, 0 in each
+
+  request.set_plate_load(30000);
+  Result<crush::v1::Anisotropy> above = service_->get_anisotropy(request);
+  ASSERT_FALSE(above.ok());
+  EXPECT_EQ(above.error().code, ErrorCode::kNotFound);
+  EXPECT_NE(above.error().message.find("15000, 25000"), std::string::npos) << above.error().message;
+  request.set_plate_load(20000);
+  request.set_bins(1);
+  EXPECT_EQ(service_->get_coordination(request).error().code, ErrorCode::kInvalidArgument);
 }
 
 }  // namespace

@@ -259,16 +259,60 @@ TEST_F(ServiceFixture, TheLocalRunAndTheServiceGiveTheSameFitsForTheSameSnapshot
   const auto same = [](const std::string& local, double remote) {
     EXPECT_NEAR(std::stod(local), remote, 1e-8 * std::max(1.0, std::abs(remote)));
   };
-  same(row[7], served.log_normal_mu());
-  same(row[8], served.log_normal_sigma());
+  if (row[7].empty()) {  // no log-normal fit (too few distinct sizes) on either side
+    EXPECT_EQ(served.log_normal_mu(), 0.0);
+    EXPECT_EQ(served.log_normal_sigma(), 0.0);
+  } else {
+    same(row[7], served.log_normal_mu());
+    same(row[8], served.log_normal_sigma());
+  }
   EXPECT_EQ(std::stoi(row[10]), served.log_normal_fragments());
   EXPECT_EQ(row[11] == "1", served.log_normal_meaningful());
-  if (!row[12].empty()) {
+  if (row[12].empty()) {
+    EXPECT_EQ(served.power_law_alpha(), 0.0);
+  } else {
     same(row[12], served.power_law_alpha());
     same(row[13], served.power_law_alpha_error());
   }
   EXPECT_EQ(std::stoi(row[14]), served.power_law_fragments());
   EXPECT_EQ(row[15] == "1", served.power_law_meaningful());
+}
+
+// The network snapshots a job records are stored and served (they used to be dropped).
+TEST_F(ServiceFixture, ANetworkSnapshotOfAJobIsStoredAndServed) {
+  std::string scene = kFastScene;
+  const std::string outputs = R"("outputs": {)";
+  scene.replace(scene.find(outputs), outputs.size(), outputs + R"("networkLoads": [50, 100], )");
+  const crush::v1::Study study = submit(scene.c_str(), 1);
+  ASSERT_TRUE(watch(study.name()).second.ok());
+  crush::v1::GetNetworkRequest request;
+  request.set_name(study.name());
+  request.set_plate_load(60);
+  crush::v1::Anisotropy anisotropy;
+  {
+    grpc::ClientContext context;
+    const grpc::Status status = stub_->GetAnisotropy(&context, request, &anisotropy);
+    ASSERT_TRUE(status.ok()) << status.error_message();
+  }
+  EXPECT_EQ(anisotropy.realizations(), 1);
+  ASSERT_EQ(anisotropy.snapshots_size(), 1);
+  EXPECT_EQ(anisotropy.snapshots(0).target(), 100);
+  EXPECT_GE(anisotropy.snapshots(0).plate_force(), 100);
+  EXPECT_GT(anisotropy.snapshots(0).step(), 0);
+  EXPECT_EQ(anisotropy.phi_centre_size(), 18);
+  crush::v1::Coordination coordination;
+  {
+    grpc::ClientContext context;
+    ASSERT_TRUE(stub_->GetCoordination(&context, request, &coordination).ok());
+  }
+  int grains = 0;
+  for (int b = 0; b < coordination.grains_size(); ++b)
+    grains += coordination.grains(b);
+  EXPECT_EQ(grains, anisotropy.snapshots(0).grains());
+  request.set_plate_load(1e9);
+  grpc::ClientContext context;
+  EXPECT_EQ(stub_->GetAnisotropy(&context, request, &anisotropy).error_code(),
+            grpc::StatusCode::NOT_FOUND);
 }
 
 TEST_F(ServiceFixture, ReconnectingFromSequenceKYieldsExactlyTheEventsAfterK) {

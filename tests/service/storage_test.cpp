@@ -492,6 +492,34 @@ TEST_F(StoreTest, SnapshotStepsAndJobWarningsReadBackAsWritten) {
   EXPECT_TRUE(store->get_job("s", "0")->warnings.empty());
 }
 
+TEST_F(StoreTest, NetworkSnapshotsReadBackAsWrittenAndGoWithTheirStudy) {
+  auto store = open_store();
+  ASSERT_TRUE(store);
+  ASSERT_TRUE(store->create_study(study("s", 1), jobs(2)).ok());
+  NetworkRow row{"s", "1", 0, 25000, 0.04, 25600, 500, {0, 1, 0, 0, 1, 2.5}, {0.05, 0.04}, {0, 3}};
+  ASSERT_TRUE(store->save_network(row).ok());
+  NetworkRow first = row;
+  first.job_id = "0";
+  ASSERT_TRUE(store->save_network(first).ok());
+  const std::vector<NetworkRow> back = store->networks("s", "1").value();
+  ASSERT_EQ(back.size(), 1u);
+  EXPECT_EQ(back[0].target_load, 25000);
+  EXPECT_EQ(back[0].plate_force, 25600);
+  EXPECT_EQ(back[0].step, 500);
+  EXPECT_EQ(back[0].pairs, row.pairs);
+  EXPECT_EQ(back[0].diameters, row.diameters);
+  EXPECT_EQ(back[0].generations, row.generations);
+  const std::vector<NetworkRow> all = store->study_networks("s").value();
+  ASSERT_EQ(all.size(), 2u);
+  EXPECT_EQ(all[0].job_id, "0");  // job order
+  NetworkRow malformed = row;
+  malformed.pairs.push_back(1.0);
+  EXPECT_EQ(store->save_network(malformed).error().code, ErrorCode::kInvalidArgument);
+  EXPECT_EQ(store->networks("s", "9").error().code, ErrorCode::kNotFound);
+  ASSERT_TRUE(store->delete_study("s").ok());
+  EXPECT_EQ(store->study_networks("s").error().code, ErrorCode::kNotFound);
+}
+
 TEST_F(StoreTest, NewerSchemaVersionIsRefusedAndLeftUnchanged) {
   {
     auto store = open_store();

@@ -33,4 +33,5 @@
 #include "crush/analysis/contact_statistics.h"
 #include "crush/analysis/fits.h"
 #include "crush/analysis/psd.h"
+#include "crush/analysis/network_recipe.h"
 #include "crush/analysis/psd_recipe.h"
