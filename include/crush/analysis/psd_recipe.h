@@ -9,7 +9,7 @@
 //     [x_min, 1] (averages.h), then the pointwise mean and standard deviation over k;
 //  3. number and volume densities on log bins over [x_min, 1] of all realizations' x;
 //  4. log-normal: the CDF fitted by least squares to the mean CVF read at every fragment's
-//     x >= x_min (fits.h), not on the reporting grid, whose 7 % steps would bias it; with one
+//     x >= x_min (fits.h), not on the reporting grid, whose steps would bias it; with one
 //     realization this is the fit to its raw CVF;
 //  5. power-law tail: maximum likelihood on the pooled x >= tail_x_min (fits.h).
 // A fit is "meaningful" when its range holds at least the recipe's minimum of fragments: below
@@ -29,7 +29,7 @@ namespace crush::analysis {
 
 struct PsdRecipe {
   double x_min = 1e-3;      // lowest d / d_max of the CVF grid and the density bins, in (0, 1)
-  int grid_points = 100;    // CVF grid, geometric over [x_min, 1], >= 2
+  int grid_points = 300;    // CVF grid, geometric over [x_min, 1] (2.3 % steps), >= 2
   int bin_count = 20;       // log bins of the densities over [x_min, 1], >= 1
   double tail_x_min = 0.2;  // the power-law tail is x >= tail_x_min (the paper's 0.2 d_max)
   // Fewest fragments in a fit's range for it to be meaningful. Log-normal: 10 fragments with
