@@ -6,6 +6,7 @@ add_library(crush_client
   scene_overrides.cpp watch.cpp)
 target_include_directories(crush_client PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(crush_client PUBLIC crush::proto PRIVATE CLI11::CLI11)
+target_compile_definitions(crush_client PRIVATE CRUSH_VERSION="${PROJECT_VERSION}")
 crush_target_warnings(crush_client)
 
 add_executable(crush main.cpp)

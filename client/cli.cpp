@@ -3,6 +3,7 @@
 #include <iostream>
 #include <string>
 #include <sys/ioctl.h>
+#include <tuple>
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
@@ -50,6 +51,8 @@ int run_cli(int argc, char** argv, std::ostream& out, std::ostream& err) {
   app.require_subcommand(1);
   app.fallthrough();  // global options may follow the command
   app.footer(footer());
+  app.option_defaults()->always_capture_default();
+  app.set_version_flag("--version", std::string("crush ") + CRUSH_VERSION);
 
   GlobalFlags flags;
   app.add_option("--server", flags.server, "crushd address host:port (env CRUSH_SERVER)");
@@ -85,6 +88,12 @@ int run_cli(int argc, char** argv, std::ostream& out, std::ostream& err) {
   watch_command->add_option("name", watch_args.name, "studies/S or studies/S/jobs/J")->required();
   watch_command->add_option("--after", watch_args.after_sequence,
                             "only events after this sequence number");
+  std::string watch_format = "text";
+  watch_command
+      ->add_option("--format", watch_format,
+                   "text: a progress bar per job on a terminal, one line per event elsewhere; "
+                   "jsonl: one JSON event per line")
+      ->check(CLI::IsMember({"text", "jsonl"}));
 
   ListArgs list_args;
   std::string list_format = "table";
@@ -131,6 +140,37 @@ int run_cli(int argc, char** argv, std::ostream& out, std::ostream& err) {
                           "of a study with a sweep: pool the realizations of this value "
                           "(required with more than one value)");
   add_format_option(psd_command, &psd_format);
+
+  NetworkArgs anisotropy_args;
+  std::string anisotropy_format = "table";
+  CLI::App* anisotropy_command = app.add_subcommand(
+      "anisotropy",
+      "contact-force anisotropy <f_n>*(phi) at a load, of a job or over a study's realizations");
+  NetworkArgs coordination_args;
+  std::string coordination_format = "table";
+  CLI::App* coordination_command = app.add_subcommand(
+      "coordination",
+      "mean coordination number against d/d_max at a load, with its exponential fit");
+  for (auto [command, args, format] :
+       {std::tuple{anisotropy_command, &anisotropy_args, &anisotropy_format},
+        std::tuple{coordination_command, &coordination_args, &coordination_format}}) {
+    command->add_option("name", args->name, "studies/S or studies/S/jobs/J")->required();
+    command
+        ->add_option("--load", args->load,
+                     "the network snapshot at or just above this load, N (outputs.networkLoads)")
+        ->required()
+        ->check(CLI::PositiveNumber);
+    command
+        ->add_option("--bins", args->bins,
+                     command == anisotropy_command
+                         ? "zenith-angle bins over [0, 180] deg (default 18)"
+                         : "bins of d/d_max over [0, 1] (default 10)")
+        ->check(CLI::Range(2, 90));
+    command->add_option("--sweep-value", args->sweep_value,
+                        "of a study with a sweep: this value's realizations "
+                        "(required with more than one value)");
+    add_format_option(command, format);
+  }
 
   NameArgs fragments_args;
   std::string fragments_format = "table";
@@ -179,11 +219,14 @@ int run_cli(int argc, char** argv, std::ostream& out, std::ostream& err) {
   const bool on_terminal = &err == &std::cerr && isatty(STDERR_FILENO) == 1;
   const Io io{out, err, on_terminal, on_terminal ? terminal_width() : 80};
 
+  watch_args.jsonl = watch_format == "jsonl";
   show_args.format = output_format(show_format);
   list_args.format = output_format(list_format);
   series_args.format = output_format(series_format);
   psd_args.format = output_format(psd_format);
   fragments_args.format = output_format(fragments_format);
+  anisotropy_args.format = output_format(anisotropy_format);
+  coordination_args.format = output_format(coordination_format);
 
   if (submit_command->parsed())
     return submit(client, submit_args, io);
@@ -201,6 +244,10 @@ int run_cli(int argc, char** argv, std::ostream& out, std::ostream& err) {
     return series(client, series_args, io);
   if (psd_command->parsed())
     return psd(client, psd_args, io);
+  if (anisotropy_command->parsed())
+    return anisotropy(client, anisotropy_args, io);
+  if (coordination_command->parsed())
+    return coordination(client, coordination_args, io);
   if (fragments_command->parsed())
     return fragments(client, fragments_args, io);
   if (plot_command->parsed())

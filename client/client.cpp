@@ -138,6 +138,20 @@ grpc::Status Client::get_distribution(const v1::GetDistributionRequest& request,
   return stub_->GetDistribution(&context, request, distribution);
 }
 
+grpc::Status Client::get_anisotropy(const v1::GetNetworkRequest& request,
+                                    v1::Anisotropy* anisotropy) {
+  grpc::ClientContext context;
+  prepare_unary(&context);
+  return stub_->GetAnisotropy(&context, request, anisotropy);
+}
+
+grpc::Status Client::get_coordination(const v1::GetNetworkRequest& request,
+                                      v1::Coordination* coordination) {
+  grpc::ClientContext context;
+  prepare_unary(&context);
+  return stub_->GetCoordination(&context, request, coordination);
+}
+
 grpc::Status Client::watch(const std::string& name, const WatchSettings& settings,
                            const EventHandler& on_event) {
   const bool watch_job = classify_name(name) == NameKind::kJob;

@@ -142,7 +142,7 @@ int submit(Client& client, const SubmitArgs& args, const Io& io,
   io.out << study.name() << std::endl;
   if (!args.watch)
     return kExitOk;
-  return watch(client, {study.name(), 0}, io, watch_settings);
+  return watch(client, {study.name(), 0, false}, io, watch_settings);
 }
 
 int watch(Client& client, const WatchArgs& args, const Io& io,
@@ -164,14 +164,17 @@ int watch(Client& client, const WatchArgs& args, const Io& io,
   ProgressDisplay display(io.err, job_count, io.terminal_width);
   WatchSettings settings = watch_settings;
   settings.after_sequence = args.after_sequence;
+  const bool draw = io.progress_on_terminal && !args.jsonl;
   const grpc::Status status = client.watch(name, settings, [&](const v1::Event& event) {
-    if (io.progress_on_terminal) {
+    if (args.jsonl) {
+      io.out << event_json(event) << std::endl;
+    } else if (draw) {
       display.on_event(event);
     } else {
       io.out << event_line(event) << std::endl;
     }
   });
-  if (io.progress_on_terminal)
+  if (draw)
     display.finish();
   if (!status.ok())
     return report(status, io.err);
@@ -296,6 +299,44 @@ int psd(Client& client, const DistributionArgs& args, const Io& io) {
   return kExitOk;
 }
 
+namespace {
+
+v1::GetNetworkRequest network_request(const std::string& name, const NetworkArgs& args) {
+  v1::GetNetworkRequest request;
+  request.set_name(name);
+  request.set_plate_load(args.load);
+  request.set_bins(args.bins);
+  if (args.sweep_value)
+    request.set_sweep_value(*args.sweep_value);
+  return request;
+}
+
+}  // namespace
+
+int anisotropy(Client& client, const NetworkArgs& args, const Io& io) {
+  const std::string name = expand_name(args.name);
+  if (!check_name(name, true, true, io))
+    return kExitUsage;
+  v1::Anisotropy answer;
+  if (grpc::Status status = client.get_anisotropy(network_request(name, args), &answer);
+      !status.ok())
+    return report(status, io.err);
+  write_anisotropy(answer, args.format, io.out);
+  return kExitOk;
+}
+
+int coordination(Client& client, const NetworkArgs& args, const Io& io) {
+  const std::string name = expand_name(args.name);
+  if (!check_name(name, true, true, io))
+    return kExitUsage;
+  v1::Coordination answer;
+  if (grpc::Status status = client.get_coordination(network_request(name, args), &answer);
+      !status.ok())
+    return report(status, io.err);
+  write_coordination(answer, args.format, io.out);
+  return kExitOk;
+}
+
 int plot(Client& client, const PlotArgs& args, const Io& io) {
   const std::string name = expand_name(args.name);
   if (!check_name(name, true, true, io))
@@ -315,13 +356,30 @@ int plot(Client& client, const PlotArgs& args, const Io& io) {
   v1::Distribution distribution;
   if (grpc::Status status = client.get_distribution(request, &distribution); !status.ok())
     return report(status, io.err);
-  const std::string at = args.height ? "h = " + format_number(*args.height, false) + " m"
-                                     : "F = " + format_number(*args.load, false) + " N";
+  // The title: the scene, and the snapshot (its target and where it was actually taken).
+  std::string scene_name = name;
+  v1::Study study;
+  if (client.get_study("studies/" + name.substr(8, name.find('/', 8) - 8), &study).ok() &&
+      !study.scene().name().empty())
+    scene_name = study.scene().name().size() <= 50 ? study.scene().name()
+                                                   : study.scene().name().substr(0, 47) + "...";
+  std::string at = args.height ? "h = " + format_number(*args.height, false) + " m"
+                               : "F = " + format_number(*args.load, false) + " N";
+  if (distribution.snapshots_size() > 0) {
+    const v1::SnapshotUsed& s = distribution.snapshots(0);
+    at = (s.trigger() == "height" ? "h " : "F ") + format_number(s.target(), false) +
+         (s.trigger() == "height" ? " m" : " N");
+    if (distribution.snapshots_size() == 1) {
+      at += " (taken at h " + format_number(s.plate_height(), false) + " m, F " +
+            format_number(s.plate_force() / 1000.0, false) + " kN, step " +
+            std::to_string(s.step()) + ")";
+    }
+  }
   const std::string sweep = distribution.sweep_field().empty()
                                 ? std::string()
                                 : ", " + distribution.sweep_field() + " = " +
                                       format_number(distribution.sweep_value(), false);
-  const std::string title = name + ": PSD at " + at + sweep + " (" +
+  const std::string title = scene_name + ": PSD at " + at + sweep + " (" +
                             std::to_string(distribution.realizations()) + " realizations)";
   return report(plot_distribution(distribution, title, files), io.err);
 }

@@ -34,6 +34,9 @@ struct SubmitArgs {
 struct WatchArgs {
   std::string name;  // studies/S or studies/S/jobs/J
   std::int64_t after_sequence = 0;
+  // One JSON event per line on stdout, on a terminal too; otherwise a progress display on a
+  // terminal and one text line per event elsewhere.
+  bool jsonl = false;
 };
 
 struct ListArgs {
@@ -53,6 +56,14 @@ struct DistributionArgs {
   std::optional<double> load;         // N
   int bins = 0;                       // 0: the server's default (20)
   std::optional<double> sweep_value;  // of a study with a sweep: whose realizations to pool
+  OutputFormat format = OutputFormat::kTable;
+};
+
+struct NetworkArgs {
+  std::string name;   // a study (over its realizations) or a job
+  double load = 0.0;  // N
+  int bins = 0;       // 0: the server's default (18 zenith bins, 10 size bins)
+  std::optional<double> sweep_value;
   OutputFormat format = OutputFormat::kTable;
 };
 
@@ -76,6 +87,8 @@ int remove(Client& client, const NameArgs& args, const Io& io);
 int series(Client& client, const NameArgs& args, const Io& io);
 int fragments(Client& client, const NameArgs& args, const Io& io);
 int psd(Client& client, const DistributionArgs& args, const Io& io);
+int anisotropy(Client& client, const NetworkArgs& args, const Io& io);
+int coordination(Client& client, const NetworkArgs& args, const Io& io);
 int plot(Client& client, const PlotArgs& args, const Io& io);
 
 // A bare study id S stands for studies/S; other names are kept as they are.

@@ -468,6 +468,109 @@ void write_distribution(const v1::Distribution& d, OutputFormat format, std::ost
   write_aligned(densities, out);
 }
 
+namespace {
+
+// The head of a network answer: what it pooled and which snapshot each realization gave.
+template <typename Message>
+void write_network_head(const Message& m, std::vector<std::pair<std::string, std::string>> lines,
+                        std::ostream& out) {
+  const auto number = [](double value) { return format_number(value, false); };
+  lines.insert(lines.begin(), {"name", m.name()});
+  if (!m.sweep_field().empty())
+    lines.insert(lines.begin() + 1,
+                 {"sweep value", m.sweep_field() + " = " + number(m.sweep_value())});
+  lines.insert(lines.begin() + (m.sweep_field().empty() ? 1 : 2),
+               {"realizations", integer(m.realizations())});
+  if (m.snapshots_size() > 0) {
+    lines.push_back({"snapshot", "the one for F " + number(m.snapshots(0).target()) +
+                                     " N of each realization (below)"});
+  }
+  write_key_values(lines, out);
+  Table snapshots;
+  snapshots.columns = {{"job", "job", false},
+                       {"h_m", "h [m]"},
+                       {"force_N", "F [N]"},
+                       {"step", "step"},
+                       {"contacts", "contacts"},
+                       {"grains", "grains"},
+                       {"same_step", "same step as", false}};
+  for (const v1::NetworkSnapshotUsed& s : m.snapshots()) {
+    std::string same;
+    for (double target : s.same_step_targets())
+      same += (same.empty() ? "F " : ", F ") + number(target) + " N";
+    snapshots.rows.push_back({s.job(), number(s.plate_height()), number(s.plate_force()),
+                              integer(s.step()), integer(s.contacts()), integer(s.grains()), same});
+  }
+  out << '\n';
+  write_aligned(snapshots, out);
+  if (m.warnings_size() > 0) {
+    out << '\n';
+    for (const std::string& warning : m.warnings())
+      out << "warning: " << warning << '\n';
+  }
+  out << '\n';
+}
+
+Table anisotropy_table(const v1::Anisotropy& a, bool csv_precise) {
+  const auto number = [&](double value) { return format_number(value, csv_precise); };
+  Table table;
+  table.columns = {{"phi_deg", "phi [deg]"},
+                   {"fn_star_all", "<f_n>* all"},
+                   {"fn_star_all_sd", "sd"},
+                   {"fn_star_young", "<f_n>* gen < 4"},
+                   {"fn_star_young_sd", "sd"}};
+  for (int b = 0; b < a.phi_centre_size(); ++b) {
+    table.rows.push_back({number(a.phi_centre(b)), number(a.fn_star_all(b)),
+                          number(a.fn_star_all_sd(b)), number(a.fn_star_young(b)),
+                          number(a.fn_star_young_sd(b))});
+  }
+  return table;
+}
+
+Table coordination_table(const v1::Coordination& c, bool csv_precise) {
+  const auto number = [&](double value) { return format_number(value, csv_precise); };
+  Table table;
+  table.columns = {{"x_centre", "d/d_max"},
+                   {"grains", "grains"},
+                   {"mean_coordination", "<z>"},
+                   {"mean_coordination_sd", "sd"}};
+  for (int b = 0; b < c.x_centre_size(); ++b) {
+    table.rows.push_back({number(c.x_centre(b)), integer(c.grains(b)),
+                          number(c.mean_coordination(b)), number(c.mean_coordination_sd(b))});
+  }
+  return table;
+}
+
+}  // namespace
+
+void write_anisotropy(const v1::Anisotropy& a, OutputFormat format, std::ostream& out) {
+  if (format == OutputFormat::kJson)
+    return write_json(a, out);
+  if (format == OutputFormat::kCsv)
+    return write_csv(anisotropy_table(a, true), out);
+  write_network_head(
+      a,
+      {{"contacts", integer(a.contacts()) + " grain pairs (" + integer(a.young_contacts()) +
+                        " between grains of generation < 4)"}},
+      out);
+  write_aligned(anisotropy_table(a, false), out);
+}
+
+void write_coordination(const v1::Coordination& c, OutputFormat format, std::ostream& out) {
+  if (format == OutputFormat::kJson)
+    return write_json(c, out);
+  if (format == OutputFormat::kCsv)
+    return write_csv(coordination_table(c, true), out);
+  const auto number = [](double value) { return format_number(value, false); };
+  const std::string fit =
+      c.fit_bins() == 0 ? std::string("none")
+                        : "<z> = " + number(c.fit_amplitude()) + " exp(" + number(c.fit_rate()) +
+                              " x), c +- " + number(c.fit_rate_error()) + " (" +
+                              integer(c.fit_bins()) + " bins with d/d_max in [0.3, 1])";
+  write_network_head(c, {{"exponential fit", fit}}, out);
+  write_aligned(coordination_table(c, false), out);
+}
+
 void write_studies(const v1::ListStudiesResponse& studies, OutputFormat format, std::ostream& out) {
   switch (format) {
     case OutputFormat::kJson:

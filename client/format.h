@@ -59,6 +59,14 @@ void write_fragments(const crush::v1::GetFragmentsResponse& fragments, OutputFor
 // non-empty density bins as aligned tables.
 void write_distribution(const crush::v1::Distribution& distribution, OutputFormat format,
                         std::ostream& out);
+// table: a summary (sweep value, realizations, contacts), the snapshot each realization
+// contributed, the warnings, then the data; csv: the data columns; json: the message.
+// Anisotropy rows: phi and <f_n>* (mean, sd) for all pairs and for generation < 4.
+void write_anisotropy(const crush::v1::Anisotropy& anisotropy, OutputFormat format,
+                      std::ostream& out);
+// Coordination rows: the bins of d/d_max with their grains and <z> (mean, sd), then the fit.
+void write_coordination(const crush::v1::Coordination& coordination, OutputFormat format,
+                        std::ostream& out);
 void write_studies(const crush::v1::ListStudiesResponse& studies, OutputFormat format,
                    std::ostream& out);
 // A study with its jobs; json: {"study": Study, "jobs": [Job, ...]}.

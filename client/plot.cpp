@@ -1,5 +1,6 @@
 #include "client/plot.h"
 
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -109,18 +110,34 @@ std::string series_plot_script(const PlotFiles& files, const std::string& title)
          "'' skip 1 using ($5*100):($9*1e4) axes x1y2 with lines title 'A'\n";
 }
 
-// Columns: 1 d/d_max, 2 CVF, 3 its standard deviation over realizations.
-std::string distribution_plot_script(const PlotFiles& files, const std::string& title) {
-  return preamble(files, title) +
-         "set key top left\n"
-         "set logscale x\n"
+// Columns: 1 d/d_max, 2 CVF, 3 its standard deviation over realizations; the log-normal fit
+// dashed over them.
+std::string distribution_plot_script(const PlotFiles& files, const std::string& title,
+                                     const crush::v1::Distribution& distribution, double x_low) {
+  std::string fit;
+  if (distribution.log_normal_sigma() > 0.0) {
+    fit = ", 0.5 * erfc(-(log(x) - (" + format_number(distribution.log_normal_mu(), true) +
+          ")) / (" + format_number(distribution.log_normal_sigma(), true) +
+          " * sqrt(2))) with lines dt 2 lw 2 title " +
+          gnuplot_quoted(distribution.log_normal_meaningful()
+                             ? "log-normal fit"
+                             : "log-normal fit (not meaningful: too few fragments)");
+  }
+  // x over the data, on a log axis only where it spans more than a decade.
+  const bool log_x = x_low < 0.1;
+  return preamble(files, title) + "set key top left\n" + (log_x ? "set logscale x\n" : "") +
+         "set xrange [" + format_number(log_x ? x_low / 1.5 : std::max(0.0, x_low - 0.02), true) +
+         ":" + (log_x ? "1.2" : "1.01") +
+         "]\n"
          "set xlabel 'd / d_max'\n"
          "set ylabel 'cumulative volume fraction'\n"
          "set yrange [0:1.05]\n"
          "plot " +
          gnuplot_quoted(files.data) +
          " skip 1 using 1:($2-$3):($2+$3) with filledcurves fs transparent solid 0.25 "
-         "title 'mean +- sd', '' skip 1 using 1:2 with lines lw 2 title 'mean'\n";
+         "title 'mean +- sd over realizations', '' skip 1 using 1:2 with lines lw 2 title "
+         "'mean'" +
+         fit + "\n";
 }
 
 grpc::Status plot_series(const crush::v1::GetSeriesResponse& series, const std::string& title,
@@ -140,7 +157,15 @@ grpc::Status plot_distribution(const crush::v1::Distribution& distribution,
   table.columns = {{"d_over_dmax", ""},
                    {"cumulative_volume_fraction", ""},
                    {"cumulative_volume_fraction_sd", ""}};
-  for (int i = 0; i < distribution.x_size(); ++i) {
+  // x limited to the data: from the last grid point where the CVF is 0 to the first where it
+  // is 1.
+  const int n = std::min(distribution.x_size(), distribution.cumulative_volume_fraction_size());
+  int first = 0, last = n;
+  while (first + 1 < n && distribution.cumulative_volume_fraction(first + 1) == 0.0)
+    ++first;
+  while (last - 1 > first && distribution.cumulative_volume_fraction(last - 2) >= 1.0)
+    --last;
+  for (int i = first; i < last; ++i) {
     const auto at = [&](const google::protobuf::RepeatedField<double>& values) {
       return format_number(i < values.size() ? values.Get(i) : 0.0, true);
     };
@@ -150,7 +175,9 @@ grpc::Status plot_distribution(const crush::v1::Distribution& distribution,
   }
   std::ostringstream data;
   write_csv(table, data);
-  return write_and_plot(files, data.str(), distribution_plot_script(files, title));
+  return write_and_plot(
+      files, data.str(),
+      distribution_plot_script(files, title, distribution, distribution.x(first)));
 }
 
 }  // namespace crush::client

@@ -1,7 +1,9 @@
 // `crush plot`: a data file, a gnuplot script and the PNG, side by side: for --out F.png the
 // data goes to F.csv and the script to F.gp (rerun `gnuplot F.gp` after editing it).
 //   series  F [kN] (left axis) and A [cm^2] (right axis) against u_z [cm] of one job,
-//   psd     the cumulative volume fraction against d/d_max (log axis), mean +- sd band.
+//   psd     the cumulative volume fraction against d/d_max (log axis) where it changes, the
+//           mean +- sd band over realizations and the log-normal fit; the title names the
+//           scene and the snapshot.
 #pragma once
 
 #include <string>
@@ -21,7 +23,9 @@ struct PlotFiles {
 };
 
 std::string series_plot_script(const PlotFiles& files, const std::string& title);
-std::string distribution_plot_script(const PlotFiles& files, const std::string& title);
+// x_low: the smallest d/d_max plotted.
+std::string distribution_plot_script(const PlotFiles& files, const std::string& title,
+                                     const crush::v1::Distribution& distribution, double x_low);
 
 // INVALID_ARGUMENT when a file cannot be written, FAILED_PRECONDITION when gnuplot is missing
 // or fails (with its first line of output).

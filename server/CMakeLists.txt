@@ -23,4 +23,5 @@ crush_target_warnings(crush_local_run)
 
 add_executable(crushd main.cpp demo.cpp serve_command.cpp)
 target_link_libraries(crushd PRIVATE crush_rpc crush_local_run crush::scene_io CLI11::CLI11)
+target_compile_definitions(crushd PRIVATE CRUSH_VERSION="${PROJECT_VERSION}")
 crush_target_warnings(crushd)

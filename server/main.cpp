@@ -7,9 +7,24 @@
 #include "run_command.h"
 #include "serve_command.h"
 
+// Exit codes of crushd (also in --help):
+//   0  done (serve: stopped by SIGTERM after draining)
+//   1  the run failed (the solver broke down, an output could not be written)
+//   2  usage error, bad scene or bad option (the message names it)
+//   130 crushd run was interrupted by SIGINT or SIGTERM (the outputs so far are written)
+constexpr int kExitUsage = 2;
+
 int main(int argc, char** argv) {
   CLI::App app{"crushd: crushing simulations of breakable convex polyhedral grains"};
   app.require_subcommand(1);
+  app.option_defaults()->always_capture_default();
+  app.set_version_flag("--version", std::string("crushd ") + CRUSH_VERSION);
+  app.footer(
+      "Exit codes:\n"
+      "  0    done (serve: stopped by SIGTERM after draining)\n"
+      "  1    the run failed (the solver broke down, an output could not be written)\n"
+      "  2    usage error, bad scene or bad option\n"
+      "  130  crushd run was interrupted by SIGINT or SIGTERM (outputs so far are written)");
 
   crush::server::DemoSettings demo;
   CLI::App* demo_command =
@@ -57,7 +72,14 @@ int main(int argc, char** argv) {
                    "seconds of wall clock a job may run before it is FAILED (default one day)")
       ->check(CLI::Range(1.0, 1e8));
 
-  CLI11_PARSE(app, argc, argv);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& error) {
+    if (error.get_exit_code() == 0)
+      return app.exit(error);  // --help, --version
+    std::cerr << "crushd: " << error.what() << " (see crushd --help)\n";
+    return kExitUsage;
+  }
   if (serve_command->parsed())
     return crush::server::serve(serve, std::cout, std::cerr);
   if (demo_command->parsed())

@@ -55,6 +55,7 @@ if(CRUSH_BUILD_SERVICE)
   crush_test(client_tests
     SOURCES service/client_test.cpp
     DEPS crush_client)
+  target_compile_definitions(client_tests PRIVATE CRUSH_TEST_VERSION="${PROJECT_VERSION}")
 
   crush_test(storage_tests
     SOURCES service/storage_test.cpp
@@ -75,7 +76,10 @@ if(CRUSH_BUILD_SERVICE)
   crush_test(local_run_tests
     SOURCES service/local_run_test.cpp
     DEPS crush_local_run)
-  target_compile_definitions(local_run_tests PRIVATE CRUSH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  target_compile_definitions(local_run_tests PRIVATE CRUSH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                                                   CRUSHD_PATH="$<TARGET_FILE:crushd>"
+                                                   CRUSH_TEST_VERSION="${PROJECT_VERSION}")
+  add_dependencies(local_run_tests crushd)
 
   crush_test(restart_tests
     SOURCES service/restart_test.cpp

@@ -77,6 +77,8 @@ v1::GetSeriesResponse some_series() {
     s->set_sweeps(40 + i);
     s->set_residual(9.87654321e-5);
     s->set_steps_per_second(1520.5);
+    s->set_phase(v1::LOADING);
+    s->set_progress(0.25 * i);
   }
   return series;
 }
@@ -130,6 +132,8 @@ TEST(ClientFormat, SeriesCsvReadsBackToTheSameNumbers) {
   const auto rows = read_csv(out.str());
   ASSERT_EQ(rows.size(), 4u);
   const std::vector<std::string> header = {"step",
+                                           "phase",
+                                           "progress",
                                            "time_s",
                                            "u_z_m",
                                            "h_m",
@@ -147,18 +151,37 @@ TEST(ClientFormat, SeriesCsvReadsBackToTheSameNumbers) {
     const auto& row = rows[static_cast<std::size_t>(i) + 1];
     ASSERT_EQ(row.size(), header.size());
     EXPECT_EQ(std::stoll(row[0]), s.step());
-    EXPECT_EQ(std::stod(row[1]), s.time());
-    EXPECT_EQ(std::stod(row[2]), s.plate_displacement());
-    EXPECT_EQ(std::stod(row[3]), s.plate_height());
-    EXPECT_EQ(std::stod(row[4]), s.plate_force());
-    EXPECT_EQ(std::stod(row[5]), s.plate_force_peak());
-    EXPECT_EQ(std::stod(row[6]), s.fracture_area());
-    EXPECT_EQ(std::stoi(row[7]), s.fragments());
-    EXPECT_EQ(std::stod(row[8]), s.kinetic_energy());
-    EXPECT_EQ(std::stoi(row[9]), s.sweeps());
-    EXPECT_EQ(std::stod(row[10]), s.residual());
-    EXPECT_EQ(std::stod(row[11]), s.steps_per_second());
+    EXPECT_EQ(row[1], "loading");
+    EXPECT_EQ(std::stod(row[2]), s.progress());
+    EXPECT_EQ(std::stod(row[3]), s.time());
+    EXPECT_EQ(std::stod(row[4]), s.plate_displacement());
+    EXPECT_EQ(std::stod(row[5]), s.plate_height());
+    EXPECT_EQ(std::stod(row[6]), s.plate_force());
+    EXPECT_EQ(std::stod(row[7]), s.plate_force_peak());
+    EXPECT_EQ(std::stod(row[8]), s.fracture_area());
+    EXPECT_EQ(std::stoi(row[9]), s.fragments());
+    EXPECT_EQ(std::stod(row[10]), s.kinetic_energy());
+    EXPECT_EQ(std::stoi(row[11]), s.sweeps());
+    EXPECT_EQ(std::stod(row[12]), s.residual());
+    EXPECT_EQ(std::stod(row[13]), s.steps_per_second());
   }
+}
+
+TEST(ClientFormat, ASampleWithoutAPlateHasEmptyCellsNotZeros) {
+  v1::GetSeriesResponse series;
+  v1::SeriesSample* s = series.add_samples();
+  s->set_step(10);
+  s->set_phase(v1::PREPARATION);
+  s->set_time(0.01);
+  s->set_progress(0.0);
+  std::ostringstream out;
+  write_series(series, OutputFormat::kCsv, out);
+  const auto rows = read_csv(out.str());
+  ASSERT_EQ(rows.size(), 2u);
+  EXPECT_EQ(rows[1][1], "preparation");
+  EXPECT_EQ(rows[1][4], "");  // u_z
+  EXPECT_EQ(rows[1][5], "");  // h
+  EXPECT_EQ(rows[1][6], "");  // F
 }
 
 TEST(ClientFormat, SeriesJsonParsesBackIntoTheMessage) {
@@ -351,26 +374,60 @@ TEST(ClientWatch, EventLinesNameTheJobAndSiUnits) {
   EXPECT_EQ(event_line(event), "17 studies/a/jobs/0 state SUCCEEDED");
 }
 
-TEST(ClientWatch, ProgressLineShowsKilonewtonsAndSquareCentimetresPerJob) {
+TEST(ClientWatch, AProgressBarPerJobWithPercentElapsedEtaAndPeakKilonewtons) {
   std::ostringstream err;
   ProgressDisplay display(err, 2, 200);
   v1::Event event;
   event.set_job("studies/a/jobs/0");
-  event.mutable_sample()->set_plate_force(12300);
-  event.mutable_sample()->set_fracture_area(4.56e-4);
+  event.set_time_unix_ms(1'000'000);
+  event.set_state(v1::RUNNING);
+  display.on_event(event);
+  event.mutable_sample()->set_phase(v1::LOADING);
+  event.mutable_sample()->set_progress(0.25);
+  event.mutable_sample()->set_plate_force_peak(12345.6);
   event.mutable_sample()->set_fragments(12);
-  event.mutable_sample()->set_steps_per_second(1520.4);
+  event.set_time_unix_ms(1'030'000);  // 30 s after it started running
   display.on_event(event);
   event.set_job("studies/a/jobs/1");
-  event.mutable_sample()->set_plate_force(500);
+  event.mutable_sample()->set_phase(v1::PREPARATION);
+  event.mutable_sample()->set_progress(0.0);
+  event.mutable_sample()->set_plate_force_peak(0.0);
   display.on_event(event);
-  EXPECT_EQ(display.line(),
-            "[0/2 done] 0: F 12.3 kN  A 4.56 cm^2  12 fragments  1520 steps/s | 1: F 0.5 kN  A "
-            "4.56 cm^2  12 fragments  1520 steps/s");
+  std::vector<std::string> lines = display.lines();
+  ASSERT_EQ(lines.size(), 3u);
+  EXPECT_EQ(lines[0], "[0/2 done]");
+  // 25 % after 30 s: 90 s to go, by linear extrapolation.
+  EXPECT_EQ(lines[1],
+            "0  [####............]  25.0%  0:30 elapsed  ETA 1:30  F 12.35 kN  12 fragments");
+  EXPECT_EQ(lines[2].rfind("1  preparing", 0), 0u) << lines[2];
+  event.clear_sample();
   event.set_state(v1::SUCCEEDED);
   display.on_event(event);
-  EXPECT_EQ(display.line(), "[1/2 done] 0: F 12.3 kN  A 4.56 cm^2  12 fragments  1520 steps/s");
+  lines = display.lines();
+  ASSERT_EQ(lines.size(), 2u);
+  EXPECT_EQ(lines[0], "[1/2 done]");
   EXPECT_NE(err.str().find("studies/a/jobs/1 SUCCEEDED\n"), std::string::npos);
+}
+
+TEST(ClientWatch, JsonlIsOneEventPerLineThatParsesBack) {
+  v1::Event event;
+  event.set_sequence(9);
+  event.set_job("studies/a/jobs/0");
+  event.mutable_sample()->set_phase(v1::LOADING);
+  event.mutable_sample()->set_plate_force(1520);
+  const std::string json = event_json(event);
+  EXPECT_EQ(json.find('\n'), std::string::npos) << json;
+  EXPECT_TRUE(MessageDifferencer::Equals(parse_json<v1::Event>(json), event)) << json;
+}
+
+TEST(ClientWatch, EventLinesLeaveOutThePlateWhilePreparing) {
+  v1::Event event;
+  event.set_job("studies/a/jobs/0");
+  event.mutable_sample()->set_phase(v1::PREPARATION);
+  const std::string line = event_line(event);
+  EXPECT_NE(line.find("phase=PREPARATION"), std::string::npos) << line;
+  EXPECT_EQ(line.find("h_m="), std::string::npos) << line;
+  EXPECT_EQ(line.find("force_N="), std::string::npos) << line;
 }
 
 // --- scene overrides -----------------------------------------------------------------------
@@ -691,6 +748,48 @@ TEST(ClientCli, HelpListsTheExitCodes) {
   EXPECT_NE(result.out.find("CRUSH_SERVER"), std::string::npos);
 }
 
+TEST(ClientCli, VersionAndEveryDefaultAreInTheHelp) {
+  const CliRun version = run({"--version"});
+  EXPECT_EQ(version.exit_code, 0);
+  EXPECT_NE(version.out.find("crush " CRUSH_TEST_VERSION), std::string::npos) << version.out;
+  const CliRun help = run({"list", "--help"});
+  EXPECT_EQ(help.exit_code, 0);
+  EXPECT_NE(help.out.find("=table"), std::string::npos) << help.out;  // --format's default
+  const CliRun top = run({"--help"});
+  EXPECT_NE(top.out.find("=30"), std::string::npos)
+      << top.out;  // --timeout: kDefaultTimeoutSeconds
+}
+
+TEST(ClientFormat, DistributionTableNamesEachSnapshotAndFlagsFitsFromFewFragments) {
+  v1::Distribution d = some_distribution();
+  v1::SnapshotUsed* used = d.add_snapshots();
+  used->set_job("studies/s/jobs/3");
+  used->set_trigger("load");
+  used->set_target(20000);
+  used->set_plate_height(0.0391);
+  used->set_plate_force(85400);
+  used->set_step(777);
+  used->set_fragments(9);
+  used->add_same_step_targets(30000);
+  d.set_power_law_fragments(3);
+  d.set_power_law_meaningful(false);
+  d.set_log_normal_fragments(321);
+  d.set_log_normal_meaningful(true);
+  d.add_warnings("power-law tail: 3 fragments");
+  std::ostringstream out;
+  write_distribution(d, OutputFormat::kTable, out);
+  const std::string text = out.str();
+  const std::string row = text.substr(text.find("studies/s/jobs/3"));
+  for (const char* cell : {"0.0391", "85400", "777", "F 30000 N"})
+    EXPECT_NE(row.substr(0, row.find('\n')).find(cell), std::string::npos) << cell << "\n" << text;
+  const std::string tail = text.substr(text.find("power-law tail"));
+  EXPECT_NE(tail.substr(0, tail.find('\n')).find("3 fragments"), std::string::npos) << text;
+  EXPECT_NE(tail.substr(0, tail.find('\n')).find("NOT MEANINGFUL"), std::string::npos) << text;
+  const std::string log_normal = text.substr(text.find("log-normal fit"));
+  EXPECT_EQ(log_normal.substr(0, log_normal.find('\n')).find("NOT MEANINGFUL"), std::string::npos);
+  EXPECT_NE(text.find("warning: power-law tail: 3 fragments"), std::string::npos) << text;
+}
+
 TEST(ClientCli, UsageErrorsExitWithTwoOnOneLine) {
   for (const std::vector<std::string>& args : std::vector<std::vector<std::string>>{
            {},
@@ -809,7 +908,10 @@ class FakeCrushService final : public v1::CrushService::Service {
     for (int i = 0; i < 3 && 3 * page + i < 5; ++i) {
       v1::SeriesSample* sample = response->add_samples();
       sample->set_step(3 * page + i);
+      sample->set_phase(v1::LOADING);  // loading: the plate's u_z, h and F are present
+      sample->set_plate_displacement(1e-4 * (3 * page + i));
       sample->set_plate_force(1000.5 * (3 * page + i));
+      sample->set_plate_force_peak(1100.5 * (3 * page + i));
     }
     if (3 * (page + 1) < 5)
       response->set_next_page_token(std::to_string(page + 1));

@@ -8,6 +8,7 @@
 #include <map>
 #include <random>
 #include <sstream>
+#include <sys/wait.h>
 
 #include <google/protobuf/struct.pb.h>
 #include <google/protobuf/util/json_util.h>
@@ -184,6 +185,34 @@ TEST_F(LocalRunTest, AFailedPlotIsAWarningWithGnuplotsOwnMessage) {
   EXPECT_NE(out_.find((out / "plots.log").string()), std::string::npos) << out_;
   EXPECT_NE(read(out / "plots.log").find("undefined variable"), std::string::npos);
   EXPECT_TRUE(fs::exists(out / "psd.csv"));
+}
+
+// The exit code and combined output of crushd with these arguments.
+std::pair<int, std::string> crushd(const std::string& arguments) {
+  const std::string command = std::string("'") + CRUSHD_PATH + "' " + arguments + " 2>&1";
+  FILE* pipe = popen(command.c_str(), "r");
+  std::string output;
+  char buffer[512];
+  while (pipe && std::fgets(buffer, sizeof buffer, pipe))
+    output += buffer;
+  const int status = pipe ? pclose(pipe) : -1;
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, output};
+}
+
+TEST(Crushd, UsageErrorsExitWithTwoAndTheVersionIsPrinted) {
+  const std::string scene = std::string(CRUSH_SOURCE_DIR) + "/scenes/quick/single_grain.json";
+  const auto [missing_out, message] = crushd("run '" + scene + "'");
+  EXPECT_EQ(missing_out, 2) << message;  // CLI11's own code for a missing option was 106
+  EXPECT_NE(message.find("--out"), std::string::npos) << message;
+  EXPECT_EQ(crushd("run --no-such-flag").first, 2);
+  const auto [version_code, version] = crushd("--version");
+  EXPECT_EQ(version_code, 0);
+  EXPECT_NE(version.find("crushd " CRUSH_TEST_VERSION), std::string::npos) << version;
+  const auto [help_code, help] = crushd("serve --help");
+  EXPECT_EQ(help_code, 0);
+  const std::string workers = help.substr(help.find("--workers"));
+  EXPECT_NE(workers.substr(0, workers.find('\n')).find("=0"), std::string::npos) << help;
+  EXPECT_NE(crushd("--help").second.find("Exit codes"), std::string::npos);
 }
 
 }  // namespace
