@@ -12,7 +12,7 @@ packages=(
   libeigen3-dev libcgal-dev
   # service
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler libsqlite3-dev
-  sqlite3 libcli11-dev openssl nlohmann-json3-dev
+  sqlite3 libcli11-dev openssl nlohmann-json3-dev libspdlog-dev
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev
   # plots

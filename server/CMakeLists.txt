@@ -7,7 +7,7 @@ add_subdirectory(storage)
 add_library(crush_jobs jobs/job_service.cpp jobs/snapshot_query.cpp)
 target_include_directories(crush_jobs PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(crush_jobs PUBLIC crush_storage crush::scene_io crush::analysis crush::proto
-                                        Threads::Threads)
+                                        Threads::Threads spdlog::spdlog)
 crush_target_warnings(crush_jobs)
 
 add_library(crush_rpc rpc/grpc_service.cpp)

@@ -68,6 +68,10 @@ int main(int argc, char** argv) {
                    "seconds between checkpoints of a running job")
       ->check(CLI::Range(0.05, 3600.0));
   serve_command
+      ->add_option("--log-level", serve.log_level,
+                   "of the log on stderr: one line per study and job transition, with timing")
+      ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}));
+  serve_command
       ->add_option("--job-wall-limit", serve.job_wall_limit,
                    "seconds of wall clock a job may run before it is FAILED (default one day)")
       ->check(CLI::Range(1.0, 1e8));

@@ -4,6 +4,7 @@
 #include <fstream>
 #include <ostream>
 #include <pthread.h>
+#include <spdlog/sinks/stdout_sinks.h>
 #include <thread>
 
 #include "jobs/job_service.h"
@@ -61,6 +62,11 @@ int serve(const ServeOptions& options, std::ostream& out, std::ostream& err) {
     return 2;
   }
   jobs::ServiceOptions service_options;
+  service_options.logger =
+      std::make_shared<spdlog::logger>("crushd", std::make_shared<spdlog::sinks::stderr_sink_mt>());
+  service_options.logger->set_pattern("%Y-%m-%dT%H:%M:%S.%e %l crushd: %v");
+  service_options.logger->set_level(spdlog::level::from_str(options.log_level));
+  service_options.logger->flush_on(spdlog::level::trace);  // a line is on stderr when it is said
   service_options.checkpoint_interval = options.checkpoint_interval;
   service_options.job_wall_limit = options.job_wall_limit;
   service_options.workers =

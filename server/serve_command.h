@@ -18,6 +18,9 @@ struct ServeOptions {
   double checkpoint_interval = 2.0;       // s of wall clock between checkpoints of a running job
   bool insecure = false;  // allow a non-loopback --listen without TLS and a token (logged)
   double job_wall_limit = 86400.0;  // s of wall clock one job may run (since its start)
+  // Of the service log on stderr (one line per study and job transition): trace, debug, info,
+  // warn, error or off.
+  std::string log_level = "info";
 };
 
 int serve(const ServeOptions& options, std::ostream& out, std::ostream& err);

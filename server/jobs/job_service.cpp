@@ -225,7 +225,9 @@ Result<std::pair<std::string, std::string>> parse_name(const std::string& name) 
 }
 
 JobService::JobService(storage::Store& store, ServiceOptions options)
-    : store_(store), options_(std::move(options)) {}
+    : store_(store),
+      options_(std::move(options)),
+      log_(options_.logger ? options_.logger : spdlog::default_logger()) {}
 
 Result<std::unique_ptr<JobService>> JobService::start(storage::Store& store,
                                                       ServiceOptions options) {
@@ -373,6 +375,9 @@ Result<crush::v1::Study> JobService::create_study(const crush::v1::CreateStudyRe
         queue_.push_back({job.study_id, job.id});
     }
     work_available_.notify_all();
+    log_->info("study studies/{} created: {} jobs ({} seeds x {} sweep values), scene '{}'",
+               study.id, jobs.size(), seeds.size(), std::max<std::size_t>(1, sweep_values.size()),
+               request.scene().name());
   }
   return study_message(*created);
 }
@@ -557,6 +562,8 @@ Result<crush::v1::Study> JobService::cancel_study(const std::string& name) {
     }
     job.state = running ? JobState::kCancelling : JobState::kCancelled;
     job.update_time_ms = now_ms();
+    log_->info("job studies/{}/jobs/{} {}", study_id, job.id,
+               running ? "CANCELLING (it stops between steps)" : "CANCELLED while queued");
     Event event;  // the event first, then the row (see run_job's finish)
     event.set_state(static_cast<crush::v1::JobState>(job.state));
     if (Status s = emit(study_id, job.id, event); !s)
@@ -720,7 +727,7 @@ bool JobService::persist(const RunningJob& running, bool final,
       if (waited) {
         std::lock_guard lock(fault_mutex_);
         if (store_fault_) {
-          std::clog << "crushd: the store writes again; paused jobs resume" << std::endl;
+          log_->info("the store writes again; paused jobs resume");
           store_fault_.reset();
         }
       }
@@ -729,9 +736,10 @@ bool JobService::persist(const RunningJob& running, bool final,
     {
       std::lock_guard lock(fault_mutex_);
       if (!store_fault_) {
-        std::clog << "crushd: store write failed (" << written.error().message
-                  << "); running jobs pause and retry every " << kStoreRetrySeconds
-                  << " s, health is NOT_SERVING until it writes again" << std::endl;
+        log_->warn(
+            "store write failed ({}); running jobs pause and retry every {} s, health is "
+            "NOT_SERVING until it writes again",
+            written.error().message, kStoreRetrySeconds);
       }
       store_fault_ = written.error().message;
     }
@@ -768,6 +776,8 @@ void JobService::run_job(const QueuedJob& queued) {
     std::lock_guard lock(mutex_);
     running_[key] = running;
   }
+  const std::string job_label = "studies/" + queued.study_id + "/jobs/" + queued.job_id;
+  const double run_started = wall_seconds();
   auto finish = [&](storage::JobRow job, JobState state, const std::string& error) {
     // The final events are persisted before the job row says it is final: a watcher ends its
     // stream once the job is final and it has sent every event, so the order matters.
@@ -787,6 +797,15 @@ void JobService::run_job(const QueuedJob& queued) {
     job.update_time_ms = now_ms();
     if (state == JobState::kSucceeded)
       job.progress = 1.0;
+    const double seconds = wall_seconds() - run_started;
+    if (state == JobState::kFailed) {
+      log_->warn("job {} FAILED after {:.1f} s at step {}: {}", job_label, seconds, job.step,
+                 error);
+    } else {
+      log_->info("job {} {} after {:.1f} s at step {}{}", job_label,
+                 crush::v1::JobState_Name(static_cast<crush::v1::JobState>(state)), seconds,
+                 job.step, job.stop_reason.empty() ? "" : ", stop reason " + job.stop_reason);
+    }
     (void)persist(*running, true, [&] { return store_.update_job(job); });
     notify(queued.study_id);
   };
@@ -834,6 +853,11 @@ void JobService::run_job(const QueuedJob& queued) {
   // RUNNING before the grains are built: building takes seconds for a large scene, and a
   // cancel or a drain must reach it there (checked between grains).
   if (job.state != JobState::kRunning) {
+    log_->info("job {} RUNNING after {:.1f} s queued (seed {}{})", job_label,
+               static_cast<double>(now_ms() - job.create_time_ms) / 1000.0, job.seed,
+               study->sweep_field.empty()
+                   ? std::string()
+                   : ", " + study->sweep_field + " = " + std::to_string(job.sweep_value));
     job.state = JobState::kRunning;
     job.update_time_ms = now_ms();
     Event event;
@@ -869,6 +893,7 @@ void JobService::run_job(const QueuedJob& queued) {
   if (Result<std::optional<storage::Checkpoint>> checkpoint =
           store_.load_checkpoint(queued.study_id, queued.job_id);
       checkpoint && checkpoint->has_value()) {
+    log_->info("job {} resumes from its checkpoint at step {}", job_label, (*checkpoint)->step);
     if (Status restored = sim.restore((*checkpoint)->bytes); !restored) {
       finish(job, JobState::kFailed, "resume: " + restored.error().message);
       forget();

@@ -21,6 +21,7 @@
 #include <mutex>
 #include <optional>
 #include <set>
+#include <spdlog/spdlog.h>
 #include <string>
 #include <thread>
 #include <vector>
@@ -46,6 +47,9 @@ struct ServiceOptions {
   // FAILED with stop_reason "wall_time_limit". Default one day; > 0.
   double job_wall_limit = 86400.0;
   ServiceLimits limits;
+  // One line per study creation and per job transition, with timing; null: spdlog's default
+  // logger (crushd serve installs one with its --log-level).
+  std::shared_ptr<spdlog::logger> logger;
 };
 
 class JobService {
@@ -138,6 +142,7 @@ class JobService {
 
   storage::Store& store_;
   ServiceOptions options_;
+  std::shared_ptr<spdlog::logger> log_;
   std::atomic<bool> draining_{false};
   std::mutex mutex_;
   std::condition_variable work_available_;

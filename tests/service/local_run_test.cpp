@@ -205,6 +205,9 @@ TEST(Crushd, UsageErrorsExitWithTwoAndTheVersionIsPrinted) {
   EXPECT_EQ(missing_out, 2) << message;  // CLI11's own code for a missing option was 106
   EXPECT_NE(message.find("--out"), std::string::npos) << message;
   EXPECT_EQ(crushd("run --no-such-flag").first, 2);
+  const auto [bad_level, level_message] = crushd("serve --log-level loud");
+  EXPECT_EQ(bad_level, 2) << level_message;
+  EXPECT_NE(level_message.find("warn"), std::string::npos) << level_message;  // the allowed ones
   const auto [version_code, version] = crushd("--version");
   EXPECT_EQ(version_code, 0);
   EXPECT_NE(version.find("crushd " CRUSH_TEST_VERSION), std::string::npos) << version;

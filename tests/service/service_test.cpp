@@ -8,6 +8,8 @@
 #include <fstream>
 #include <future>
 #include <random>
+#include <spdlog/sinks/ostream_sink.h>
+#include <spdlog/spdlog.h>
 #include <sstream>
 #include <thread>
 #include <unistd.h>
@@ -89,6 +91,7 @@ class ServiceFixture : public ::testing::Test {
     options.limits.max_realizations = 20;
     options.limits.max_queued_jobs = 40;
     options.job_wall_limit = job_wall_limit_;
+    options.logger = logger_;
     auto service = jobs::JobService::start(*store_, options);
     ASSERT_TRUE(service.ok()) << service.error().message;
     service_ = std::move(service).value();
@@ -159,7 +162,8 @@ class ServiceFixture : public ::testing::Test {
     return study;
   }
 
-  double job_wall_limit_ = 86400.0;  // s
+  double job_wall_limit_ = 86400.0;         // s
+  std::shared_ptr<spdlog::logger> logger_;  // null: spdlog's default
   std::string database_ = temp_path("crushd-test");
   std::unique_ptr<storage::Store> store_;
   std::unique_ptr<jobs::JobService> service_;
@@ -313,6 +317,45 @@ TEST_F(ServiceFixture, ANetworkSnapshotOfAJobIsStoredAndServed) {
   grpc::ClientContext context;
   EXPECT_EQ(stub_->GetAnisotropy(&context, request, &anisotropy).error_code(),
             grpc::StatusCode::NOT_FOUND);
+}
+
+TEST_F(ServiceFixture, TheLogHasOneLinePerStudyAndJobTransitionWithTiming) {
+  std::ostringstream log_text;
+  logger_ = std::make_shared<spdlog::logger>(
+      "test", std::make_shared<spdlog::sinks::ostream_sink_mt>(log_text, true));
+  logger_->set_pattern("%l %v");
+  stop_server();
+  start_server();
+  const crush::v1::Study study = submit(kFastScene, 2);
+  ASSERT_TRUE(watch(study.name()).second.ok());
+  std::vector<std::string> lines;
+  std::istringstream in(log_text.str());
+  for (std::string line; std::getline(in, line);)
+    lines.push_back(line);
+  const auto count = [&](const std::string& text) {
+    return std::count_if(lines.begin(), lines.end(),
+                         [&](const std::string& l) { return l.find(text) != std::string::npos; });
+  };
+  EXPECT_EQ(count("study " + study.name() + " created: 2 jobs"), 1) << log_text.str();
+  for (const char* job : {"/jobs/0", "/jobs/1"}) {
+    const std::string name = study.name() + job;
+    EXPECT_EQ(count("info job " + name + " RUNNING after "), 1) << log_text.str();
+    EXPECT_EQ(count("info job " + name + " SUCCEEDED after "), 1) << log_text.str();
+    const auto done = std::find_if(lines.begin(), lines.end(), [&](const std::string& l) {
+      return l.find(name + " SUCCEEDED after ") != std::string::npos;
+    });
+    ASSERT_NE(done, lines.end());
+    const double seconds = std::stod(done->substr(done->find("after ") + 6));
+    EXPECT_GE(seconds, 0.0);
+    EXPECT_LT(seconds, 60.0);
+    EXPECT_NE(done->find("stop reason strain"), std::string::npos) << *done;
+  }
+  EXPECT_EQ(static_cast<std::size_t>(count(study.name())), lines.size());  // nothing else
+  // Above the level nothing is said.
+  log_text.str("");
+  logger_->set_level(spdlog::level::warn);
+  ASSERT_TRUE(watch(submit(kFastScene, 1).name()).second.ok());
+  EXPECT_EQ(log_text.str(), "");
 }
 
 TEST_F(ServiceFixture, ReconnectingFromSequenceKYieldsExactlyTheEventsAfterK) {
