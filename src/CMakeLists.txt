@@ -23,11 +23,12 @@ crush_module(fracture
 
 crush_module(analysis
   SOURCES analysis/psd.cpp analysis/fits.cpp analysis/contact_statistics.cpp
-          analysis/averages.cpp
+          analysis/averages.cpp analysis/psd_recipe.cpp
+          analysis/network_recipe.cpp
   PUBLIC_DEPS crush::fracture)
 
 crush_module(scene
-  SOURCES scene/scene_spec.cpp scene/simulation.cpp
+  SOURCES scene/scene_spec.cpp scene/simulation.cpp scene/run_report.cpp
   PUBLIC_DEPS crush::fracture)
 
 # Scene files and the proto translation: the only engine-side code that sees protobuf.

@@ -41,6 +41,7 @@ crush_test(fracture_tests
 crush_test(analysis_tests
   SOURCES unit/analysis/psd_test.cpp unit/analysis/fits_test.cpp
           unit/analysis/contact_statistics_test.cpp unit/analysis/averages_test.cpp
+          unit/analysis/psd_recipe_test.cpp unit/analysis/network_recipe_test.cpp
   DEPS crush::analysis)
 
 crush_test(scene_tests
@@ -54,6 +55,7 @@ if(CRUSH_BUILD_SERVICE)
   crush_test(client_tests
     SOURCES service/client_test.cpp
     DEPS crush_client)
+  target_compile_definitions(client_tests PRIVATE CRUSH_TEST_VERSION="${PROJECT_VERSION}")
 
   crush_test(storage_tests
     SOURCES service/storage_test.cpp
@@ -63,7 +65,21 @@ if(CRUSH_BUILD_SERVICE)
 
   crush_test(service_tests
     SOURCES service/service_test.cpp
-    DEPS crush_rpc crush_client crush_health_proto)
+    DEPS crush_rpc crush_client crush_health_proto crush_local_run)
+
+  # GetDistribution over a store filled by hand: which snapshot answers, and what it says.
+  crush_test(distribution_tests
+    SOURCES service/distribution_test.cpp
+    DEPS crush_jobs)
+
+  # crushd run's files: summary.json, plots and their log, the warnings.
+  crush_test(local_run_tests
+    SOURCES service/local_run_test.cpp
+    DEPS crush_local_run)
+  target_compile_definitions(local_run_tests PRIVATE CRUSH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                                                   CRUSHD_PATH="$<TARGET_FILE:crushd>"
+                                                   CRUSH_TEST_VERSION="${PROJECT_VERSION}")
+  add_dependencies(local_run_tests crushd)
 
   crush_test(restart_tests
     SOURCES service/restart_test.cpp

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <iomanip>
 #include <iostream>
+#include <limits>
 #include <new>
 #include <random>
 #include <sstream>
@@ -14,8 +15,10 @@
 #include <google/protobuf/util/json_util.h>
 
 #include "crush/analysis/analysis.h"
+#include "crush/scene/run_report.h"
 #include "crush/scene/scene_proto.h"
 #include "crush/scene/simulation.h"
+#include "jobs/snapshot_query.h"
 
 namespace crush::jobs {
 namespace {
@@ -95,39 +98,82 @@ Result<crush::v1::Scene> with_field(const crush::v1::Scene& scene, const std::st
 // 4 MiB message limit.
 constexpr std::size_t kMaxSceneBytes = 1024 * 1024;
 
-double job_progress(const scene::SceneSpec& spec, const scene::Progress& p) {
-  if (p.phase == scene::Phase::kPreparation)
-    return 0.0;
-  if (p.phase == scene::Phase::kDone)
-    return 1.0;
-  const scene::StopSpec& stop = spec.loading.stop;
-  double progress = 0.0;
-  const double h0 = p.plate_height + p.plate_displacement;
-  if (stop.strain && h0 > 0)
-    progress = std::max(progress, p.plate_displacement / h0 / *stop.strain);
-  if (stop.height && h0 > *stop.height) {
-    progress = std::max(progress, p.plate_displacement / (h0 - *stop.height));
+crush::v1::Phase phase_message(scene::Phase phase) {
+  switch (phase) {
+    case scene::Phase::kPreparation:
+      return crush::v1::PREPARATION;
+    case scene::Phase::kLoading:
+      return crush::v1::LOADING;
+    case scene::Phase::kDone:
+      return crush::v1::DONE;
   }
-  if (stop.load)
-    progress = std::max(progress, p.plate_force / *stop.load);
-  return std::clamp(progress, 0.0, 0.999);
+  return crush::v1::PHASE_UNSPECIFIED;
 }
 
-crush::v1::SeriesSample sample_message(const scene::Progress& p) {
+// The stored form of a sample: the plate's u_z, h and F are NaN (NULL) while preparing, when
+// there is no plate.
+storage::SeriesRow series_row(const scene::SceneSpec& spec, const scene::Progress& p) {
+  const bool plate = p.phase != scene::Phase::kPreparation;
+  const double none = std::numeric_limits<double>::quiet_NaN();
+  storage::SeriesRow r;
+  r.step = p.step;
+  r.time = p.time;
+  r.plate_displacement = plate ? p.plate_displacement : none;
+  r.plate_height = plate ? p.plate_height : none;
+  r.plate_force = plate ? p.plate_force : none;
+  r.plate_force_peak = p.plate_force_peak;
+  r.fracture_area = p.fracture_area;
+  r.fragments = p.fragments;
+  r.kinetic_energy = p.kinetic_energy;
+  r.sweeps = p.sweeps;
+  r.residual = p.residual;
+  r.steps_per_second = p.steps_per_second;
+  r.phase = phase_message(p.phase);
+  r.progress = scene::stop_progress(spec, p);
+  return r;
+}
+
+// The one mapping from a stored sample to the API's (live events and GetSeries alike).
+crush::v1::SeriesSample sample_message(const storage::SeriesRow& r) {
   crush::v1::SeriesSample s;
-  s.set_step(p.step);
-  s.set_time(p.time);
-  s.set_plate_displacement(p.plate_displacement);
-  s.set_plate_height(p.plate_height);
-  s.set_plate_force(p.plate_force);
-  s.set_plate_force_peak(p.plate_force_peak);
-  s.set_fracture_area(p.fracture_area);
-  s.set_fragments(p.fragments);
-  s.set_kinetic_energy(p.kinetic_energy);
-  s.set_sweeps(p.sweeps);
-  s.set_residual(p.residual);
-  s.set_steps_per_second(p.steps_per_second);
+  s.set_step(r.step);
+  s.set_time(r.time);
+  if (!std::isnan(r.plate_displacement))
+    s.set_plate_displacement(r.plate_displacement);
+  if (!std::isnan(r.plate_height))
+    s.set_plate_height(r.plate_height);
+  if (!std::isnan(r.plate_force))
+    s.set_plate_force(r.plate_force);
+  s.set_plate_force_peak(r.plate_force_peak);
+  s.set_fracture_area(r.fracture_area);
+  s.set_fragments(static_cast<int>(r.fragments));
+  s.set_kinetic_energy(r.kinetic_energy);
+  s.set_sweeps(static_cast<int>(r.sweeps));
+  s.set_residual(r.residual);
+  s.set_steps_per_second(r.steps_per_second);
+  s.set_phase(crush::v1::Phase_IsValid(r.phase) ? static_cast<crush::v1::Phase>(r.phase)
+                                                : crush::v1::PHASE_UNSPECIFIED);
+  if (!std::isnan(r.progress))
+    s.set_progress(r.progress);
   return s;
+}
+
+// The stored form of a network snapshot: its contact points flat, (a, b, n, f_n) each.
+storage::NetworkRow network_row_of(const scene::NetworkSnapshot& n, int index) {
+  storage::NetworkRow row;
+  row.index = index;
+  row.target_load = n.target_load;
+  row.plate_height = n.at.plate_height;
+  row.plate_force = n.at.plate_force;
+  row.step = n.at.step;
+  for (const scene::NetworkSnapshot::Contact& c : n.contacts) {
+    row.pairs.insert(row.pairs.end(),
+                     {static_cast<double>(c.grain_a), static_cast<double>(c.grain_b), c.normal[0],
+                      c.normal[1], c.normal[2], c.normal_force});
+  }
+  row.diameters = n.diameters;
+  row.generations.assign(n.generations.begin(), n.generations.end());
+  return row;
 }
 
 // Page tokens are decimal numbers this service handed out; anything else is a bad argument.
@@ -179,7 +225,9 @@ Result<std::pair<std::string, std::string>> parse_name(const std::string& name) 
 }
 
 JobService::JobService(storage::Store& store, ServiceOptions options)
-    : store_(store), options_(std::move(options)) {}
+    : store_(store),
+      options_(std::move(options)),
+      log_(options_.logger ? options_.logger : spdlog::default_logger()) {}
 
 Result<std::unique_ptr<JobService>> JobService::start(storage::Store& store,
                                                       ServiceOptions options) {
@@ -327,6 +375,9 @@ Result<crush::v1::Study> JobService::create_study(const crush::v1::CreateStudyRe
         queue_.push_back({job.study_id, job.id});
     }
     work_available_.notify_all();
+    log_->info("study studies/{} created: {} jobs ({} seeds x {} sweep values), scene '{}'",
+               study.id, jobs.size(), seeds.size(), std::max<std::size_t>(1, sweep_values.size()),
+               request.scene().name());
   }
   return study_message(*created);
 }
@@ -401,6 +452,8 @@ crush::v1::Job JobService::job_message(const storage::JobRow& row) {
   job.set_stop_reason(row.stop_reason);
   job.set_create_time_unix_ms(row.create_time_ms);
   job.set_update_time_unix_ms(row.update_time_ms);
+  for (const std::string& warning : row.warnings)
+    job.add_warnings(warning);
   return job;
 }
 
@@ -509,6 +562,8 @@ Result<crush::v1::Study> JobService::cancel_study(const std::string& name) {
     }
     job.state = running ? JobState::kCancelling : JobState::kCancelled;
     job.update_time_ms = now_ms();
+    log_->info("job studies/{}/jobs/{} {}", study_id, job.id,
+               running ? "CANCELLING (it stops between steps)" : "CANCELLED while queued");
     Event event;  // the event first, then the row (see run_job's finish)
     event.set_state(static_cast<crush::v1::JobState>(job.state));
     if (Status s = emit(study_id, job.id, event); !s)
@@ -672,7 +727,7 @@ bool JobService::persist(const RunningJob& running, bool final,
       if (waited) {
         std::lock_guard lock(fault_mutex_);
         if (store_fault_) {
-          std::clog << "crushd: the store writes again; paused jobs resume" << std::endl;
+          log_->info("the store writes again; paused jobs resume");
           store_fault_.reset();
         }
       }
@@ -681,9 +736,10 @@ bool JobService::persist(const RunningJob& running, bool final,
     {
       std::lock_guard lock(fault_mutex_);
       if (!store_fault_) {
-        std::clog << "crushd: store write failed (" << written.error().message
-                  << "); running jobs pause and retry every " << kStoreRetrySeconds
-                  << " s, health is NOT_SERVING until it writes again" << std::endl;
+        log_->warn(
+            "store write failed ({}); running jobs pause and retry every {} s, health is "
+            "NOT_SERVING until it writes again",
+            written.error().message, kStoreRetrySeconds);
       }
       store_fault_ = written.error().message;
     }
@@ -720,6 +776,8 @@ void JobService::run_job(const QueuedJob& queued) {
     std::lock_guard lock(mutex_);
     running_[key] = running;
   }
+  const std::string job_label = "studies/" + queued.study_id + "/jobs/" + queued.job_id;
+  const double run_started = wall_seconds();
   auto finish = [&](storage::JobRow job, JobState state, const std::string& error) {
     // The final events are persisted before the job row says it is final: a watcher ends its
     // stream once the job is final and it has sent every event, so the order matters.
@@ -739,6 +797,15 @@ void JobService::run_job(const QueuedJob& queued) {
     job.update_time_ms = now_ms();
     if (state == JobState::kSucceeded)
       job.progress = 1.0;
+    const double seconds = wall_seconds() - run_started;
+    if (state == JobState::kFailed) {
+      log_->warn("job {} FAILED after {:.1f} s at step {}: {}", job_label, seconds, job.step,
+                 error);
+    } else {
+      log_->info("job {} {} after {:.1f} s at step {}{}", job_label,
+                 crush::v1::JobState_Name(static_cast<crush::v1::JobState>(state)), seconds,
+                 job.step, job.stop_reason.empty() ? "" : ", stop reason " + job.stop_reason);
+    }
     (void)persist(*running, true, [&] { return store_.update_job(job); });
     notify(queued.study_id);
   };
@@ -786,6 +853,11 @@ void JobService::run_job(const QueuedJob& queued) {
   // RUNNING before the grains are built: building takes seconds for a large scene, and a
   // cancel or a drain must reach it there (checked between grains).
   if (job.state != JobState::kRunning) {
+    log_->info("job {} RUNNING after {:.1f} s queued (seed {}{})", job_label,
+               static_cast<double>(now_ms() - job.create_time_ms) / 1000.0, job.seed,
+               study->sweep_field.empty()
+                   ? std::string()
+                   : ", " + study->sweep_field + " = " + std::to_string(job.sweep_value));
     job.state = JobState::kRunning;
     job.update_time_ms = now_ms();
     Event event;
@@ -821,6 +893,7 @@ void JobService::run_job(const QueuedJob& queued) {
   if (Result<std::optional<storage::Checkpoint>> checkpoint =
           store_.load_checkpoint(queued.study_id, queued.job_id);
       checkpoint && checkpoint->has_value()) {
+    log_->info("job {} resumes from its checkpoint at step {}", job_label, (*checkpoint)->step);
     if (Status restored = sim.restore((*checkpoint)->bytes); !restored) {
       finish(job, JobState::kFailed, "resume: " + restored.error().message);
       forget();
@@ -848,6 +921,7 @@ void JobService::run_job(const QueuedJob& queued) {
     }
   }
   std::size_t series_seen = 0;
+  std::size_t networks_saved = 0;
 
   const double started = wall_seconds();
   double last_checkpoint = started;
@@ -893,22 +967,10 @@ void JobService::run_job(const QueuedJob& queued) {
       // samples were emitted before.
       if (p.step <= last_emitted_step)
         continue;
-      storage::SeriesRow series_row;
-      series_row.study_id = queued.study_id;
-      series_row.job_id = queued.job_id;
-      series_row.step = p.step;
-      series_row.time = p.time;
-      series_row.plate_displacement = p.plate_displacement;
-      series_row.plate_height = p.plate_height;
-      series_row.plate_force = p.plate_force;
-      series_row.plate_force_peak = p.plate_force_peak;
-      series_row.fracture_area = p.fracture_area;
-      series_row.fragments = p.fragments;
-      series_row.kinetic_energy = p.kinetic_energy;
-      series_row.sweeps = p.sweeps;
-      series_row.residual = p.residual;
-      series_row.steps_per_second = p.steps_per_second;
-      rows.push_back(series_row);
+      storage::SeriesRow sample = series_row(*spec, p);
+      sample.study_id = queued.study_id;
+      sample.job_id = queued.job_id;
+      rows.push_back(std::move(sample));
     }
     if (!rows.empty()) {
       if (!persist(*running, false, [&] { return store_.append_series(rows); })) {
@@ -920,7 +982,7 @@ void JobService::run_job(const QueuedJob& queued) {
         const auto it = std::find_if(sim.series().begin(), sim.series().end(),
                                      [&](const scene::Progress& p) { return p.step == r.step; });
         Event event;
-        *event.mutable_sample() = sample_message(*it);
+        *event.mutable_sample() = sample_message(r);
         if (!persist(*running, false,
                      [&] { return emit(queued.study_id, queued.job_id, event); })) {
           stop_now(job);
@@ -946,7 +1008,7 @@ void JobService::run_job(const QueuedJob& queued) {
       }
       if (!running->cancel) {  // a cancel has already written CANCELLING; do not undo it
         job.step = sim.current().step;
-        job.progress = job_progress(*spec, sim.current());
+        job.progress = scene::stop_progress(*spec, sim.current());
         job.update_time_ms = now_ms();
         if (!persist(*running, false, [&] { return store_.update_job(job); })) {
           stop_now(job);
@@ -967,6 +1029,7 @@ void JobService::run_job(const QueuedJob& queued) {
       psd_row.plate_force = psd.at.plate_force;
       psd_row.diameters = psd.diameters;
       psd_row.volumes = psd.volumes;
+      psd_row.step = psd.at.step;
       if (!persist(*running, false, [&] { return store_.save_psd(psd_row); })) {
         stop_now(job);
         forget();
@@ -979,7 +1042,20 @@ void JobService::run_job(const QueuedJob& queued) {
       snapshot->set_plate_height(psd.at.plate_height);
       snapshot->set_plate_force(psd.at.plate_force);
       snapshot->set_fragments(static_cast<int>(psd.diameters.size()));
+      snapshot->set_step(psd.at.step);
       if (!persist(*running, false, [&] { return emit(queued.study_id, queued.job_id, event); })) {
+        stop_now(job);
+        forget();
+        return;
+      }
+    }
+    // Network snapshots have no event; saving one again after a resume replaces it.
+    for (; networks_saved < sim.network_snapshots().size(); ++networks_saved) {
+      storage::NetworkRow network_row =
+          network_row_of(sim.network_snapshots()[networks_saved], static_cast<int>(networks_saved));
+      network_row.study_id = queued.study_id;
+      network_row.job_id = queued.job_id;
+      if (!persist(*running, false, [&] { return store_.save_network(network_row); })) {
         stop_now(job);
         forget();
         return;
@@ -1012,6 +1088,7 @@ void JobService::run_job(const QueuedJob& queued) {
   }
   job.step = sim.current().step;
   job.stop_reason = sim.stop_reason();
+  job.warnings = scene::run_warnings(*spec, sim);
   finish(job, JobState::kSucceeded, "");
   forget();
 }
@@ -1056,21 +1133,8 @@ Result<crush::v1::GetSeriesResponse> JobService::get_series(
   if (!rows)
     return rows.error();
   crush::v1::GetSeriesResponse response;
-  for (const storage::SeriesRow& row : *rows) {
-    auto* s = response.add_samples();
-    s->set_step(row.step);
-    s->set_time(row.time);
-    s->set_plate_displacement(row.plate_displacement);
-    s->set_plate_height(row.plate_height);
-    s->set_plate_force(row.plate_force);
-    s->set_plate_force_peak(row.plate_force_peak);
-    s->set_fracture_area(row.fracture_area);
-    s->set_fragments(static_cast<int>(row.fragments));
-    s->set_kinetic_energy(row.kinetic_energy);
-    s->set_sweeps(static_cast<int>(row.sweeps));
-    s->set_residual(row.residual);
-    s->set_steps_per_second(row.steps_per_second);
-  }
+  for (const storage::SeriesRow& row : *rows)
+    *response.add_samples() = sample_message(row);
   if (static_cast<int>(rows->size()) == page_size) {
     response.set_next_page_token(std::to_string(rows->back().step));
   }
@@ -1107,99 +1171,67 @@ Result<crush::v1::GetFragmentsResponse> JobService::get_fragments(
   return response;
 }
 
-Result<crush::v1::Distribution> JobService::get_distribution(
-    const crush::v1::GetDistributionRequest& request) {
-  Result<std::pair<std::string, std::string>> parsed = parse_name(request.name());
+Result<StudyJobs> JobService::study_jobs(const std::string& name) {
+  Result<std::pair<std::string, std::string>> parsed = parse_name(name);
   if (!parsed)
     return parsed.error();
-  if (request.at_case() == crush::v1::GetDistributionRequest::AT_NOT_SET) {
-    return Error::invalid_argument("at: one of plate_height (m) or plate_load (N) is required");
+  const auto& [study_id, job_id] = *parsed;
+  Result<storage::StudyRow> study = store_.get_study(study_id);
+  if (!study)
+    return study.error();
+  StudyJobs jobs{study_id, study->sweep_field, study->sweep_values, {}};
+  if (job_id.empty()) {
+    Result<std::vector<storage::JobRow>> all = store_.list_jobs(study_id);
+    if (!all)
+      return all.error();
+    jobs.jobs = std::move(*all);
+  } else {
+    Result<storage::JobRow> job = store_.get_job(study_id, job_id);
+    if (!job)
+      return job.error();
+    jobs.jobs.push_back(std::move(*job));
   }
-  const int bins = request.bins() == 0 ? 20 : request.bins();
-  if (bins < 2 || bins > 200)
-    return Error::invalid_argument("bins: must be in [2, 200]");
-  Result<std::vector<storage::PsdRow>> rows = parsed->second.empty()
-                                                  ? store_.study_psds(parsed->first)
-                                                  : store_.psds(parsed->first, parsed->second);
+  return jobs;
+}
+
+Result<crush::v1::Distribution> JobService::get_distribution(
+    const crush::v1::GetDistributionRequest& request) {
+  Result<StudyJobs> study = study_jobs(request.name());
+  if (!study)
+    return study.error();
+  const bool whole_study = parse_name(request.name())->second.empty();
+  Result<std::vector<storage::PsdRow>> rows =
+      whole_study ? store_.study_psds(study->study_id)
+                  : store_.psds(study->study_id, study->jobs.front().id);
   if (!rows)
     return rows.error();
-  const bool by_height = request.at_case() == crush::v1::GetDistributionRequest::kPlateHeight;
-  const double target = by_height ? request.plate_height() : request.plate_load();
-  if (!std::isfinite(target) || target <= 0.0) {
-    return Error::invalid_argument(
-        std::string(by_height ? "plate_height: must be > 0 m" : "plate_load: must be > 0 N") +
-        " and finite, got " + std::to_string(target));
-  }
-  // Per job, the snapshot of the right kind whose target is nearest the requested one.
-  std::map<std::string, const storage::PsdRow*> chosen;
-  for (const storage::PsdRow& row : *rows) {
-    if (row.trigger != (by_height ? "height" : "load"))
-      continue;
-    const storage::PsdRow*& best = chosen[row.job_id];
-    if (!best || std::abs(row.target - target) < std::abs(best->target - target))
-      best = &row;
-  }
-  if (chosen.empty()) {
-    return Error{ErrorCode::kNotFound,
-                 "no PSD snapshot at a plate " + std::string(by_height ? "height" : "load") +
-                     " for " + request.name() + " (ask for outputs.psd_heights or psd_loads)"};
-  }
-  Result<std::vector<double>> grid = analysis::geometric_grid(1e-3, 1.0, 100);
-  std::vector<std::vector<double>> curves;
-  std::vector<analysis::SizeSample> pooled;
-  std::vector<double> pooled_x;
-  for (const auto& [job_id, row] : chosen) {
-    std::vector<analysis::SizeSample> sample;
-    for (std::size_t i = 0; i < row->diameters.size(); ++i) {
-      sample.push_back({row->diameters[i], row->volumes[i]});
-    }
-    Result<analysis::CumulativeVolumeFraction> cvf = analysis::cumulative_volume_fraction(sample);
-    if (!cvf)
-      return cvf.error();
-    Result<std::vector<double>> curve = analysis::resample_cvf(cvf->x, cvf->fraction, *grid);
-    if (!curve)
-      return curve.error();
-    curves.push_back(*curve);
-    Result<std::vector<double>> x = analysis::normalised_diameters(sample);
-    if (x)
-      pooled_x.insert(pooled_x.end(), x->begin(), x->end());
-    const double d_max = cvf->reference_diameter;
-    for (const auto& s : sample)
-      pooled.push_back({s.diameter / d_max, s.volume});
-  }
-  Result<analysis::PointwiseStatistics> statistics = analysis::pointwise_statistics(curves);
-  if (!statistics)
-    return statistics.error();
-  crush::v1::Distribution distribution;
-  distribution.set_name(request.name());
-  distribution.set_realizations(static_cast<int>(chosen.size()));
-  distribution.set_fragments(static_cast<int>(pooled.size()));
-  for (std::size_t i = 0; i < grid->size(); ++i) {
-    distribution.add_x((*grid)[i]);
-    distribution.add_cumulative_volume_fraction(statistics->mean[i]);
-    distribution.add_cumulative_volume_fraction_sd(statistics->standard_deviation[i]);
-  }
-  analysis::LogBins log_bins;
-  log_bins.x_min = 1e-3;
-  log_bins.bin_count = bins;
-  if (Result<analysis::BinnedDensity> density = analysis::log_binned_density(pooled, log_bins, 1.0);
-      density) {
-    for (std::size_t b = 0; b < density->centres.size(); ++b) {
-      distribution.add_bin_centres(density->centres[b]);
-      distribution.add_number_density(density->number_density[b]);
-      distribution.add_volume_density(density->volume_density[b]);
-    }
-  }
-  if (Result<analysis::LogNormalCdfFit> fit = analysis::fit_log_normal_cdf(*grid, statistics->mean);
-      fit) {
-    distribution.set_log_normal_mu(fit->parameters.mu);
-    distribution.set_log_normal_sigma(fit->parameters.sigma);
-  }
-  if (Result<analysis::PowerLawFit> tail = analysis::fit_power_law_tail(pooled_x, 0.2); tail) {
-    distribution.set_power_law_alpha(tail->alpha);
-    distribution.set_power_law_alpha_error(tail->standard_error);
-  }
-  return distribution;
+  return distribution_of(request, *study, *rows);
+}
+
+Result<JobService::NetworkQuery> JobService::network_query(const std::string& name) {
+  Result<StudyJobs> study = study_jobs(name);
+  if (!study)
+    return study.error();
+  Result<std::vector<storage::NetworkRow>> rows =
+      parse_name(name)->second.empty() ? store_.study_networks(study->study_id)
+                                       : store_.networks(study->study_id, study->jobs.front().id);
+  if (!rows)
+    return rows.error();
+  return NetworkQuery{std::move(*study), std::move(*rows)};
+}
+
+Result<crush::v1::Anisotropy> JobService::get_anisotropy(
+    const crush::v1::GetNetworkRequest& request) {
+  Result<NetworkQuery> query = network_query(request.name());
+  return query ? anisotropy_of(request, query->study, query->rows)
+               : Result<crush::v1::Anisotropy>(query.error());
+}
+
+Result<crush::v1::Coordination> JobService::get_coordination(
+    const crush::v1::GetNetworkRequest& request) {
+  Result<NetworkQuery> query = network_query(request.name());
+  return query ? coordination_of(request, query->study, query->rows)
+               : Result<crush::v1::Coordination>(query.error());
 }
 
 }  // namespace crush::jobs

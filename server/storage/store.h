@@ -87,6 +87,7 @@ struct JobRow {
   std::string stop_reason;
   int64_t create_time_ms = 0;
   int64_t update_time_ms = 0;
+  std::vector<std::string> warnings;  // one sentence each, without newlines
 };
 
 struct JobCounts {
@@ -124,6 +125,8 @@ struct SeriesRow {
   int64_t sweeps = 0;
   double residual = 0.0;  // may be NaN
   double steps_per_second = 0.0;
+  int phase = 0;          // crush.v1.Phase; 0: not recorded (schema version 1)
+  double progress = 0.0;  // [0, 1]; NaN: not recorded (schema version 1)
 };
 
 // One PSD snapshot of a job; (study_id, job_id, index) is the key.
@@ -133,10 +136,26 @@ struct PsdRow {
   int index = 0;
   std::string trigger;  // "height" or "load"
   double target = 0.0;
-  double plate_height = 0.0;
-  double plate_force = 0.0;
+  double plate_height = 0.0;  // m, actual, when it was taken
+  double plate_force = 0.0;   // N, actual, when it was taken
   std::vector<double> diameters;
   std::vector<double> volumes;
+  int64_t step = -1;  // the step it was taken after; -1: not recorded (schema version 1)
+};
+
+// One contact-network snapshot of a job; (study_id, job_id, index) is the key.
+struct NetworkRow {
+  std::string study_id;
+  std::string job_id;
+  int index = 0;
+  double target_load = 0.0;   // N, the requested outputs.network_loads entry
+  double plate_height = 0.0;  // m, actual
+  double plate_force = 0.0;   // N, actual
+  int64_t step = 0;
+  // Per grain-grain contact point: grain_a, grain_b, n_x, n_y, n_z, normal force (N), flat.
+  std::vector<double> pairs;
+  std::vector<double> diameters;    // m, per grain
+  std::vector<double> generations;  // per grain (whole numbers)
 };
 
 struct FragmentRow {
@@ -190,8 +209,8 @@ class Store {
   Result<std::vector<JobRow>> list_jobs(const std::string& study_id);
   Result<JobRow> get_job(const std::string& study_id, const std::string& job_id);
   Result<JobCounts> job_counts(const std::string& study_id);
-  // Updates state, error, progress, step, stop_reason and update time (and the study's update
-  // time). kNotFound if the job does not exist.
+  // Updates state, error, progress, step, stop_reason, warnings and update time (and the
+  // study's update time). kNotFound if the job does not exist.
   Status update_job(const JobRow& job);
   // Jobs of every study in any of the states (restart recovery: queued and running jobs), by
   // study creation then job order.
@@ -219,6 +238,10 @@ class Store {
   Status save_psd(PsdRow row);
   Result<std::vector<PsdRow>> psds(const std::string& study_id, const std::string& job_id);
   Result<std::vector<PsdRow>> study_psds(const std::string& study_id);
+  // Inserts or replaces the network snapshot (study, job, index).
+  Status save_network(NetworkRow row);
+  Result<std::vector<NetworkRow>> networks(const std::string& study_id, const std::string& job_id);
+  Result<std::vector<NetworkRow>> study_networks(const std::string& study_id);
   // Replaces the job's whole fragment table in one transaction.
   Status save_fragments(const std::string& study_id, const std::string& job_id,
                         std::vector<FragmentRow> rows);

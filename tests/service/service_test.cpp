@@ -8,6 +8,8 @@
 #include <fstream>
 #include <future>
 #include <random>
+#include <spdlog/sinks/ostream_sink.h>
+#include <spdlog/spdlog.h>
 #include <sstream>
 #include <thread>
 #include <unistd.h>
@@ -18,10 +20,13 @@
 #include <gtest/gtest.h>
 
 #include "client/cli.h"
+#include "crush/scene/scene_file.h"
+#include "crush/scene/simulation.h"
 #include "crush/v1/crush_service.grpc.pb.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "jobs/job_service.h"
 #include "rpc/grpc_service.h"
+#include "run_outputs.h"
 #include "storage/store.h"
 
 namespace crush {
@@ -86,6 +91,7 @@ class ServiceFixture : public ::testing::Test {
     options.limits.max_realizations = 20;
     options.limits.max_queued_jobs = 40;
     options.job_wall_limit = job_wall_limit_;
+    options.logger = logger_;
     auto service = jobs::JobService::start(*store_, options);
     ASSERT_TRUE(service.ok()) << service.error().message;
     service_ = std::move(service).value();
@@ -156,7 +162,8 @@ class ServiceFixture : public ::testing::Test {
     return study;
   }
 
-  double job_wall_limit_ = 86400.0;  // s
+  double job_wall_limit_ = 86400.0;         // s
+  std::shared_ptr<spdlog::logger> logger_;  // null: spdlog's default
   std::string database_ = temp_path("crushd-test");
   std::unique_ptr<storage::Store> store_;
   std::unique_ptr<jobs::JobService> service_;
@@ -195,6 +202,160 @@ TEST_F(ServiceFixture, SubmitWatchToSucceededAndQueryTheDistribution) {
     EXPECT_GE(distribution.cumulative_volume_fraction(i),
               distribution.cumulative_volume_fraction(i - 1));
   }
+}
+
+TEST_F(ServiceFixture, AHeightBelowTheRecordedSnapshotsIsNotFoundWithTheRecordedRange) {
+  const crush::v1::Study study = submit(kFastScene, 1);
+  ASSERT_TRUE(watch(study.name()).second.ok());
+  crush::v1::GetDistributionRequest request;
+  request.set_name(study.name());
+  request.set_plate_height(0.01);  // the job stopped above it (strain 0.35)
+  crush::v1::Distribution distribution;
+  grpc::ClientContext context;
+  const grpc::Status status = stub_->GetDistribution(&context, request, &distribution);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::NOT_FOUND) << status.error_message();
+  EXPECT_NE(status.error_message().find("0.029"), std::string::npos) << status.error_message();
+  EXPECT_NE(status.error_message().find("0.036"), std::string::npos) << status.error_message();
+}
+
+// One recipe: `crushd run` and GetDistribution of the same job measure a snapshot alike.
+TEST_F(ServiceFixture, TheLocalRunAndTheServiceGiveTheSameFitsForTheSameSnapshot) {
+  const crush::v1::Study study = submit(kFastScene, 1);
+  ASSERT_TRUE(watch(study.name()).second.ok());
+  crush::v1::GetDistributionRequest request;
+  request.set_name(study.name() + "/jobs/0");
+  request.set_plate_height(0.029);
+  crush::v1::Distribution served;
+  grpc::ClientContext context;
+  ASSERT_TRUE(stub_->GetDistribution(&context, request, &served).ok());
+
+  Result<scene::SceneSpec> spec = scene::parse_scene_json(kFastScene);
+  ASSERT_TRUE(spec.ok()) << spec.error().message;
+  spec->seed = study.seeds(0);
+  auto sim = scene::Simulation::create(*spec);
+  ASSERT_TRUE(sim.ok()) << sim.error().message;
+  Result<scene::RunSummary> summary = (*sim)->run();
+  ASSERT_TRUE(summary.ok()) << summary.error().message;
+  const std::string dir = database_ + ".local";
+  std::filesystem::create_directories(dir);
+  std::ostringstream log;
+  ASSERT_TRUE(server::write_run_outputs(**sim, *spec, dir, false, log, summary->stop_reason).ok());
+  std::ifstream fits(dir + "/psd_fits.csv");
+  std::string header, line;
+  std::getline(fits, header);
+  std::vector<std::string> row;
+  while (std::getline(fits, line)) {
+    std::vector<std::string> cells;
+    std::stringstream cells_in(line);
+    for (std::string cell; std::getline(cells_in, cell, ',');)
+      cells.push_back(cell);
+    if (cells.size() > 2 && std::stod(cells[2]) == 0.029)
+      row = cells;
+  }
+  std::filesystem::remove_all(dir);
+  // snapshot,trigger,target,step,h_m,force_N,fragments,log_normal_mu,log_normal_sigma,cdf_rms,
+  // log_normal_fragments,log_normal_meaningful,power_law_alpha,power_law_alpha_se,
+  // power_law_fragments,power_law_meaningful
+  ASSERT_EQ(row.size(), 16u) << header;
+  ASSERT_EQ(served.snapshots_size(), 1);
+  EXPECT_EQ(std::stoll(row[3]), served.snapshots(0).step());
+  EXPECT_EQ(std::stoi(row[6]), served.fragments());
+  const auto same = [](const std::string& local, double remote) {
+    EXPECT_NEAR(std::stod(local), remote, 1e-8 * std::max(1.0, std::abs(remote)));
+  };
+  if (row[7].empty()) {  // no log-normal fit (too few distinct sizes) on either side
+    EXPECT_EQ(served.log_normal_mu(), 0.0);
+    EXPECT_EQ(served.log_normal_sigma(), 0.0);
+  } else {
+    same(row[7], served.log_normal_mu());
+    same(row[8], served.log_normal_sigma());
+  }
+  EXPECT_EQ(std::stoi(row[10]), served.log_normal_fragments());
+  EXPECT_EQ(row[11] == "1", served.log_normal_meaningful());
+  if (row[12].empty()) {
+    EXPECT_EQ(served.power_law_alpha(), 0.0);
+  } else {
+    same(row[12], served.power_law_alpha());
+    same(row[13], served.power_law_alpha_error());
+  }
+  EXPECT_EQ(std::stoi(row[14]), served.power_law_fragments());
+  EXPECT_EQ(row[15] == "1", served.power_law_meaningful());
+}
+
+// The network snapshots a job records are stored and served (they used to be dropped).
+TEST_F(ServiceFixture, ANetworkSnapshotOfAJobIsStoredAndServed) {
+  std::string scene = kFastScene;
+  const std::string outputs = R"("outputs": {)";
+  scene.replace(scene.find(outputs), outputs.size(), outputs + R"("networkLoads": [50, 100], )");
+  const crush::v1::Study study = submit(scene.c_str(), 1);
+  ASSERT_TRUE(watch(study.name()).second.ok());
+  crush::v1::GetNetworkRequest request;
+  request.set_name(study.name());
+  request.set_plate_load(60);
+  crush::v1::Anisotropy anisotropy;
+  {
+    grpc::ClientContext context;
+    const grpc::Status status = stub_->GetAnisotropy(&context, request, &anisotropy);
+    ASSERT_TRUE(status.ok()) << status.error_message();
+  }
+  EXPECT_EQ(anisotropy.realizations(), 1);
+  ASSERT_EQ(anisotropy.snapshots_size(), 1);
+  EXPECT_EQ(anisotropy.snapshots(0).target(), 100);
+  EXPECT_GE(anisotropy.snapshots(0).plate_force(), 100);
+  EXPECT_GT(anisotropy.snapshots(0).step(), 0);
+  EXPECT_EQ(anisotropy.phi_centre_size(), 18);
+  crush::v1::Coordination coordination;
+  {
+    grpc::ClientContext context;
+    ASSERT_TRUE(stub_->GetCoordination(&context, request, &coordination).ok());
+  }
+  int grains = 0;
+  for (int b = 0; b < coordination.grains_size(); ++b)
+    grains += coordination.grains(b);
+  EXPECT_EQ(grains, anisotropy.snapshots(0).grains());
+  request.set_plate_load(1e9);
+  grpc::ClientContext context;
+  EXPECT_EQ(stub_->GetAnisotropy(&context, request, &anisotropy).error_code(),
+            grpc::StatusCode::NOT_FOUND);
+}
+
+TEST_F(ServiceFixture, TheLogHasOneLinePerStudyAndJobTransitionWithTiming) {
+  std::ostringstream log_text;
+  logger_ = std::make_shared<spdlog::logger>(
+      "test", std::make_shared<spdlog::sinks::ostream_sink_mt>(log_text, true));
+  logger_->set_pattern("%l %v");
+  stop_server();
+  start_server();
+  const crush::v1::Study study = submit(kFastScene, 2);
+  ASSERT_TRUE(watch(study.name()).second.ok());
+  std::vector<std::string> lines;
+  std::istringstream in(log_text.str());
+  for (std::string line; std::getline(in, line);)
+    lines.push_back(line);
+  const auto count = [&](const std::string& text) {
+    return std::count_if(lines.begin(), lines.end(),
+                         [&](const std::string& l) { return l.find(text) != std::string::npos; });
+  };
+  EXPECT_EQ(count("study " + study.name() + " created: 2 jobs"), 1) << log_text.str();
+  for (const char* job : {"/jobs/0", "/jobs/1"}) {
+    const std::string name = study.name() + job;
+    EXPECT_EQ(count("info job " + name + " RUNNING after "), 1) << log_text.str();
+    EXPECT_EQ(count("info job " + name + " SUCCEEDED after "), 1) << log_text.str();
+    const auto done = std::find_if(lines.begin(), lines.end(), [&](const std::string& l) {
+      return l.find(name + " SUCCEEDED after ") != std::string::npos;
+    });
+    ASSERT_NE(done, lines.end());
+    const double seconds = std::stod(done->substr(done->find("after ") + 6));
+    EXPECT_GE(seconds, 0.0);
+    EXPECT_LT(seconds, 60.0);
+    EXPECT_NE(done->find("stop reason strain"), std::string::npos) << *done;
+  }
+  EXPECT_EQ(static_cast<std::size_t>(count(study.name())), lines.size());  // nothing else
+  // Above the level nothing is said.
+  log_text.str("");
+  logger_->set_level(spdlog::level::warn);
+  ASSERT_TRUE(watch(submit(kFastScene, 1).name()).second.ok());
+  EXPECT_EQ(log_text.str(), "");
 }
 
 TEST_F(ServiceFixture, ReconnectingFromSequenceKYieldsExactlyTheEventsAfterK) {
@@ -898,6 +1059,33 @@ TEST_F(ServiceFixture, TheCliSubmitsWatchesAndReadsTheDistributionAsCsvAndJson) 
   crush::v1::Distribution distribution;
   ASSERT_TRUE(google::protobuf::util::JsonStringToMessage(out, &distribution).ok()) << out;
   EXPECT_EQ(distribution.realizations(), 2);
+
+  // The table says which snapshot each realization contributed, and prints the CVF only where
+  // it changes: at most one row at 0 and one at 1.
+  ASSERT_EQ(crush_cli({"psd", study, "--height", "0.029", "--server", server}, &out, &err), 0)
+      << err;
+  for (const crush::v1::SnapshotUsed& used : distribution.snapshots()) {
+    const std::string job_line = out.substr(out.find(used.job()), 200);
+    EXPECT_NE(job_line.find(std::to_string(used.step())), std::string::npos) << out;
+  }
+  EXPECT_NE(out.find("fragments with d/d_max >= 0.2"), std::string::npos) << out;
+  {
+    std::istringstream table(out.substr(out.find("cumulative volume fraction, where")));
+    std::getline(table, line);  // the caption
+    std::getline(table, line);  // the header
+    int zeros = 0, ones = 0, rows_shown = 0;
+    while (std::getline(table, line) && !line.empty()) {
+      std::istringstream cells(line);
+      double x = 0, cvf = 0;
+      cells >> x >> cvf;
+      zeros += cvf == 0.0;
+      ones += cvf == 1.0;
+      ++rows_shown;
+    }
+    EXPECT_LE(zeros, 1) << out;
+    EXPECT_LE(ones, 1) << out;
+    EXPECT_GT(rows_shown, 1) << out;
+  }
 
   // A bad scene field gets exit code 2 and the server's message naming it.
   EXPECT_EQ(crush_cli({"submit", scene_file, "--set", "grains.vertexCount=3", "--server", server},
