@@ -13,6 +13,8 @@ packages=(
   # service
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler libsqlite3-dev
   sqlite3 libcli11-dev openssl
+  # HTTP gateway: metrics and HTTP server libraries
+  prometheus-cpp-dev libcpp-httplib-dev
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev
   # plots

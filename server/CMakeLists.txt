@@ -1,8 +1,14 @@
-# crushd: the composition root (main.cpp) over three layers:
+# crushd: the composition root (main.cpp) over these layers:
 #   storage/  the only sqlite3 code (crush_storage)
 #   jobs/     studies, jobs, workers, events; no gRPC, no SQL (crush_jobs)
+#   access/   loopback and bearer-token rules shared by both ports (crush_access)
 #   rpc/      the only grpcpp code (crush_rpc)
+#   http/     the only cpp-httplib and prometheus-cpp code: metrics, JSON, SSE (crush_http)
 add_subdirectory(storage)
+
+add_library(crush_access access/access.cpp)
+target_include_directories(crush_access PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+crush_target_warnings(crush_access)
 
 add_library(crush_jobs jobs/job_service.cpp)
 target_include_directories(crush_jobs PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
@@ -11,9 +17,16 @@ target_link_libraries(crush_jobs PUBLIC crush_storage crush::scene_io crush::ana
 crush_target_warnings(crush_jobs)
 
 add_library(crush_rpc rpc/grpc_service.cpp)
-target_link_libraries(crush_rpc PUBLIC crush_jobs gRPC::grpc++ gRPC::grpc++_reflection)
+target_link_libraries(crush_rpc PUBLIC crush_jobs gRPC::grpc++ gRPC::grpc++_reflection
+                                PRIVATE crush_access)
 crush_target_warnings(crush_rpc)
 
+add_library(crush_http http/http_gateway.cpp http/metrics.cpp)
+target_link_libraries(crush_http PUBLIC crush_jobs
+                                 PRIVATE crush_access PkgConfig::HTTPLIB OpenSSL::SSL
+                                         prometheus-cpp::core)
+crush_target_warnings(crush_http)
+
 add_executable(crushd main.cpp demo.cpp run_command.cpp run_outputs.cpp serve_command.cpp)
-target_link_libraries(crushd PRIVATE crush_rpc crush::scene_io CLI11::CLI11)
+target_link_libraries(crushd PRIVATE crush_rpc crush_http crush_access crush::scene_io CLI11::CLI11)
 crush_target_warnings(crushd)

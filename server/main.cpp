@@ -48,6 +48,11 @@ int main(int argc, char** argv) {
   serve_command->add_flag("--insecure", serve.insecure,
                           "serve a non-loopback --listen without TLS and a token (logged)");
   serve_command->add_option("--port-file", serve.port_file, "write the bound port to this file");
+  serve_command->add_option("--http-listen", serve.http_listen,
+                            "serve metrics, JSON and events over HTTP on address:port (or a "
+                            "port on loopback); same TLS and token as --listen");
+  serve_command->add_option("--http-port-file", serve.http_port_file,
+                            "write the HTTP gateway's bound port to this file");
   serve_command
       ->add_option("--checkpoint-interval", serve.checkpoint_interval,
                    "seconds between checkpoints of a running job")

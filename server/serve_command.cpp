@@ -6,6 +6,8 @@
 #include <pthread.h>
 #include <thread>
 
+#include "access/access.h"
+#include "http/http_gateway.h"
 #include "jobs/job_service.h"
 #include "rpc/grpc_service.h"
 #include "storage/store.h"
@@ -20,7 +22,7 @@ std::optional<std::string> read_token(const std::string& path, std::ostream& err
     err << "crushd serve: --token-file: cannot read a token from " << path << '\n';
     return std::nullopt;
   }
-  std::optional<std::string> token = rpc::normalized_token(line);  // "tok\r" from a CRLF file
+  std::optional<std::string> token = access::normalized_token(line);  // "tok\r" from a CRLF file
   if (!token) {
     err << "crushd serve: --token-file: " << path
         << ": the first line must hold the token, printable ASCII without spaces (not shown)\n";
@@ -43,7 +45,7 @@ int serve(const ServeOptions& options, std::ostream& out, std::ostream& err) {
   server_options.tls_certificate_file = options.tls_certificate;
   server_options.tls_key_file = options.tls_key;
   server_options.insecure = options.insecure;
-  if (options.insecure && !rpc::is_loopback_address(options.listen) &&
+  if (options.insecure && !access::is_loopback_address(options.listen) &&
       !(options.tls_certificate && options.token_file)) {
     err << "crushd serve: WARNING: --insecure: serving " << options.listen
         << (options.tls_certificate ? " with TLS" : " without TLS")
@@ -76,21 +78,49 @@ int serve(const ServeOptions& options, std::ostream& out, std::ostream& err) {
     err << "crushd serve: " << server.error().message << '\n';
     return 2;
   }
+  std::unique_ptr<http::Gateway> gateway;
+  if (options.http_listen) {
+    http::GatewayOptions gateway_options;
+    gateway_options.listen_address = options.http_listen->find(':') == std::string::npos
+                                         ? "127.0.0.1:" + *options.http_listen
+                                         : *options.http_listen;
+    gateway_options.tls_certificate_file = options.tls_certificate;
+    gateway_options.tls_key_file = options.tls_key;
+    gateway_options.bearer_token = server_options.bearer_token;
+    gateway_options.insecure = options.insecure;
+    Result<std::unique_ptr<http::Gateway>> started =
+        http::Gateway::start(**service, **store, gateway_options);
+    if (!started) {
+      err << "crushd serve: " << started.error().message << '\n';
+      return 2;
+    }
+    gateway = std::move(started).value();
+    if (options.http_port_file)
+      std::ofstream(*options.http_port_file) << gateway->port() << '\n';
+  }
   if (options.port_file)
     std::ofstream(*options.port_file) << (*server)->port() << '\n';
   out << "crushd serving on port " << (*server)->port() << " (" << options.listen << "), "
       << service_options.workers << " workers, database " << options.database
       << (server_options.bearer_token ? ", token required" : "")
       << (options.tls_certificate ? ", TLS" : "") << std::endl;
+  if (gateway) {
+    out << "crushd HTTP gateway on port " << gateway->port() << " ("
+        << (options.tls_certificate ? "https" : "http") << "; /metrics, /v1/..., events)"
+        << std::endl;
+  }
 
   int received = 0;
   sigwait(&signals, &received);
   out << "crushd: " << (received == SIGTERM ? "SIGTERM" : "SIGINT")
       << ": draining (running jobs checkpoint and resume on the next start)" << std::endl;
-  (*service)->drain();    // no new work; running jobs checkpoint and stop
+  (*service)->drain();  // no new work; running jobs checkpoint and stop
+  if (gateway)
+    gateway->stop();      // event streams end; clients resume with Last-Event-ID
   (*server)->shutdown();  // health NOT_SERVING; watches end with UNAVAILABLE
   (*server)->wait();
   server->reset();
+  gateway.reset();
   service->reset();  // joins the workers
   (*store)->close();
   out << "crushd: stopped" << std::endl;

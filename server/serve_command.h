@@ -18,6 +18,10 @@ struct ServeOptions {
   double checkpoint_interval = 2.0;       // s of wall clock between checkpoints of a running job
   bool insecure = false;  // allow a non-loopback --listen without TLS and a token (logged)
   double job_wall_limit = 86400.0;  // s of wall clock one job may run (since its start)
+  // The HTTP gateway (metrics, JSON, SSE): none when absent; a bare port means 127.0.0.1:port.
+  // Same TLS, token and loopback rules as --listen.
+  std::optional<std::string> http_listen;
+  std::optional<std::string> http_port_file;  // write the HTTP gateway's bound port here
 };
 
 int serve(const ServeOptions& options, std::ostream& out, std::ostream& err);

@@ -65,6 +65,10 @@ if(CRUSH_BUILD_SERVICE)
     SOURCES service/service_test.cpp
     DEPS crush_rpc crush_client crush_health_proto)
 
+  crush_test(http_gateway_tests
+    SOURCES service/http_gateway_test.cpp
+    DEPS crush_http PkgConfig::HTTPLIB OpenSSL::SSL)
+
   crush_test(restart_tests
     SOURCES service/restart_test.cpp
     DEPS crush::scene_io crush::proto)

@@ -632,6 +632,27 @@ void JobService::unsubscribe(std::uint64_t subscription) {
   subscribers_.erase(subscription);
 }
 
+ServiceStatus JobService::status() {
+  ServiceStatus status;
+  {
+    std::lock_guard lock(mutex_);
+    status.queued = static_cast<int>(queue_.size());
+    for (const auto& [key, running] : running_) {
+      RunningJobStatus job;
+      const std::size_t slash = key.find('/');
+      job.study_id = key.substr(0, slash);
+      job.job_id = key.substr(slash + 1);
+      std::lock_guard latest(running->latest_mutex);
+      job.progress = running->progress;
+      job.sample = running->latest;
+      status.running.push_back(std::move(job));
+    }
+  }
+  std::lock_guard lock(subscribers_mutex_);
+  status.watchers = static_cast<int>(subscribers_.size());
+  return status;
+}
+
 void JobService::notify(const std::string& study_id) {
   std::lock_guard lock(subscribers_mutex_);
   for (const auto& [id, subscriber] : subscribers_) {
@@ -943,6 +964,11 @@ void JobService::run_job(const QueuedJob& queued) {
             return;
           }
         }
+      }
+      {
+        std::lock_guard lock(running->latest_mutex);
+        running->latest = sample_message(sim.series().back());
+        running->progress = job_progress(*spec, sim.current());
       }
       if (!running->cancel) {  // a cancel has already written CANCELLING; do not undo it
         job.step = sim.current().step;

@@ -47,6 +47,19 @@ struct ServiceOptions {
   ServiceLimits limits;
 };
 
+// What the service is doing now, for /metrics: the queue, the running jobs with their last
+// series sample, and the watchers (gRPC and HTTP event streams) connected.
+struct RunningJobStatus {
+  std::string study_id, job_id;
+  double progress = 0.0;           // [0, 1], as the Job's progress
+  crush::v1::SeriesSample sample;  // the last sample (all zero before the first)
+};
+struct ServiceStatus {
+  int queued = 0;  // jobs waiting for a worker
+  std::vector<RunningJobStatus> running;
+  int watchers = 0;
+};
+
 class JobService {
  public:
   static Result<std::unique_ptr<JobService>> start(storage::Store& store, ServiceOptions options);
@@ -82,6 +95,8 @@ class JobService {
   std::uint64_t subscribe(const std::string& study_id, std::function<void()> notify);
   void unsubscribe(std::uint64_t subscription);
 
+  ServiceStatus status();
+
   // Stops taking jobs, checkpoints the running ones and stops them (they stay RUNNING in the
   // store and resume on the next start). Idempotent.
   void drain();
@@ -100,6 +115,9 @@ class JobService {
   struct RunningJob {
     std::atomic<bool> cancel{false};
     std::atomic<bool> stop_for_drain{false};
+    std::mutex latest_mutex;  // guards the two below (written by the job, read by status())
+    double progress = 0.0;
+    crush::v1::SeriesSample latest;
   };
 
   struct JobPage {

@@ -2,12 +2,13 @@
 
 #include <algorithm>
 #include <atomic>
-#include <cctype>
 #include <fstream>
 #include <sstream>
 
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/health_check_service_interface.h>
+
+#include "access/access.h"
 
 namespace crush::rpc {
 namespace {
@@ -23,44 +24,7 @@ Result<std::string> read_file(const std::string& path, const char* what) {
   return text.str();
 }
 
-bool equals_ignoring_case(std::string_view a, std::string_view b) {
-  if (a.size() != b.size())
-    return false;
-  for (std::size_t i = 0; i < a.size(); ++i) {
-    if (std::tolower(static_cast<unsigned char>(a[i])) !=
-        std::tolower(static_cast<unsigned char>(b[i]))) {
-      return false;
-    }
-  }
-  return true;
-}
-
 }  // namespace
-
-bool is_loopback_address(const std::string& host_port) {
-  std::string host = host_port;
-  if (!host.empty() && host.front() == '[') {  // [::1]:port
-    host = host.substr(1, host.find(']') == std::string::npos ? host.npos : host.find(']') - 1);
-  } else if (std::count(host.begin(), host.end(), ':') == 1) {
-    host = host.substr(0, host.find(':'));
-  }
-  return host == "localhost" || host == "::1" || host.rfind("127.", 0) == 0;
-}
-
-std::optional<std::string> normalized_token(std::string_view raw) {
-  const auto space = [](char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\n'; };
-  while (!raw.empty() && space(raw.front()))
-    raw.remove_prefix(1);
-  while (!raw.empty() && space(raw.back()))
-    raw.remove_suffix(1);
-  if (raw.empty())
-    return std::nullopt;
-  for (char c : raw) {
-    if (c < 0x21 || c > 0x7e)
-      return std::nullopt;
-  }
-  return std::string(raw);
-}
 
 grpc::Status to_grpc(const Error& error) {
   switch (error.code) {
@@ -173,22 +137,11 @@ class Server::Impl final : public CrushService::CallbackService {
       return grpc::Status::OK;
     const auto& metadata = context->client_metadata();
     const auto it = metadata.find("authorization");
-    if (it == metadata.end()) {
-      return {grpc::StatusCode::UNAUTHENTICATED, "missing authorization: Bearer <token>"};
-    }
-    // "Bearer" matched case-insensitively (RFC 7235: the scheme is case-insensitive), then
-    // any spaces, then the token. The token itself is never logged or echoed.
-    const std::string_view value(it->second.data(), it->second.size());
-    const std::size_t space = value.find(' ');
-    if (space == std::string_view::npos ||
-        !equals_ignoring_case(value.substr(0, space), "bearer")) {
-      return {grpc::StatusCode::UNAUTHENTICATED, "authorization: must be Bearer <token>"};
-    }
-    std::string_view presented = value.substr(space);
-    while (!presented.empty() && presented.front() == ' ')
-      presented.remove_prefix(1);
-    if (presented != *token_)
-      return {grpc::StatusCode::UNAUTHENTICATED, "invalid bearer token"};
+    std::optional<std::string_view> header;
+    if (it != metadata.end())
+      header = std::string_view(it->second.data(), it->second.size());
+    if (std::optional<std::string> refusal = access::bearer_refusal(header, *token_))
+      return {grpc::StatusCode::UNAUTHENTICATED, *refusal};
     return grpc::Status::OK;
   }
 
@@ -296,7 +249,7 @@ Result<std::unique_ptr<Server>> Server::start(jobs::JobService& service,
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   std::optional<std::string> token;
   if (options.bearer_token) {
-    token = normalized_token(*options.bearer_token);
+    token = access::normalized_token(*options.bearer_token);
     if (!token) {
       return Error::invalid_argument(
           "token: must be printable ASCII without spaces, at least one character (the token "
@@ -304,7 +257,8 @@ Result<std::unique_ptr<Server>> Server::start(jobs::JobService& service,
     }
   }
   const bool tls = options.tls_certificate_file || options.tls_key_file;
-  if (!is_loopback_address(options.listen_address) && !(tls && token) && !options.insecure) {
+  if (!access::is_loopback_address(options.listen_address) && !(tls && token) &&
+      !options.insecure) {
     return Error{ErrorCode::kFailedPrecondition,
                  "listen: " + options.listen_address +
                      " is not a loopback address; serving it needs TLS (--tls-cert, --tls-key) "

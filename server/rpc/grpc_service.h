@@ -10,7 +10,6 @@
 #include <mutex>
 #include <optional>
 #include <string>
-#include <string_view>
 #include <thread>
 
 #include <grpcpp/grpcpp.h>
@@ -34,14 +33,6 @@ struct ServerOptions {
   int keepalive_time_ms = 20000;  // pings on long watch streams
   int keepalive_timeout_ms = 10000;
 };
-
-// True for 127.0.0.0/8, ::1 and localhost (with or without a port).
-bool is_loopback_address(const std::string& host_port);
-
-// A bearer token as a header value allows: printable ASCII without spaces (RFC 6750's
-// b64token and more), at least one character. Trims surrounding whitespace (a token file or
-// $(cat file) on a CRLF file ends in "\r\n"); nullopt when what remains is not a valid token.
-std::optional<std::string> normalized_token(std::string_view raw);
 
 class Server {
  public:

@@ -309,6 +309,7 @@ class Store::Impl {
     auto task = std::make_unique<WriteTask>();
     task->apply = std::move(apply);
     std::future<Status> done = task->done.get_future();
+    const auto started = std::chrono::steady_clock::now();
     {
       std::lock_guard lock(mu_);
       if (stopping_) {
@@ -318,7 +319,15 @@ class Store::Impl {
       write_calls_.fetch_add(1, std::memory_order_relaxed);
     }
     cv_.notify_one();
-    return done.get();
+    Status status = done.get();
+    const double seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+    {
+      std::lock_guard lock(latency_mu_);
+      writes_completed_ += 1;
+      write_seconds_ += seconds;
+    }
+    return status;
   }
 
   // Runs fn(connection) -> Result<T> on a leased reader inside one read transaction.
@@ -374,6 +383,9 @@ class Store::Impl {
     s.write_calls = write_calls_.load();
     s.transactions = transactions_.load();
     s.largest_batch = largest_batch_.load();
+    std::lock_guard lock(latency_mu_);
+    s.writes_completed = writes_completed_;
+    s.write_seconds = write_seconds_;
     return s;
   }
 
@@ -528,6 +540,9 @@ class Store::Impl {
   std::atomic<uint64_t> write_calls_{0};
   std::atomic<uint64_t> transactions_{0};
   std::atomic<uint64_t> largest_batch_{0};
+  mutable std::mutex latency_mu_;
+  uint64_t writes_completed_ = 0;
+  double write_seconds_ = 0.0;
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -783,6 +798,46 @@ Result<JobRow> Store::get_job(const std::string& study_id, const std::string& jo
   });
 }
 
+namespace {
+
+// Sums (state, count) rows of a "SELECT state, count(*) ... GROUP BY state" query.
+Result<JobCounts> counts_by_state(Statement& q) {
+  JobCounts counts;
+  for (;;) {
+    Result<bool> row = q.step();
+    if (!row.ok()) {
+      return row.error();
+    }
+    if (!*row) {
+      return counts;
+    }
+    const int n = static_cast<int>(q.integer(1));
+    counts.total += n;
+    switch (static_cast<JobState>(q.integer(0))) {
+      case JobState::kQueued:
+        counts.queued += n;
+        break;
+      case JobState::kRunning:
+        counts.running += n;
+        break;
+      case JobState::kSucceeded:
+        counts.succeeded += n;
+        break;
+      case JobState::kFailed:
+        counts.failed += n;
+        break;
+      case JobState::kCancelling:
+        counts.cancelling += n;
+        break;
+      case JobState::kCancelled:
+        counts.cancelled += n;
+        break;
+    }
+  }
+}
+
+}  // namespace
+
 Result<JobCounts> Store::job_counts(const std::string& study_id) {
   return impl_->read<JobCounts>([&](Connection& c) -> Result<JobCounts> {
     if (Status s = require_study(c, study_id); !s) {
@@ -794,38 +849,17 @@ Result<JobCounts> Store::job_counts(const std::string& study_id) {
       return q.error();
     }
     q->bind_text(1, study_id);
-    JobCounts counts;
-    for (;;) {
-      Result<bool> row = q->step();
-      if (!row.ok()) {
-        return row.error();
-      }
-      if (!*row) {
-        return counts;
-      }
-      const int n = static_cast<int>(q->integer(1));
-      counts.total += n;
-      switch (static_cast<JobState>(q->integer(0))) {
-        case JobState::kQueued:
-          counts.queued += n;
-          break;
-        case JobState::kRunning:
-          counts.running += n;
-          break;
-        case JobState::kSucceeded:
-          counts.succeeded += n;
-          break;
-        case JobState::kFailed:
-          counts.failed += n;
-          break;
-        case JobState::kCancelling:
-          counts.cancelling += n;
-          break;
-        case JobState::kCancelled:
-          counts.cancelled += n;
-          break;
-      }
+    return counts_by_state(*q);
+  });
+}
+
+Result<JobCounts> Store::all_job_counts() {
+  return impl_->read<JobCounts>([&](Connection& c) -> Result<JobCounts> {
+    Result<Statement> q = c.prepare("SELECT state, count(*) FROM jobs GROUP BY state");
+    if (!q.ok()) {
+      return q.error();
     }
+    return counts_by_state(*q);
   });
 }
 

@@ -161,6 +161,9 @@ struct StoreStats {
   uint64_t write_calls = 0;    // write calls handed to the writer thread
   uint64_t transactions = 0;   // transactions the writer committed
   uint64_t largest_batch = 0;  // most calls committed in one transaction
+  // Latency as a caller sees it, from the call until its commit (or failure) is known.
+  uint64_t writes_completed = 0;
+  double write_seconds = 0.0;  // summed over the completed writes, s
 };
 
 class Store {
@@ -190,6 +193,7 @@ class Store {
   Result<std::vector<JobRow>> list_jobs(const std::string& study_id);
   Result<JobRow> get_job(const std::string& study_id, const std::string& job_id);
   Result<JobCounts> job_counts(const std::string& study_id);
+  Result<JobCounts> all_job_counts();  // over every study
   // Updates state, error, progress, step, stop_reason and update time (and the study's update
   // time). kNotFound if the job does not exist.
   Status update_job(const JobRow& job);

@@ -17,11 +17,13 @@
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
 
+#include "access/access.h"
 #include "client/cli.h"
 #include "crush/v1/crush_service.grpc.pb.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "jobs/job_service.h"
 #include "rpc/grpc_service.h"
+#include "service_test_support.h"
 #include "storage/store.h"
 
 namespace crush {
@@ -30,26 +32,8 @@ namespace {
 using namespace std::chrono_literals;
 using crush::v1::CrushService;
 
-// A single grain crushed fast: well under a second of wall clock per job.
-constexpr const char* kFastScene = R"({
-  "grains": {"count": 1, "radius": 0.025},
-  "fracture": {"minDiameter": 0.002},
-  "container": {"cylinderRadius": 0.125},
-  "preparation": {"deposit": false, "kineticEnergyThreshold": 1e-7, "maxTime": 0.05},
-  "loading": {"displacementRate": 0.03, "stop": {"strain": 0.35}},
-  "outputs": {"seriesInterval": 0.005, "psdHeights": [0.036, 0.032, 0.029]}
-})";
-
-// A 20-grain bed that runs for many seconds: for cancelling and for killing mid-run.
-constexpr const char* kSlowScene = R"({
-  "grains": {"count": 20, "radius": 0.025},
-  "material": {"grainFriction": 0.4},
-  "fracture": {"generationLimit": 10, "minDiameter": 0.002},
-  "container": {"cylinderRadius": 0.1},
-  "preparation": {"deposit": true, "kineticEnergyThreshold": 1e-3, "maxTime": 2.0},
-  "loading": {"forceRate": 20000, "plateMass": 1, "stop": {"load": 40000}},
-  "outputs": {"seriesInterval": 0.01, "psdLoads": [20000, 40000]}
-})";
+using test_scenes::kFastScene;
+using test_scenes::kSlowScene;
 
 crush::v1::Scene scene_from(const char* json) {
   crush::v1::Scene scene;
@@ -602,13 +586,8 @@ TEST_F(ServiceFixture, WithATokenOnlyTheRightTokenIsServed) {
 }
 
 TEST_F(ServiceFixture, OverTlsWithATokenTheServiceWorksAndPlaintextIsRefused) {
-  // A self-signed certificate for localhost, made with Debian's openssl.
   const std::string certificate = database_ + ".crt", key = database_ + ".key";
-  const std::string command =
-      "openssl req -x509 -newkey rsa:2048 -nodes -days 1 -subj /CN=localhost "
-      "-addext subjectAltName=DNS:localhost,IP:127.0.0.1 -keyout " +
-      key + " -out " + certificate + " >/dev/null 2>&1";
-  ASSERT_EQ(std::system(command.c_str()), 0) << "openssl failed";
+  ASSERT_TRUE(test_scenes::make_self_signed_certificate(certificate, key)) << "openssl failed";
   std::ifstream pem_file(certificate);
   const std::string pem((std::istreambuf_iterator<char>(pem_file)),
                         std::istreambuf_iterator<char>());
@@ -780,14 +759,14 @@ TEST_F(ServiceFixture, ANonLoopbackListenerNeedsTlsAndATokenOrAnExplicitInsecure
   options.insecure = true;
   auto allowed = rpc::Server::start(*service_, options);
   EXPECT_TRUE(allowed.ok()) << allowed.error().message;
-  EXPECT_TRUE(rpc::is_loopback_address("127.0.0.1:50051"));
-  EXPECT_TRUE(rpc::is_loopback_address("[::1]:7"));
-  EXPECT_TRUE(rpc::is_loopback_address("localhost:1"));
-  EXPECT_FALSE(rpc::is_loopback_address("[::]:7"));
-  EXPECT_FALSE(rpc::is_loopback_address("10.0.0.1:7"));
-  EXPECT_EQ(rpc::normalized_token(" tok\r\n"), std::optional<std::string>("tok"));
-  EXPECT_FALSE(rpc::normalized_token("to k").has_value());
-  EXPECT_FALSE(rpc::normalized_token("\r\n").has_value());
+  EXPECT_TRUE(access::is_loopback_address("127.0.0.1:50051"));
+  EXPECT_TRUE(access::is_loopback_address("[::1]:7"));
+  EXPECT_TRUE(access::is_loopback_address("localhost:1"));
+  EXPECT_FALSE(access::is_loopback_address("[::]:7"));
+  EXPECT_FALSE(access::is_loopback_address("10.0.0.1:7"));
+  EXPECT_EQ(access::normalized_token(" tok\r\n"), std::optional<std::string>("tok"));
+  EXPECT_FALSE(access::normalized_token("to k").has_value());
+  EXPECT_FALSE(access::normalized_token("\r\n").has_value());
 }
 
 // Issue 11, deliver 7: random and mutated request bytes against the real server: every call

@@ -1,0 +1,450 @@
+#include "http/http_gateway.h"
+
+#include <charconv>
+#include <chrono>
+#include <condition_variable>
+#include <functional>
+#include <httplib.h>
+#include <map>
+#include <mutex>
+#include <utility>
+
+#include <google/protobuf/struct.pb.h>
+#include <google/protobuf/util/json_util.h>
+
+#include "access/access.h"
+#include "http/metrics.h"
+
+namespace crush::http {
+namespace {
+
+// The HTTP status of each kind of error (Google's mapping of the gRPC codes), and the gRPC
+// code's name that the JSON error carries.
+std::pair<int, const char*> http_status(ErrorCode code) {
+  switch (code) {
+    case ErrorCode::kInvalidArgument:
+    case ErrorCode::kDegenerate:
+      return {400, "INVALID_ARGUMENT"};
+    case ErrorCode::kNotFound:
+      return {404, "NOT_FOUND"};
+    case ErrorCode::kFailedPrecondition:
+      return {400, "FAILED_PRECONDITION"};
+    case ErrorCode::kResourceExhausted:
+      return {429, "RESOURCE_EXHAUSTED"};
+    case ErrorCode::kInternal:
+      return {500, "INTERNAL"};
+  }
+  return {500, "UNKNOWN"};
+}
+
+std::string json_of(const google::protobuf::Message& message) {
+  google::protobuf::util::JsonPrintOptions options;
+  options.always_print_primitive_fields = true;  // a dashboard reads 0 as 0, not as absent
+  std::string json;
+  if (!google::protobuf::util::MessageToJsonString(message, &json, options).ok())
+    return "{}";
+  return json;
+}
+
+void send_error(httplib::Response& response, int status, const std::string& status_name,
+                const std::string& message) {
+  google::protobuf::Struct error;
+  auto& fields = *error.mutable_fields();
+  fields["code"].set_number_value(status);
+  fields["status"].set_string_value(status_name);
+  fields["message"].set_string_value(message);
+  google::protobuf::Struct body;
+  *(*body.mutable_fields())["error"].mutable_struct_value() = error;
+  response.status = status;
+  response.set_content(json_of(body), "application/json");
+}
+
+void send_error(httplib::Response& response, const Error& error) {
+  const auto [status, name] = http_status(error.code);
+  send_error(response, status, name, error.message);
+}
+
+// The request message from the query string: each parameter is a field in its JSON name
+// (`aliases` renames short ones), parsed by protobuf, so a bad name or value is refused with
+// protobuf's message naming it.
+template <typename Request>
+Result<Request> request_from_query(const httplib::Request& http_request,
+                                   const std::map<std::string, std::string>& aliases = {}) {
+  google::protobuf::Struct query;
+  for (const auto& [key, value] : http_request.params) {
+    const auto alias = aliases.find(key);
+    (*query.mutable_fields())[alias == aliases.end() ? key : alias->second].set_string_value(value);
+  }
+  std::string json;
+  (void)google::protobuf::util::MessageToJsonString(query, &json);
+  Request request;
+  const auto parsed = google::protobuf::util::JsonStringToMessage(json, &request);
+  if (!parsed.ok()) {
+    return Error::invalid_argument("query: " + std::string(parsed.message()));
+  }
+  return request;
+}
+
+std::string study_name(const httplib::Request& request) {
+  return "studies/" + request.matches[1].str();
+}
+std::string job_name(const httplib::Request& request) {
+  return study_name(request) + "/jobs/" + request.matches[2].str();
+}
+
+struct HostPort {
+  std::string host;
+  int port = 0;
+};
+
+Result<HostPort> parse_listen(const std::string& address) {
+  const std::size_t colon = address.rfind(':');
+  const auto refuse = [&] {
+    return Error::invalid_argument(
+        "http-listen: must be host:port with a port in [0, 65535], got '" + address + "'");
+  };
+  if (colon == std::string::npos || colon == 0)
+    return refuse();
+  std::string host = address.substr(0, colon);
+  if (host.front() == '[' && host.back() == ']')
+    host = host.substr(1, host.size() - 2);
+  int port = -1;
+  const char* begin = address.data() + colon + 1;
+  const char* end = address.data() + address.size();
+  const auto [stop, error] = std::from_chars(begin, end, port);
+  if (error != std::errc() || stop != end || port < 0 || port > 65535)
+    return refuse();
+  return HostPort{host, port};
+}
+
+}  // namespace
+
+class Gateway::Impl {
+ public:
+  Impl(jobs::JobService& service, storage::Store& store, GatewayOptions options,
+       std::unique_ptr<httplib::Server> server)
+      : service_(service), store_(store), options_(std::move(options)), server_(std::move(server)) {
+    server_->new_task_queue = [threads = options_.max_event_streams + 8] {
+      return new httplib::ThreadPool(static_cast<std::size_t>(threads));
+    };
+    server_->set_write_timeout(options_.write_timeout_seconds, 0);
+    server_->set_read_timeout(5, 0);
+    server_->set_keep_alive_timeout(2);
+    authenticate_every_route();
+    add_routes();
+  }
+
+  httplib::Server& server() { return *server_; }
+
+  void stop() {
+    if (stopping_.exchange(true))
+      return;
+    {
+      std::lock_guard lock(streams_mutex_);
+      for (auto& [id, stream] : streams_)
+        stream->nudge();
+    }
+    server_->stop();
+  }
+
+ private:
+  // One SSE stream: the next events are read from the store after each write, or when the job
+  // service announces new ones (nudge, called from a worker thread: it only sets a flag).
+  struct Stream {
+    jobs::JobService::WatchTarget target;
+    std::int64_t last_sent = 0;
+    std::uint64_t subscription = 0;
+    std::mutex mutex;
+    std::condition_variable wake;
+    bool nudged = false;
+    void nudge() {
+      {
+        std::lock_guard lock(mutex);
+        nudged = true;
+      }
+      wake.notify_all();
+    }
+  };
+
+  void authenticate_every_route() {
+    if (!options_.bearer_token)
+      return;
+    server_->set_pre_routing_handler(
+        [this](const httplib::Request& request, httplib::Response& response) {
+          const std::string header = request.get_header_value("Authorization");
+          const std::optional<std::string> refusal = access::bearer_refusal(
+              request.has_header("Authorization") ? std::optional<std::string_view>(header)
+                                                  : std::nullopt,
+              *options_.bearer_token);
+          if (!refusal)
+            return httplib::Server::HandlerResponse::Unhandled;
+          response.set_header("WWW-Authenticate", "Bearer");
+          send_error(response, 401, "UNAUTHENTICATED", *refusal);
+          return httplib::Server::HandlerResponse::Handled;
+        });
+  }
+
+  // A JSON route: the handler turns the HTTP request into a Result<message>.
+  template <typename Handler>
+  void json_route(const std::string& pattern, Handler handler) {
+    server_->Get(pattern, [handler](const httplib::Request& request, httplib::Response& response) {
+      auto result = handler(request);
+      if (!result) {
+        send_error(response, result.error());
+        return;
+      }
+      response.set_content(json_of(*result), "application/json");
+    });
+  }
+
+  void add_routes() {
+    server_->Get("/metrics", [this](const httplib::Request&, httplib::Response& response) {
+      response.set_content(metrics_text(service_, store_), "text/plain; version=0.0.4");
+    });
+    const std::string study = "/v1/studies/([^/]+)";
+    const std::string job = study + "/jobs/([^/]+)";
+    json_route("/v1/studies", [this](const httplib::Request& r) -> Result<v1::ListStudiesResponse> {
+      Result<v1::ListStudiesRequest> request = request_from_query<v1::ListStudiesRequest>(r);
+      if (!request)
+        return request.error();
+      return service_.list_studies(*request);
+    });
+    json_route(study,
+               [this](const httplib::Request& r) { return service_.get_study(study_name(r)); });
+    json_route(study + "/jobs", [this](const httplib::Request& r) -> Result<v1::ListJobsResponse> {
+      Result<v1::ListJobsRequest> request = request_from_query<v1::ListJobsRequest>(r);
+      if (!request)
+        return request.error();
+      request->set_parent(study_name(r));
+      return service_.list_jobs(*request);
+    });
+    json_route(job, [this](const httplib::Request& r) { return service_.get_job(job_name(r)); });
+    json_route(job + "/series", [this](const httplib::Request& r) -> Result<v1::GetSeriesResponse> {
+      Result<v1::GetSeriesRequest> request = request_from_query<v1::GetSeriesRequest>(r);
+      if (!request)
+        return request.error();
+      request->set_job(job_name(r));
+      return service_.get_series(*request);
+    });
+    json_route(
+        job + "/fragments", [this](const httplib::Request& r) -> Result<v1::GetFragmentsResponse> {
+          Result<v1::GetFragmentsRequest> request = request_from_query<v1::GetFragmentsRequest>(r);
+          if (!request)
+            return request.error();
+          request->set_job(job_name(r));
+          return service_.get_fragments(*request);
+        });
+    const auto distribution = [this](const std::string& name,
+                                     const httplib::Request& r) -> Result<v1::Distribution> {
+      Result<v1::GetDistributionRequest> request = request_from_query<v1::GetDistributionRequest>(
+          r, {{"height", "plateHeight"}, {"load", "plateLoad"}});
+      if (!request)
+        return request.error();
+      request->set_name(name);
+      return service_.get_distribution(*request);
+    };
+    json_route(study + "/distribution", [distribution](const httplib::Request& r) {
+      return distribution(study_name(r), r);
+    });
+    json_route(job + "/distribution",
+               [distribution](const httplib::Request& r) { return distribution(job_name(r), r); });
+    server_->Get(study + "/events", [this](const httplib::Request& r, httplib::Response& response) {
+      events(study_name(r), r, response);
+    });
+    server_->Get(job + "/events", [this](const httplib::Request& r, httplib::Response& response) {
+      events(job_name(r), r, response);
+    });
+  }
+
+  // GET .../events: checks the target and the resume point, then streams.
+  void events(const std::string& name, const httplib::Request& request,
+              httplib::Response& response) {
+    std::string after_text = "0";
+    const char* after_field = "after";
+    if (request.has_header("Last-Event-ID")) {
+      after_text = request.get_header_value("Last-Event-ID");
+      after_field = "Last-Event-ID";
+    } else if (request.has_param("after")) {
+      after_text = request.get_param_value("after");
+    }
+    std::int64_t after = -1;
+    const char* end = after_text.data() + after_text.size();
+    if (const auto [stop, error] = std::from_chars(after_text.data(), end, after);
+        error != std::errc() || stop != end || after < 0) {
+      send_error(response, Error::invalid_argument(std::string(after_field) +
+                                                   ": must be an event sequence number >= 0"));
+      return;
+    }
+    Result<jobs::JobService::WatchTarget> target = service_.watch_target(name);
+    if (!target) {
+      send_error(response, target.error());
+      return;
+    }
+    if (streams_open_.fetch_add(1) >= options_.max_event_streams) {
+      streams_open_.fetch_sub(1);
+      response.set_header("Retry-After", "5");
+      send_error(response, 503, "UNAVAILABLE",
+                 "events: at most " + std::to_string(options_.max_event_streams) +
+                     " event streams at once; retry later");
+      return;
+    }
+    auto stream = std::make_shared<Stream>();
+    stream->target = *target;
+    stream->last_sent = after;
+    std::uint64_t id = 0;
+    {
+      std::lock_guard lock(streams_mutex_);
+      id = next_stream_++;
+      streams_[id] = stream;
+    }
+    stream->subscription =
+        service_.subscribe(target->study_id, [weak = std::weak_ptr<Stream>(stream)] {
+          if (auto live = weak.lock())
+            live->nudge();
+        });
+    response.set_header("Cache-Control", "no-cache");
+    response.set_header("X-Accel-Buffering", "no");
+    response.set_chunked_content_provider(
+        "text/event-stream",
+        [this, stream](std::size_t, httplib::DataSink& sink) { return pump(*stream, sink); },
+        [this, stream, id](bool) {
+          service_.unsubscribe(stream->subscription);
+          {
+            std::lock_guard lock(streams_mutex_);
+            streams_.erase(id);
+          }
+          streams_open_.fetch_sub(1);
+        });
+  }
+
+  // One round of a stream: send what the store has after last_sent, or end it, or wait for a
+  // nudge (sending a keep-alive comment when none comes). False drops the connection.
+  bool pump(Stream& stream, httplib::DataSink& sink) {
+    if (stopping_) {
+      sink.done();
+      return true;
+    }
+    {
+      std::lock_guard lock(stream.mutex);
+      stream.nudged = false;  // what is announced from now on is read below or wakes the wait
+    }
+    const bool finished_before_read = service_.finished(stream.target);
+    Result<std::vector<v1::Event>> events =
+        service_.events_after(stream.target, stream.last_sent, 64);
+    if (!events) {
+      const std::string text = "event: error\ndata: " + events.error().message + "\n\n";
+      (void)sink.write(text.data(), text.size());
+      sink.done();
+      return true;
+    }
+    if (!events->empty()) {
+      for (const v1::Event& event : *events) {
+        const std::string text =
+            "id: " + std::to_string(event.sequence()) + "\ndata: " + json_of(event) + "\n\n";
+        if (!sink.write(text.data(), text.size()))
+          return false;  // the client is gone or stalled past the write timeout
+        stream.last_sent = event.sequence();
+      }
+      return true;
+    }
+    if (finished_before_read) {
+      const std::string text = "event: end\ndata: {}\n\n";
+      (void)sink.write(text.data(), text.size());
+      sink.done();
+      return true;
+    }
+    if (service_.draining()) {  // the client reconnects with Last-Event-ID after a restart
+      sink.done();
+      return true;
+    }
+    std::unique_lock lock(stream.mutex);
+    const bool nudged = stream.wake.wait_for(lock, std::chrono::seconds(options_.keepalive_seconds),
+                                             [&] { return stream.nudged || stopping_.load(); });
+    lock.unlock();
+    if (!nudged) {
+      const std::string comment = ": keep-alive\n\n";
+      return sink.write(comment.data(), comment.size());
+    }
+    return true;
+  }
+
+  jobs::JobService& service_;
+  storage::Store& store_;
+  GatewayOptions options_;
+  std::unique_ptr<httplib::Server> server_;
+  std::atomic<bool> stopping_{false};
+  std::atomic<int> streams_open_{0};
+  std::mutex streams_mutex_;
+  std::uint64_t next_stream_ = 1;
+  std::map<std::uint64_t, std::shared_ptr<Stream>> streams_;
+};
+
+Result<std::unique_ptr<Gateway>> Gateway::start(jobs::JobService& service, storage::Store& store,
+                                                const GatewayOptions& options) {
+  Result<HostPort> address = parse_listen(options.listen_address);
+  if (!address)
+    return address.error();
+  const bool tls = options.tls_certificate_file || options.tls_key_file;
+  if (!access::is_loopback_address(options.listen_address) && !(tls && options.bearer_token) &&
+      !options.insecure) {
+    return Error{ErrorCode::kFailedPrecondition,
+                 "http-listen: " + options.listen_address +
+                     " is not a loopback address; serving it needs TLS (--tls-cert, --tls-key) "
+                     "and a token (--token-file), or --insecure to accept the risk"};
+  }
+  if (options.max_event_streams < 1 || options.write_timeout_seconds < 1 ||
+      options.keepalive_seconds < 1) {
+    return Error::invalid_argument(
+        "http: max_event_streams, write_timeout_seconds and keepalive_seconds must be >= 1");
+  }
+  std::unique_ptr<httplib::Server> server;
+  if (tls) {
+    if (!options.tls_certificate_file || !options.tls_key_file)
+      return Error::invalid_argument("tls: both --tls-cert and --tls-key are required");
+    auto secure = std::make_unique<httplib::SSLServer>(options.tls_certificate_file->c_str(),
+                                                       options.tls_key_file->c_str());
+    if (!secure->is_valid()) {
+      return Error::invalid_argument("tls: cannot load the certificate " +
+                                     *options.tls_certificate_file + " and key " +
+                                     *options.tls_key_file);
+    }
+    server = std::move(secure);
+  } else {
+    server = std::make_unique<httplib::Server>();
+  }
+  std::unique_ptr<Gateway> gateway(new Gateway());
+  gateway->impl_ = std::make_unique<Impl>(service, store, options, std::move(server));
+  httplib::Server& http = gateway->impl_->server();
+  if (address->port == 0) {
+    gateway->port_ = http.bind_to_any_port(address->host);
+  } else if (http.bind_to_port(address->host, address->port)) {
+    gateway->port_ = address->port;
+  }
+  if (gateway->port_ <= 0)
+    return Error::invalid_argument("http-listen: cannot bind " + options.listen_address);
+  gateway->thread_ = std::thread([&http] { http.listen_after_bind(); });
+  // httplib's stop() does nothing before the accept loop runs: wait for it, so that a stop()
+  // right after start() cannot leave the loop blocked in accept().
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  while (!http.is_running()) {
+    if (std::chrono::steady_clock::now() > until) {
+      gateway->stop();
+      return Error::internal("http-listen: the server did not start on " + options.listen_address);
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  return gateway;
+}
+
+void Gateway::stop() {
+  if (impl_)
+    impl_->stop();
+  if (thread_.joinable())
+    thread_.join();
+}
+
+Gateway::~Gateway() {
+  stop();
+}
+
+}  // namespace crush::http
