@@ -17,6 +17,8 @@ packages=(
   prometheus-cpp-dev libcpp-httplib-dev
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev
+  # ParaView snapshots are read back with VTK's own reader
+  python3-vtk9
   # plots
   gnuplot-nox
 )

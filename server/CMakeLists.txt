@@ -28,5 +28,6 @@ target_link_libraries(crush_http PUBLIC crush_jobs
 crush_target_warnings(crush_http)
 
 add_executable(crushd main.cpp demo.cpp run_command.cpp run_outputs.cpp serve_command.cpp)
-target_link_libraries(crushd PRIVATE crush_rpc crush_http crush_access crush::scene_io CLI11::CLI11)
+target_link_libraries(crushd PRIVATE crush_rpc crush_http crush_access crush::scene_io crush::output
+                                     CLI11::CLI11)
 crush_target_warnings(crushd)

@@ -7,9 +7,11 @@
 #include <fstream>
 #include <iomanip>
 #include <new>
+#include <optional>
 #include <ostream>
 #include <unistd.h>
 
+#include "crush/output/vtk_snapshot.h"
 #include "crush/scene/scene_file.h"
 #include "crush/scene/simulation.h"
 #include "run_outputs.h"
@@ -47,6 +49,48 @@ class InterruptScope {
   void (*previous_term_)(int) = SIG_DFL;
 };
 
+// outputs.snapshot_interval for a local run: <out>/snapshots/ gets each snapshot's two .vtp
+// files as it is taken, and series.pvd is rewritten after each, so an interrupted run's series
+// still opens. The first write error is kept and reported at the end.
+class SnapshotFiles {
+ public:
+  SnapshotFiles(std::filesystem::path directory, std::optional<double> interval)
+      : directory_(std::move(directory)), interval_(interval.value_or(0.0)) {}
+
+  void on_sample(const scene::Simulation& simulation) {
+    if (!error_.empty() || !output::snapshot_due(interval_, static_cast<int>(times_.size()),
+                                                 simulation.current().time)) {
+      return;
+    }
+    const int index = static_cast<int>(times_.size());
+    const output::VtkSnapshot snapshot = output::vtk_snapshot(simulation);
+    times_.push_back(snapshot.time);
+    std::error_code ec;
+    std::filesystem::create_directories(directory_, ec);
+    if (write(output::grains_file_name(index), snapshot.grains_vtp) &&
+        write(output::contacts_file_name(index), snapshot.contacts_vtp)) {
+      write("series.pvd", output::pvd_series(times_));
+    }
+  }
+  int taken() const { return static_cast<int>(times_.size()); }
+  const std::string& error() const { return error_; }
+
+ private:
+  bool write(const std::string& name, const std::string& text) {
+    std::ofstream file(directory_ / name);
+    file << text;
+    if (!file.flush()) {
+      error_ = "snapshots: cannot write " + (directory_ / name).string();
+      return false;
+    }
+    return true;
+  }
+  std::filesystem::path directory_;
+  double interval_;
+  std::vector<double> times_;
+  std::string error_;
+};
+
 }  // namespace
 
 int run_scene(const RunOptions& options, std::ostream& out, std::ostream& err) {
@@ -75,7 +119,10 @@ int run_scene(const RunOptions& options, std::ostream& out, std::ostream& err) {
   out << "crushd run: " << (spec->name.empty() ? options.scene_path : spec->name) << '\n';
   auto& sim = **simulation;
   const bool draw_bar = options.progress_bar && isatty(STDERR_FILENO) != 0;
+  SnapshotFiles snapshots(std::filesystem::path(options.out_dir) / "snapshots",
+                          spec->outputs.snapshot_interval);
   const auto progress = [&](const scene::Progress& p) {
+    snapshots.on_sample(sim);
     if (!draw_bar)
       return;
     err << '\r' << std::setw(11) << scene::to_string(p.phase) << "  t " << std::fixed
@@ -104,6 +151,14 @@ int run_scene(const RunOptions& options, std::ostream& out, std::ostream& err) {
   if (!written) {
     err << "crushd run: " << written.error().message << '\n';
     return 1;
+  }
+  if (!snapshots.error().empty()) {
+    err << "crushd run: " << snapshots.error() << '\n';
+    return 1;
+  }
+  if (snapshots.taken() > 0) {
+    out << snapshots.taken() << " ParaView snapshots in " << options.out_dir
+        << "/snapshots (open series.pvd)\n";
   }
   const scene::Progress& last = summary->final_state;
   out << "stopped by " << summary->stop_reason << " after " << last.step << " steps: u_z "

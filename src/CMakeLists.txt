@@ -30,6 +30,11 @@ crush_module(scene
   SOURCES scene/scene_spec.cpp scene/simulation.cpp
   PUBLIC_DEPS crush::fracture)
 
+# ParaView snapshots of a running scene (VTK XML), read-only on the simulation.
+crush_module(output
+  SOURCES output/vtk_snapshot.cpp
+  PUBLIC_DEPS crush::scene)
+
 # Scene files and the proto translation: the only engine-side code that sees protobuf.
 crush_module(scene_io
   SOURCES scene/scene_proto.cpp

@@ -69,6 +69,12 @@ if(CRUSH_BUILD_SERVICE)
     SOURCES service/http_gateway_test.cpp
     DEPS crush_http PkgConfig::HTTPLIB OpenSSL::SSL)
 
+  # ParaView snapshots of `crushd run`, read back with VTK's reader (Debian's python3-vtk9).
+  add_test(NAME VtkSnapshots.ReadBackWithVtksReader
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/output/vtk_snapshot_test.py
+                   $<TARGET_FILE:crushd> ${CMAKE_CURRENT_BINARY_DIR}/vtk_snapshot_test)
+  set_tests_properties(VtkSnapshots.ReadBackWithVtksReader PROPERTIES TIMEOUT 300)
+
   crush_test(restart_tests
     SOURCES service/restart_test.cpp
     DEPS crush::scene_io crush::proto)

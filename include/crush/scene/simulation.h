@@ -108,6 +108,7 @@ class Simulation {
   Result<RunSummary> run(const ProgressCallback& progress = {},
                          const std::atomic<bool>* cancel = nullptr);
 
+  const SceneSpec& spec() const { return scene_; }
   Phase phase() const { return phase_; }
   // The engine's report of the last step (engine units; per-stage wall-clock times).
   const dynamics::StepReport& last_report() const { return last_report_; }
