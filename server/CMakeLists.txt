@@ -12,7 +12,8 @@ crush_target_warnings(crush_access)
 
 add_library(crush_jobs jobs/job_service.cpp)
 target_include_directories(crush_jobs PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(crush_jobs PUBLIC crush_storage crush::scene_io crush::analysis crush::proto
+target_link_libraries(crush_jobs PUBLIC crush_storage crush::scene_io crush::analysis crush::output
+                                        crush::proto
                                         Threads::Threads)
 crush_target_warnings(crush_jobs)
 

@@ -1,5 +1,11 @@
 #include "http/http_gateway.h"
 
+// clang-format off
+// Before httplib.h: it includes <resolv.h>, whose macro _res breaks Eigen's headers (this one
+// brings in the engine's).
+#include "crush/output/vtk_snapshot.h"
+// clang-format on
+
 #include <charconv>
 #include <chrono>
 #include <condition_variable>
@@ -248,12 +254,57 @@ class Gateway::Impl {
     });
     json_route(job + "/distribution",
                [distribution](const httplib::Request& r) { return distribution(job_name(r), r); });
+    add_snapshot_routes(job);
     server_->Get(study + "/events", [this](const httplib::Request& r, httplib::Response& response) {
       events(study_name(r), r, response);
     });
     server_->Get(job + "/events", [this](const httplib::Request& r, httplib::Response& response) {
       events(job_name(r), r, response);
     });
+  }
+
+  // A job's ParaView snapshots: the listing (JSON), the series and each snapshot's documents
+  // under the file names the series refers to, so that the files saved side by side open.
+  void add_snapshot_routes(const std::string& job) {
+    server_->Get(job + "/snapshots", [this](const httplib::Request& r, httplib::Response& res) {
+      Result<std::vector<storage::VtkSnapshotRow>> index = service_.vtk_snapshot_index(job_name(r));
+      if (!index)
+        return send_error(res, index.error());
+      google::protobuf::Struct listing;
+      auto& snapshots = *(*listing.mutable_fields())["snapshots"].mutable_list_value();
+      for (const storage::VtkSnapshotRow& row : *index) {
+        google::protobuf::Struct entry;
+        auto& fields = *entry.mutable_fields();
+        fields["index"].set_number_value(row.index);
+        fields["step"].set_number_value(static_cast<double>(row.step));
+        fields["time"].set_number_value(row.time);
+        fields["grains"].set_string_value(output::grains_file_name(row.index));
+        fields["contacts"].set_string_value(output::contacts_file_name(row.index));
+        *snapshots.add_values()->mutable_struct_value() = entry;
+      }
+      (*listing.mutable_fields())["series"].set_string_value("series.pvd");
+      res.set_content(json_of(listing), "application/json");
+    });
+    server_->Get(job + "/snapshots/series.pvd", [this](const httplib::Request& r,
+                                                       httplib::Response& res) {
+      Result<std::vector<storage::VtkSnapshotRow>> index = service_.vtk_snapshot_index(job_name(r));
+      if (!index)
+        return send_error(res, index.error());
+      std::vector<double> times;
+      for (const storage::VtkSnapshotRow& row : *index)
+        times.push_back(row.time);
+      res.set_content(output::pvd_series(times), "application/xml");
+    });
+    server_->Get(job + "/snapshots/(grains|contacts)_([0-9]{6})\\.vtp",
+                 [this](const httplib::Request& r, httplib::Response& res) {
+                   Result<storage::VtkSnapshotRow> snapshot =
+                       service_.vtk_snapshot(job_name(r), std::stoi(r.matches[4].str()));
+                   if (!snapshot)
+                     return send_error(res, snapshot.error());
+                   res.set_content(
+                       r.matches[3] == "grains" ? snapshot->grains_vtp : snapshot->contacts_vtp,
+                       "application/xml");
+                 });
   }
 
   // GET .../events: checks the target and the resume point, then streams.

@@ -10,6 +10,9 @@
 //   GET /v1/studies/{s}/jobs/{j}/fragments[?pageSize&pageToken]  GetFragmentsResponse
 //   GET /v1/studies/{s}[/jobs/{j}]/distribution?height=H|load=L[&bins=B]  Distribution
 //   GET /v1/studies/{s}[/jobs/{j}]/events         text/event-stream
+//   GET /v1/studies/{s}/jobs/{j}/snapshots        the job's ParaView snapshots (JSON listing)
+//   GET .../snapshots/series.pvd, .../snapshots/grains_000000.vtp, .../contacts_000000.vtp
+//                                                 the documents (outputs.snapshot_interval)
 //
 // Query parameters are the request message's fields in their JSON names, so a bad one gets
 // protobuf's message naming it; errors come back as {"error": {"code", "status", "message"}}

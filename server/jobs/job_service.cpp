@@ -14,6 +14,7 @@
 #include <google/protobuf/util/json_util.h>
 
 #include "crush/analysis/analysis.h"
+#include "crush/output/vtk_snapshot.h"
 #include "crush/scene/scene_proto.h"
 #include "crush/scene/simulation.h"
 
@@ -869,6 +870,17 @@ void JobService::run_job(const QueuedJob& queued) {
     }
   }
   std::size_t series_seen = 0;
+  // ParaView snapshots: the ones stored before an interruption count (they are replaced as
+  // the resumed run passes their times again).
+  int snapshots_taken = 0;
+  const double snapshot_interval = spec->outputs.snapshot_interval.value_or(0.0);
+  if (snapshot_interval > 0.0) {
+    if (Result<std::vector<storage::VtkSnapshotRow>> stored =
+            store_.vtk_snapshot_index(queued.study_id, queued.job_id);
+        stored) {
+      snapshots_taken = static_cast<int>(stored->size());
+    }
+  }
 
   const double started = wall_seconds();
   double last_checkpoint = started;
@@ -981,6 +993,19 @@ void JobService::run_job(const QueuedJob& queued) {
         }
       }
     }
+    if (!rows.empty() &&
+        output::snapshot_due(snapshot_interval, snapshots_taken, sim.current().time)) {
+      const output::VtkSnapshot snapshot = output::vtk_snapshot(sim);
+      storage::VtkSnapshotRow snapshot_row{queued.study_id,      queued.job_id, snapshots_taken,
+                                           snapshot.step,        snapshot.time, snapshot.grains_vtp,
+                                           snapshot.contacts_vtp};
+      if (!persist(*running, false, [&] { return store_.save_vtk_snapshot(snapshot_row); })) {
+        stop_now(job);
+        forget();
+        return;
+      }
+      ++snapshots_taken;
+    }
     for (; psd_emitted < sim.psd_snapshots().size(); ++psd_emitted) {
       const scene::PsdSnapshot& psd = sim.psd_snapshots()[psd_emitted];
       storage::PsdRow psd_row;
@@ -1069,6 +1094,29 @@ Result<JobService::JobPage> JobService::job_page(const std::string& job_name, in
   if (!after)
     return after.error();
   return JobPage{parsed->first, parsed->second, *size, *after};
+}
+
+Result<std::vector<storage::VtkSnapshotRow>> JobService::vtk_snapshot_index(
+    const std::string& job_name) {
+  Result<std::pair<std::string, std::string>> parsed = parse_name(job_name);
+  if (!parsed || parsed->second.empty()) {
+    return Error::invalid_argument("job: must be studies/{study}/jobs/{job}, got '" +
+                                   shown(job_name) + "'");
+  }
+  return store_.vtk_snapshot_index(parsed->first, parsed->second);
+}
+
+Result<storage::VtkSnapshotRow> JobService::vtk_snapshot(const std::string& job_name, int index) {
+  Result<std::vector<storage::VtkSnapshotRow>> known = vtk_snapshot_index(job_name);
+  if (!known)
+    return known.error();
+  if (index < 0 || index >= static_cast<int>(known->size())) {
+    return Error{ErrorCode::kNotFound,
+                 "snapshot: " + job_name + " has " + std::to_string(known->size()) +
+                     " snapshots (indices from 0), not " + std::to_string(index)};
+  }
+  const auto [study_id, job_id] = *parse_name(job_name);
+  return store_.vtk_snapshot(study_id, job_id, index);
 }
 
 Result<crush::v1::GetSeriesResponse> JobService::get_series(

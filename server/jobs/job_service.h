@@ -80,6 +80,11 @@ class JobService {
   Result<crush::v1::GetFragmentsResponse> get_fragments(
       const crush::v1::GetFragmentsRequest& request);
 
+  // ParaView snapshots of a job (outputs.snapshot_interval), kept per job in the store: the
+  // index (no documents) and one snapshot with its two VTK XML documents.
+  Result<std::vector<storage::VtkSnapshotRow>> vtk_snapshot_index(const std::string& job_name);
+  Result<storage::VtkSnapshotRow> vtk_snapshot(const std::string& job_name, int index);
+
   // Watching. A watch names a study or a job; events_after returns the persisted events after a
   // sequence number (at most `limit`); finished() says whether no more can come.
   struct WatchTarget {

@@ -111,6 +111,22 @@ CREATE TABLE checkpoints (
 ) STRICT;
 )sql";
 
+// Version 2: ParaView snapshots of each job (outputs.snapshot_interval), the VTK XML documents
+// as text (include/crush/output/vtk_snapshot.h).
+constexpr const char* kSchemaV2 = R"sql(
+CREATE TABLE vtk_snapshots (
+  study_id       TEXT NOT NULL,
+  job_id         TEXT NOT NULL,
+  snapshot       INTEGER NOT NULL CHECK (snapshot >= 0),
+  step           INTEGER NOT NULL,
+  time           REAL,                           -- s since the start
+  grains         TEXT NOT NULL,                  -- VTK XML PolyData
+  contacts       TEXT NOT NULL,                  -- VTK XML PolyData
+  PRIMARY KEY (study_id, job_id, snapshot),
+  FOREIGN KEY (study_id, job_id) REFERENCES jobs (study_id, id) ON DELETE CASCADE
+) STRICT;
+)sql";
+
 struct Migration {
   int to_version;
   const char* sql;
@@ -119,6 +135,7 @@ struct Migration {
 // Append-only: a released migration is never edited; a schema change is a new entry.
 constexpr Migration kMigrations[] = {
     {1, kSchemaV1},
+    {2, kSchemaV2},
 };
 static_assert(sizeof(kMigrations) / sizeof(kMigrations[0]) == kSchemaVersion);
 

@@ -284,6 +284,21 @@ Result<std::vector<T>> or_missing_job(Connection& c, Result<std::vector<T>> rows
   return rows;
 }
 
+// One INSERT OR REPLACE of a row that belongs to an existing job (kNotFound otherwise).
+template <typename Bind>
+Status insert_below_job(Connection& c, const std::string& study_id, const std::string& job_id,
+                        const char* sql, Bind&& bind) {
+  if (Status s = require_job(c, study_id, job_id); !s) {
+    return s;
+  }
+  Result<Statement> ins = c.prepare(sql);
+  if (!ins.ok()) {
+    return ins.error();
+  }
+  bind(*ins);
+  return ins->run();
+}
+
 struct WriteTask {
   std::function<Status(Connection&)> apply;
   std::promise<Status> done;
@@ -1144,26 +1159,22 @@ Status Store::save_psd(PsdRow row) {
   const std::string diameters = encode_doubles(row.diameters);
   const std::string volumes = encode_doubles(row.volumes);
   return impl_->write([&](Connection& c) -> Status {
-    if (Status s = require_job(c, row.study_id, row.job_id); !s) {
-      return s;
-    }
-    Result<Statement> ins = c.prepare(
+    return insert_below_job(
+        c, row.study_id, row.job_id,
         "INSERT OR REPLACE INTO psd_snapshots (study_id, job_id, snapshot, trigger, target, "
         "plate_height, plate_force, diameters, volumes) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, "
-        "?9)");
-    if (!ins.ok()) {
-      return ins.error();
-    }
-    ins->bind_text(1, row.study_id)
-        .bind_text(2, row.job_id)
-        .bind_int(3, row.index)
-        .bind_text(4, row.trigger)
-        .bind_real(5, row.target)
-        .bind_real(6, row.plate_height)
-        .bind_real(7, row.plate_force)
-        .bind_blob(8, diameters)
-        .bind_blob(9, volumes);
-    return ins->run();
+        "?9)",
+        [&](Statement& ins) {
+          ins.bind_text(1, row.study_id)
+              .bind_text(2, row.job_id)
+              .bind_int(3, row.index)
+              .bind_text(4, row.trigger)
+              .bind_real(5, row.target)
+              .bind_real(6, row.plate_height)
+              .bind_real(7, row.plate_force)
+              .bind_blob(8, diameters)
+              .bind_blob(9, volumes);
+        });
   });
 }
 
@@ -1193,6 +1204,70 @@ Result<std::vector<PsdRow>> Store::study_psds(const std::string& study_id) {
                 "j.id = p.job_id WHERE p.study_id = ?1 ORDER BY j.ordinal, p.snapshot",
             [&](Statement& s) { s.bind_text(1, study_id); }, read_psd),
         study_id);
+  });
+}
+
+Status Store::save_vtk_snapshot(VtkSnapshotRow row) {
+  return impl_->write([&](Connection& c) -> Status {
+    return insert_below_job(
+        c, row.study_id, row.job_id,
+        "INSERT OR REPLACE INTO vtk_snapshots (study_id, job_id, snapshot, step, time, grains, "
+        "contacts) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7)",
+        [&](Statement& ins) {
+          ins.bind_text(1, row.study_id)
+              .bind_text(2, row.job_id)
+              .bind_int(3, row.index)
+              .bind_int(4, row.step)
+              .bind_real(5, row.time)
+              .bind_text(6, row.grains_vtp)
+              .bind_text(7, row.contacts_vtp);
+        });
+  });
+}
+
+Result<std::vector<VtkSnapshotRow>> Store::vtk_snapshot_index(const std::string& study_id,
+                                                              const std::string& job_id) {
+  return impl_->read<std::vector<VtkSnapshotRow>>([&](Connection& c) {
+    return or_missing_job(
+        c,
+        collect<VtkSnapshotRow>(
+            c,
+            "SELECT snapshot, step, time FROM vtk_snapshots WHERE study_id = ?1 AND job_id = ?2 "
+            "ORDER BY snapshot",
+            [&](Statement& s) { s.bind_text(1, study_id).bind_text(2, job_id); },
+            [&](const Statement& s) {
+              VtkSnapshotRow row;
+              row.study_id = study_id;
+              row.job_id = job_id;
+              row.index = static_cast<int>(s.integer(0));
+              row.step = s.integer(1);
+              row.time = s.real(2);
+              return row;
+            }),
+        study_id, job_id);
+  });
+}
+
+Result<VtkSnapshotRow> Store::vtk_snapshot(const std::string& study_id, const std::string& job_id,
+                                           int index) {
+  return impl_->read<VtkSnapshotRow>([&](Connection& c) -> Result<VtkSnapshotRow> {
+    Result<std::vector<VtkSnapshotRow>> rows = collect<VtkSnapshotRow>(
+        c,
+        "SELECT step, time, grains, contacts FROM vtk_snapshots WHERE study_id = ?1 AND "
+        "job_id = ?2 AND snapshot = ?3",
+        [&](Statement& s) { s.bind_text(1, study_id).bind_text(2, job_id).bind_int(3, index); },
+        [&](const Statement& s) {
+          return VtkSnapshotRow{study_id,  job_id,    index,    s.integer(0),
+                                s.real(1), s.text(2), s.text(3)};
+        });
+    if (!rows.ok()) {
+      return rows.error();
+    }
+    if (rows->empty()) {
+      return Error{ErrorCode::kNotFound,
+                   "no snapshot " + std::to_string(index) + " of " + job_name(study_id, job_id)};
+    }
+    return std::move(rows->front());
   });
 }
 

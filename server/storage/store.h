@@ -152,6 +152,16 @@ struct FragmentRow {
   std::string death;
 };
 
+// One ParaView snapshot of a job; (study_id, job_id, index) is the key.
+struct VtkSnapshotRow {
+  std::string study_id, job_id;
+  int index = 0;
+  int64_t step = 0;
+  double time = 0.0;         // s since the start
+  std::string grains_vtp;    // VTK XML PolyData (empty in vtk_snapshot_index)
+  std::string contacts_vtp;  // VTK XML PolyData (empty in vtk_snapshot_index)
+};
+
 struct Checkpoint {
   int64_t step = 0;
   std::vector<uint8_t> bytes;
@@ -229,6 +239,14 @@ class Store {
   // Fragments with id > after_id, ascending, at most limit.
   Result<std::vector<FragmentRow>> fragments(const std::string& study_id, const std::string& job_id,
                                              uint64_t after_id, int limit);
+  // Inserts or replaces the ParaView snapshot (study, job, index).
+  Status save_vtk_snapshot(VtkSnapshotRow row);
+  // The job's snapshots by index, without their documents; kNotFound if the job does not exist.
+  Result<std::vector<VtkSnapshotRow>> vtk_snapshot_index(const std::string& study_id,
+                                                         const std::string& job_id);
+  // One snapshot with its documents; kNotFound if there is none.
+  Result<VtkSnapshotRow> vtk_snapshot(const std::string& study_id, const std::string& job_id,
+                                      int index);
   // Keeps one checkpoint per job: the last one saved replaces the previous.
   Status save_checkpoint(const std::string& study_id, const std::string& job_id, int64_t step,
                          std::vector<uint8_t> bytes);

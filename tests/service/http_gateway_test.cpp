@@ -350,6 +350,59 @@ TEST_F(GatewayFixture, EventsAreWatchStudysEventsAndResumeFromLastEventId) {
   EXPECT_EQ(missing->status, 404);
 }
 
+TEST_F(GatewayFixture, AJobsParaViewSnapshotsAreKeptAndServedUnderTheSeriesFileNames) {
+  start_gateway();
+  std::string scene = kFastScene;
+  scene.replace(scene.find("\"seriesInterval\""), 0, "\"snapshotInterval\": 0.1, ");
+  const std::string study = submit(scene.c_str(), 1);
+  wait_until_finished(study);
+  ASSERT_EQ(service_->get_study(study)->state(), crush::v1::SUCCEEDED);
+  httplib::Client c = client();
+  const std::string base = "/v1/" + study + "/jobs/0/snapshots";
+  auto listing = c.Get(base.c_str());
+  ASSERT_TRUE(listing);
+  ASSERT_EQ(listing->status, 200) << listing->body;
+  google::protobuf::Struct parsed;
+  ASSERT_TRUE(google::protobuf::util::JsonStringToMessage(listing->body, &parsed).ok());
+  const auto& snapshots = parsed.fields().at("snapshots").list_value();
+  // The run lasts about 0.51 s of simulated time: snapshots at 0, 0.1, ..., 0.5.
+  ASSERT_EQ(snapshots.values_size(), 6) << listing->body;
+  auto series = c.Get((base + "/series.pvd").c_str());
+  ASSERT_TRUE(series);
+  ASSERT_EQ(series->status, 200);
+  double previous_time = -1.0;
+  for (const auto& value : snapshots.values()) {
+    const auto& fields = value.struct_value().fields();
+    const double time = fields.at("time").number_value();
+    EXPECT_GT(time, previous_time);
+    previous_time = time;
+    for (const char* part : {"grains", "contacts"}) {
+      const std::string file = fields.at(part).string_value();
+      EXPECT_NE(series->body.find("file=\"" + file + "\""), std::string::npos) << file;
+      auto document = c.Get((base + "/" + file).c_str());
+      ASSERT_TRUE(document);
+      ASSERT_EQ(document->status, 200) << file;
+      EXPECT_EQ(document->body.rfind("<?xml", 0), 0u);
+      EXPECT_NE(document->body.find("<VTKFile type=\"PolyData\""), std::string::npos);
+      if (std::string(part) == "grains") {
+        EXPECT_NE(document->body.find("Name=\"principal_stresses\""), std::string::npos);
+        EXPECT_EQ(document->body.find("NumberOfPolys=\"0\""), std::string::npos) << file;
+      } else {
+        EXPECT_NE(document->body.find("Name=\"normal_force\""), std::string::npos);
+      }
+    }
+  }
+  auto missing = c.Get((base + "/grains_000006.vtp").c_str());
+  ASSERT_TRUE(missing);
+  EXPECT_EQ(missing->status, 404);
+  EXPECT_EQ(error_message(missing->body),
+            "snapshot: " + study + "/jobs/0 has 6 snapshots (indices from 0), not 6")
+      << missing->body;
+  auto no_job = c.Get(("/v1/" + study + "/jobs/9/snapshots").c_str());
+  ASSERT_TRUE(no_job);
+  EXPECT_EQ(no_job->status, 404);
+}
+
 TEST_F(GatewayFixture, AStalledEventReaderHoldsUpNoJobAndNoOtherClientAndIsDropped) {
   http::GatewayOptions options;
   options.write_timeout_seconds = 4;

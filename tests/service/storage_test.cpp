@@ -19,6 +19,7 @@
 
 #include <gtest/gtest.h>
 
+#include "storage/schema.h"
 #include "storage/store.h"
 
 namespace crush::storage {
@@ -407,14 +408,14 @@ TEST_F(StoreTest, ReopenKeepsEverythingAndFindsUnfinishedJobs) {
     ghost.study_id = "a";
     ghost.id = "99";
     EXPECT_EQ(store->update_job(ghost).error().code, ErrorCode::kNotFound);
-    EXPECT_EQ(store->schema_version().value(), 1);
+    EXPECT_EQ(store->schema_version().value(), kSchemaVersion);
   }
-  EXPECT_EQ(header_field(path_, 60), 1u);           // user_version
+  EXPECT_EQ(header_field(path_, 60), static_cast<uint32_t>(kSchemaVersion));  // user_version
   EXPECT_EQ(header_field(path_, 68), 0x43525348u);  // application_id "CRSH"
 
   auto store = open_store();
   ASSERT_TRUE(store);
-  EXPECT_EQ(store->schema_version().value(), 1);
+  EXPECT_EQ(store->schema_version().value(), kSchemaVersion);
   auto a = store->get_study("a");
   ASSERT_TRUE(a.ok());
   EXPECT_EQ(a->sweep_values, (std::vector<double>{0.3, 0.4}));
@@ -444,6 +445,44 @@ TEST_F(StoreTest, ReopenKeepsEverythingAndFindsUnfinishedJobs) {
             ErrorCode::kInvalidArgument);
 }
 
+TEST_F(StoreTest, ParaViewSnapshotsRoundTripAndAVersionOneFileIsMigratedKeepingItsData) {
+  {
+    auto store = open_store();
+    ASSERT_TRUE(store);
+    ASSERT_TRUE(store->create_study(study("s", 1), jobs(2)).ok());
+  }
+  // A version-1 file: the same tables without vtk_snapshots (made with Debian's sqlite3).
+  const std::string downgrade =
+      "sqlite3 " + path_ + " 'DROP TABLE vtk_snapshots; PRAGMA user_version = 1;'";
+  ASSERT_EQ(std::system(downgrade.c_str()), 0);
+  ASSERT_EQ(header_field(path_, 60), 1u);
+  auto store = open_store();
+  ASSERT_TRUE(store);
+  EXPECT_EQ(store->schema_version().value(), kSchemaVersion);
+  EXPECT_EQ(store->list_jobs("s")->size(), 2u) << "the migration keeps what was stored";
+  EXPECT_TRUE(store->vtk_snapshot_index("s", "0")->empty());
+  EXPECT_EQ(store->vtk_snapshot_index("s", "zz").error().code, ErrorCode::kNotFound);
+  const std::string grains(200000, 'g');  // documents are large text
+  ASSERT_TRUE(store->save_vtk_snapshot({"s", "0", 0, 10, 0.5, grains, "contacts 0"}).ok());
+  ASSERT_TRUE(store->save_vtk_snapshot({"s", "0", 1, 20, 1.0, "grains 1", "contacts 1"}).ok());
+  ASSERT_TRUE(store->save_vtk_snapshot({"s", "0", 1, 21, 1.05, "grains 1b", "contacts 1b"}).ok());
+  EXPECT_EQ(store->save_vtk_snapshot({"s", "zz", 0, 1, 0.0, "", ""}).error().code,
+            ErrorCode::kNotFound);
+  auto index = store->vtk_snapshot_index("s", "0");
+  ASSERT_TRUE(index.ok());
+  ASSERT_EQ(index->size(), 2u);
+  EXPECT_EQ((*index)[1].step, 21) << "the last save of an index replaces the earlier";
+  EXPECT_DOUBLE_EQ((*index)[1].time, 1.05);
+  EXPECT_TRUE((*index)[0].grains_vtp.empty()) << "the index carries no documents";
+  auto first = store->vtk_snapshot("s", "0", 0);
+  ASSERT_TRUE(first.ok());
+  EXPECT_EQ(first->grains_vtp, grains);
+  EXPECT_EQ(first->contacts_vtp, "contacts 0");
+  EXPECT_EQ(store->vtk_snapshot("s", "0", 2).error().code, ErrorCode::kNotFound);
+  ASSERT_TRUE(store->delete_study("s").ok());
+  EXPECT_EQ(store->vtk_snapshot("s", "0", 0).error().code, ErrorCode::kNotFound);
+}
+
 TEST_F(StoreTest, NewerSchemaVersionIsRefusedAndLeftUnchanged) {
   {
     auto store = open_store();
@@ -457,7 +496,8 @@ TEST_F(StoreTest, NewerSchemaVersionIsRefusedAndLeftUnchanged) {
   ASSERT_FALSE(refused.ok());
   EXPECT_EQ(refused.error().code, ErrorCode::kFailedPrecondition);
   EXPECT_NE(refused.error().message.find("99"), std::string::npos) << refused.error().message;
-  EXPECT_NE(refused.error().message.find("version 1"), std::string::npos)
+  EXPECT_NE(refused.error().message.find("version " + std::to_string(kSchemaVersion)),
+            std::string::npos)
       << refused.error().message;
   EXPECT_EQ(read_bytes(path_), before);
   EXPECT_EQ(header_field(path_, 60), 99u);
