@@ -77,7 +77,7 @@ if(CRUSH_BUILD_SERVICE)
 
   crush_test(restart_tests
     SOURCES service/restart_test.cpp
-    DEPS crush::scene_io crush::proto)
+    DEPS crush::scene_io crush::proto PkgConfig::HTTPLIB OpenSSL::SSL)
   target_compile_definitions(restart_tests PRIVATE CRUSHD_PATH="$<TARGET_FILE:crushd>"
                                                    CRUSH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   add_dependencies(restart_tests crushd)

@@ -82,7 +82,8 @@ Result<Request> request_from_query(const httplib::Request& http_request,
     (*query.mutable_fields())[alias == aliases.end() ? key : alias->second].set_string_value(value);
   }
   std::string json;
-  (void)google::protobuf::util::MessageToJsonString(query, &json);
+  if (!google::protobuf::util::MessageToJsonString(query, &json).ok())
+    return Error::invalid_argument("query: not readable as the request's fields");
   Request request;
   const auto parsed = google::protobuf::util::JsonStringToMessage(json, &request);
   if (!parsed.ok()) {
@@ -149,6 +150,17 @@ class Gateway::Impl {
       std::lock_guard lock(streams_mutex_);
       for (auto& [id, stream] : streams_)
         stream->nudge();
+    }
+    // Let the streams finish their responses (a clean end, not a reset connection) before the
+    // sockets close; a stalled one is given 2 s at most.
+    const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(2);
+    while (std::chrono::steady_clock::now() < until) {
+      {
+        std::lock_guard lock(streams_mutex_);
+        if (streams_.empty())
+          break;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
     }
     server_->stop();
   }
@@ -384,7 +396,8 @@ class Gateway::Impl {
         service_.events_after(stream.target, stream.last_sent, 64);
     if (!events) {
       const std::string text = "event: error\ndata: " + events.error().message + "\n\n";
-      (void)sink.write(text.data(), text.size());
+      if (!sink.write(text.data(), text.size()))
+        return false;
       sink.done();
       return true;
     }
@@ -400,7 +413,8 @@ class Gateway::Impl {
     }
     if (finished_before_read) {
       const std::string text = "event: end\ndata: {}\n\n";
-      (void)sink.write(text.data(), text.size());
+      if (!sink.write(text.data(), text.size()))
+        return false;
       sink.done();
       return true;
     }

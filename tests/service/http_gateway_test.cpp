@@ -478,10 +478,11 @@ TEST_F(GatewayFixture, EventStreamsBeyondTheLimitAreRefusedWith503) {
   std::atomic<bool> first_open{false};
   std::thread first([&] {
     httplib::Client c = client();
-    (void)c.Get(("/v1/" + slow + "/events").c_str(), [&](const char*, std::size_t) {
+    auto response = c.Get(("/v1/" + slow + "/events").c_str(), [&](const char*, std::size_t) {
       first_open = true;
       return true;
     });
+    EXPECT_TRUE(response) << "the first stream ends with its study";
   });
   const auto until = std::chrono::steady_clock::now() + 20s;
   while (!first_open)

@@ -1,6 +1,7 @@
 // crushd killed with SIGKILL in the middle of a job and started again on the same file: the job
 // resumes from its checkpoint and completes, its events have no gap, and its result equals an
 // uninterrupted run's. SIGTERM drains and exits cleanly. Runs the real crushd binary.
+#include <atomic>
 #include <chrono>
 #include <csignal>
 #include <fcntl.h>
@@ -19,6 +20,9 @@
 #include "crush/scene/scene_proto.h"
 #include "crush/scene/simulation.h"
 #include "crush/v1/crush_service.grpc.pb.h"
+
+// After the engine's headers: httplib.h includes <resolv.h>, whose macro _res breaks Eigen's.
+#include <httplib.h>
 
 namespace crush {
 namespace {
@@ -48,6 +52,7 @@ class Crushd {
       const std::string db = database_;
       execl(CRUSHD_PATH, CRUSHD_PATH, "serve", "--listen", "127.0.0.1:0", "--db", db.c_str(),
             "--workers", "1", "--port-file", port_file_.c_str(), "--checkpoint-interval", "0.3",
+            "--http-listen", "127.0.0.1:0", "--http-port-file", http_port_file_.c_str(),
             static_cast<char*>(nullptr));
       _exit(127);
     }
@@ -58,8 +63,10 @@ class Crushd {
                                    grpc::InsecureChannelCredentials());
     stub_ = crush::v1::CrushService::NewStub(channel_);
   }
-  int port() const {
-    std::ifstream file(port_file_);
+  int port() const { return read_port(port_file_); }
+  int http_port() const { return read_port(http_port_file_); }
+  static int read_port(const std::string& path) {
+    std::ifstream file(path);
     int port = 0;
     file >> port;
     return port;
@@ -83,6 +90,7 @@ class Crushd {
  private:
   std::string database_;
   std::string port_file_ = database_ + ".port";
+  std::string http_port_file_ = database_ + ".http-port";
   pid_t pid_ = -1;
   std::shared_ptr<grpc::Channel> channel_;
   std::unique_ptr<crush::v1::CrushService::Stub> stub_;
@@ -189,6 +197,49 @@ TEST(Restart, KilledMidRunTheJobResumesAndEndsAsAnUninterruptedRun) {
 }
 
 // The local runner: a quick scene to files, and a bad scene to exit code 2 naming the field.
+TEST(Serve, TheHttpGatewayAnswersAndAnOpenEventStreamEndsOnSigterm) {
+  const std::string database =
+      (std::filesystem::temp_directory_path() /
+       ("crushd-http-" + std::to_string(std::random_device{}()) + ".sqlite"))
+          .string();
+  Crushd server(database);
+  server.start();
+  ASSERT_GT(server.http_port(), 0) << "--http-port-file was not written";
+  crush::v1::CreateStudyRequest request;
+  ASSERT_TRUE(google::protobuf::util::JsonStringToMessage(kScene, request.mutable_scene()).ok());
+  crush::v1::Study study;
+  grpc::ClientContext context;
+  ASSERT_TRUE(server.stub().CreateStudy(&context, request, &study).ok());
+  httplib::Client http("127.0.0.1", server.http_port());
+  http.set_connection_timeout(5, 0);
+  http.set_read_timeout(30, 0);
+  auto metrics = http.Get("/metrics");
+  ASSERT_TRUE(metrics);
+  EXPECT_EQ(metrics->status, 200);
+  EXPECT_NE(metrics->body.find("\ncrush_queue_length "), std::string::npos) << metrics->body;
+  // A stream open on the running study ends when the server drains; crushd exits 0.
+  std::atomic<bool> streaming{false};
+  std::thread reader([&] {
+    httplib::Client events("127.0.0.1", server.http_port());
+    events.set_read_timeout(30, 0);
+    auto response =
+        events.Get(("/v1/" + study.name() + "/events").c_str(), [&](const char*, std::size_t) {
+          streaming = true;
+          return true;
+        });
+    EXPECT_TRUE(response) << "the stream ends cleanly: " << httplib::to_string(response.error());
+  });
+  for (int i = 0; i < 500 && !streaming; ++i)
+    std::this_thread::sleep_for(10ms);
+  ASSERT_TRUE(streaming);
+  const auto asked = std::chrono::steady_clock::now();
+  EXPECT_EQ(server.terminate(), 0);
+  reader.join();
+  EXPECT_LT(std::chrono::steady_clock::now() - asked, 15s);
+  for (const char* suffix : {"", "-wal", "-shm", ".port", ".http-port"})
+    std::filesystem::remove(database + suffix);
+}
+
 TEST(LocalRunner, RunsAQuickSceneToItsOutputFilesAndRejectsABadScene) {
   const auto dir = std::filesystem::temp_directory_path() /
                    ("crushd-run-" + std::to_string(std::random_device{}()));
