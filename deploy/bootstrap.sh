@@ -13,8 +13,12 @@ packages=(
   # service
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler libsqlite3-dev
   sqlite3 libcli11-dev openssl nlohmann-json3-dev libspdlog-dev
+  # HTTP gateway: metrics and HTTP server libraries
+  prometheus-cpp-dev libcpp-httplib-dev
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev
+  # ParaView snapshots are read back with VTK's own reader
+  python3-vtk9
   # plots
   gnuplot-nox
 )

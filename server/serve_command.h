@@ -21,6 +21,10 @@ struct ServeOptions {
   // Of the service log on stderr (one line per study and job transition): trace, debug, info,
   // warn, error or off.
   std::string log_level = "info";
+  // The HTTP gateway (metrics, JSON, SSE): none when absent; a bare port means 127.0.0.1:port.
+  // Same TLS, token and loopback rules as --listen.
+  std::optional<std::string> http_listen;
+  std::optional<std::string> http_port_file;  // write the HTTP gateway's bound port here
 };
 
 int serve(const ServeOptions& options, std::ostream& out, std::ostream& err);

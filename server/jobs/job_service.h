@@ -52,6 +52,19 @@ struct ServiceOptions {
   std::shared_ptr<spdlog::logger> logger;
 };
 
+// What the service is doing now, for /metrics: the queue, the running jobs with their last
+// series sample, and the watchers (gRPC and HTTP event streams) connected.
+struct RunningJobStatus {
+  std::string study_id, job_id;
+  double progress = 0.0;           // [0, 1], as the Job's progress
+  crush::v1::SeriesSample sample;  // the last sample (all zero before the first)
+};
+struct ServiceStatus {
+  int queued = 0;  // jobs waiting for a worker
+  std::vector<RunningJobStatus> running;
+  int watchers = 0;
+};
+
 class JobService {
  public:
   static Result<std::unique_ptr<JobService>> start(storage::Store& store, ServiceOptions options);
@@ -74,6 +87,11 @@ class JobService {
   Result<crush::v1::Anisotropy> get_anisotropy(const crush::v1::GetNetworkRequest& request);
   Result<crush::v1::Coordination> get_coordination(const crush::v1::GetNetworkRequest& request);
 
+  // ParaView snapshots of a job (outputs.snapshot_interval), kept per job in the store: the
+  // index (no documents) and one snapshot with its two VTK XML documents.
+  Result<std::vector<storage::VtkSnapshotRow>> vtk_snapshot_index(const std::string& job_name);
+  Result<storage::VtkSnapshotRow> vtk_snapshot(const std::string& job_name, int index);
+
   // Watching. A watch names a study or a job; events_after returns the persisted events after a
   // sequence number (at most `limit`); finished() says whether no more can come.
   struct WatchTarget {
@@ -88,6 +106,8 @@ class JobService {
   // persisted or its state changed; it must not block.
   std::uint64_t subscribe(const std::string& study_id, std::function<void()> notify);
   void unsubscribe(std::uint64_t subscription);
+
+  ServiceStatus status();
 
   // Stops taking jobs, checkpoints the running ones and stops them (they stay RUNNING in the
   // store and resume on the next start). Idempotent.
@@ -107,6 +127,9 @@ class JobService {
   struct RunningJob {
     std::atomic<bool> cancel{false};
     std::atomic<bool> stop_for_drain{false};
+    std::mutex latest_mutex;  // guards the two below (written by the job, read by status())
+    double progress = 0.0;
+    crush::v1::SeriesSample latest;
   };
 
   struct JobPage {

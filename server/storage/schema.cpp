@@ -136,6 +136,22 @@ CREATE TABLE network_snapshots (
 ) STRICT;
 )sql";
 
+// Version 3: ParaView snapshots of each job (outputs.snapshot_interval), the VTK XML documents
+// as text (include/crush/output/vtk_snapshot.h).
+constexpr const char* kSchemaV3 = R"sql(
+CREATE TABLE vtk_snapshots (
+  study_id       TEXT NOT NULL,
+  job_id         TEXT NOT NULL,
+  snapshot       INTEGER NOT NULL CHECK (snapshot >= 0),
+  step           INTEGER NOT NULL,
+  time           REAL,                           -- s since the start
+  grains         TEXT NOT NULL,                  -- VTK XML PolyData
+  contacts       TEXT NOT NULL,                  -- VTK XML PolyData
+  PRIMARY KEY (study_id, job_id, snapshot),
+  FOREIGN KEY (study_id, job_id) REFERENCES jobs (study_id, id) ON DELETE CASCADE
+) STRICT;
+)sql";
+
 struct Migration {
   int to_version;
   const char* sql;
@@ -145,6 +161,7 @@ struct Migration {
 constexpr Migration kMigrations[] = {
     {1, kSchemaV1},
     {2, kSchemaV2},
+    {3, kSchemaV3},
 };
 static_assert(sizeof(kMigrations) / sizeof(kMigrations[0]) == kSchemaVersion);
 

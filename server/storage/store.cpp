@@ -305,6 +305,21 @@ Result<std::vector<T>> or_missing_job(Connection& c, Result<std::vector<T>> rows
   return rows;
 }
 
+// One INSERT OR REPLACE of a row that belongs to an existing job (kNotFound otherwise).
+template <typename Bind>
+Status insert_below_job(Connection& c, const std::string& study_id, const std::string& job_id,
+                        const char* sql, Bind&& bind) {
+  if (Status s = require_job(c, study_id, job_id); !s) {
+    return s;
+  }
+  Result<Statement> ins = c.prepare(sql);
+  if (!ins.ok()) {
+    return ins.error();
+  }
+  bind(*ins);
+  return ins->run();
+}
+
 struct WriteTask {
   std::function<Status(Connection&)> apply;
   std::promise<Status> done;
@@ -330,6 +345,7 @@ class Store::Impl {
     auto task = std::make_unique<WriteTask>();
     task->apply = std::move(apply);
     std::future<Status> done = task->done.get_future();
+    const auto started = std::chrono::steady_clock::now();
     {
       std::lock_guard lock(mu_);
       if (stopping_) {
@@ -339,7 +355,15 @@ class Store::Impl {
       write_calls_.fetch_add(1, std::memory_order_relaxed);
     }
     cv_.notify_one();
-    return done.get();
+    Status status = done.get();
+    const double seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+    {
+      std::lock_guard lock(latency_mu_);
+      writes_completed_ += 1;
+      write_seconds_ += seconds;
+    }
+    return status;
   }
 
   // Runs fn(connection) -> Result<T> on a leased reader inside one read transaction.
@@ -395,6 +419,9 @@ class Store::Impl {
     s.write_calls = write_calls_.load();
     s.transactions = transactions_.load();
     s.largest_batch = largest_batch_.load();
+    std::lock_guard lock(latency_mu_);
+    s.writes_completed = writes_completed_;
+    s.write_seconds = write_seconds_;
     return s;
   }
 
@@ -549,6 +576,9 @@ class Store::Impl {
   std::atomic<uint64_t> write_calls_{0};
   std::atomic<uint64_t> transactions_{0};
   std::atomic<uint64_t> largest_batch_{0};
+  mutable std::mutex latency_mu_;
+  uint64_t writes_completed_ = 0;
+  double write_seconds_ = 0.0;
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -805,6 +835,46 @@ Result<JobRow> Store::get_job(const std::string& study_id, const std::string& jo
   });
 }
 
+namespace {
+
+// Sums (state, count) rows of a "SELECT state, count(*) ... GROUP BY state" query.
+Result<JobCounts> counts_by_state(Statement& q) {
+  JobCounts counts;
+  for (;;) {
+    Result<bool> row = q.step();
+    if (!row.ok()) {
+      return row.error();
+    }
+    if (!*row) {
+      return counts;
+    }
+    const int n = static_cast<int>(q.integer(1));
+    counts.total += n;
+    switch (static_cast<JobState>(q.integer(0))) {
+      case JobState::kQueued:
+        counts.queued += n;
+        break;
+      case JobState::kRunning:
+        counts.running += n;
+        break;
+      case JobState::kSucceeded:
+        counts.succeeded += n;
+        break;
+      case JobState::kFailed:
+        counts.failed += n;
+        break;
+      case JobState::kCancelling:
+        counts.cancelling += n;
+        break;
+      case JobState::kCancelled:
+        counts.cancelled += n;
+        break;
+    }
+  }
+}
+
+}  // namespace
+
 Result<JobCounts> Store::job_counts(const std::string& study_id) {
   return impl_->read<JobCounts>([&](Connection& c) -> Result<JobCounts> {
     if (Status s = require_study(c, study_id); !s) {
@@ -816,38 +886,17 @@ Result<JobCounts> Store::job_counts(const std::string& study_id) {
       return q.error();
     }
     q->bind_text(1, study_id);
-    JobCounts counts;
-    for (;;) {
-      Result<bool> row = q->step();
-      if (!row.ok()) {
-        return row.error();
-      }
-      if (!*row) {
-        return counts;
-      }
-      const int n = static_cast<int>(q->integer(1));
-      counts.total += n;
-      switch (static_cast<JobState>(q->integer(0))) {
-        case JobState::kQueued:
-          counts.queued += n;
-          break;
-        case JobState::kRunning:
-          counts.running += n;
-          break;
-        case JobState::kSucceeded:
-          counts.succeeded += n;
-          break;
-        case JobState::kFailed:
-          counts.failed += n;
-          break;
-        case JobState::kCancelling:
-          counts.cancelling += n;
-          break;
-        case JobState::kCancelled:
-          counts.cancelled += n;
-          break;
-      }
+    return counts_by_state(*q);
+  });
+}
+
+Result<JobCounts> Store::all_job_counts() {
+  return impl_->read<JobCounts>([&](Connection& c) -> Result<JobCounts> {
+    Result<Statement> q = c.prepare("SELECT state, count(*) FROM jobs GROUP BY state");
+    if (!q.ok()) {
+      return q.error();
     }
+    return counts_by_state(*q);
   });
 }
 
@@ -1138,27 +1187,23 @@ Status Store::save_psd(PsdRow row) {
   const std::string diameters = encode_doubles(row.diameters);
   const std::string volumes = encode_doubles(row.volumes);
   return impl_->write([&](Connection& c) -> Status {
-    if (Status s = require_job(c, row.study_id, row.job_id); !s) {
-      return s;
-    }
-    Result<Statement> ins = c.prepare(
+    return insert_below_job(
+        c, row.study_id, row.job_id,
         "INSERT OR REPLACE INTO psd_snapshots (study_id, job_id, snapshot, trigger, target, "
         "plate_height, plate_force, diameters, volumes, step) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, "
-        "?8, ?9, ?10)");
-    if (!ins.ok()) {
-      return ins.error();
-    }
-    ins->bind_text(1, row.study_id)
-        .bind_text(2, row.job_id)
-        .bind_int(3, row.index)
-        .bind_text(4, row.trigger)
-        .bind_real(5, row.target)
-        .bind_real(6, row.plate_height)
-        .bind_real(7, row.plate_force)
-        .bind_blob(8, diameters)
-        .bind_blob(9, volumes)
-        .bind_int(10, row.step);
-    return ins->run();
+        "?8, ?9, ?10)",
+        [&](Statement& ins) {
+          ins.bind_text(1, row.study_id)
+              .bind_text(2, row.job_id)
+              .bind_int(3, row.index)
+              .bind_text(4, row.trigger)
+              .bind_real(5, row.target)
+              .bind_real(6, row.plate_height)
+              .bind_real(7, row.plate_force)
+              .bind_blob(8, diameters)
+              .bind_blob(9, volumes)
+              .bind_int(10, row.step);
+        });
   });
 }
 
@@ -1229,27 +1274,21 @@ Status Store::save_network(NetworkRow row) {
   const std::string pairs = encode_doubles(row.pairs);
   const std::string diameters = encode_doubles(row.diameters);
   const std::string generations = encode_doubles(row.generations);
+  const std::string sql = std::string("INSERT OR REPLACE INTO network_snapshots (") +
+                          kNetworkColumns + ") VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10)";
   return impl_->write([&](Connection& c) -> Status {
-    if (Status s = require_job(c, row.study_id, row.job_id); !s) {
-      return s;
-    }
-    Result<Statement> ins =
-        c.prepare(std::string("INSERT OR REPLACE INTO network_snapshots (") + kNetworkColumns +
-                  ") VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10)");
-    if (!ins.ok()) {
-      return ins.error();
-    }
-    ins->bind_text(1, row.study_id)
-        .bind_text(2, row.job_id)
-        .bind_int(3, row.index)
-        .bind_real(4, row.target_load)
-        .bind_real(5, row.plate_height)
-        .bind_real(6, row.plate_force)
-        .bind_int(7, row.step)
-        .bind_blob(8, pairs)
-        .bind_blob(9, diameters)
-        .bind_blob(10, generations);
-    return ins->run();
+    return insert_below_job(c, row.study_id, row.job_id, sql.c_str(), [&](Statement& ins) {
+      ins.bind_text(1, row.study_id)
+          .bind_text(2, row.job_id)
+          .bind_int(3, row.index)
+          .bind_real(4, row.target_load)
+          .bind_real(5, row.plate_height)
+          .bind_real(6, row.plate_force)
+          .bind_int(7, row.step)
+          .bind_blob(8, pairs)
+          .bind_blob(9, diameters)
+          .bind_blob(10, generations);
+    });
   });
 }
 
@@ -1267,6 +1306,47 @@ Result<std::vector<NetworkRow>> Store::networks(const std::string& study_id,
   });
 }
 
+Status Store::save_vtk_snapshot(VtkSnapshotRow row) {
+  return impl_->write([&](Connection& c) -> Status {
+    return insert_below_job(
+        c, row.study_id, row.job_id,
+        "INSERT OR REPLACE INTO vtk_snapshots (study_id, job_id, snapshot, step, time, grains, "
+        "contacts) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7)",
+        [&](Statement& ins) {
+          ins.bind_text(1, row.study_id)
+              .bind_text(2, row.job_id)
+              .bind_int(3, row.index)
+              .bind_int(4, row.step)
+              .bind_real(5, row.time)
+              .bind_text(6, row.grains_vtp)
+              .bind_text(7, row.contacts_vtp);
+        });
+  });
+}
+
+Result<std::vector<VtkSnapshotRow>> Store::vtk_snapshot_index(const std::string& study_id,
+                                                              const std::string& job_id) {
+  return impl_->read<std::vector<VtkSnapshotRow>>([&](Connection& c) {
+    return or_missing_job(
+        c,
+        collect<VtkSnapshotRow>(
+            c,
+            "SELECT snapshot, step, time FROM vtk_snapshots WHERE study_id = ?1 AND job_id = ?2 "
+            "ORDER BY snapshot",
+            [&](Statement& s) { s.bind_text(1, study_id).bind_text(2, job_id); },
+            [&](const Statement& s) {
+              VtkSnapshotRow row;
+              row.study_id = study_id;
+              row.job_id = job_id;
+              row.index = static_cast<int>(s.integer(0));
+              row.step = s.integer(1);
+              row.time = s.real(2);
+              return row;
+            }),
+        study_id, job_id);
+  });
+}
+
 Result<std::vector<NetworkRow>> Store::study_networks(const std::string& study_id) {
   return impl_->read<std::vector<NetworkRow>>([&](Connection& c) {
     return or_missing_study(
@@ -1279,6 +1359,29 @@ Result<std::vector<NetworkRow>> Store::study_networks(const std::string& study_i
             "ORDER BY j.ordinal, n.snapshot",
             [&](Statement& s) { s.bind_text(1, study_id); }, read_network),
         study_id);
+  });
+}
+
+Result<VtkSnapshotRow> Store::vtk_snapshot(const std::string& study_id, const std::string& job_id,
+                                           int index) {
+  return impl_->read<VtkSnapshotRow>([&](Connection& c) -> Result<VtkSnapshotRow> {
+    Result<std::vector<VtkSnapshotRow>> rows = collect<VtkSnapshotRow>(
+        c,
+        "SELECT step, time, grains, contacts FROM vtk_snapshots WHERE study_id = ?1 AND "
+        "job_id = ?2 AND snapshot = ?3",
+        [&](Statement& s) { s.bind_text(1, study_id).bind_text(2, job_id).bind_int(3, index); },
+        [&](const Statement& s) {
+          return VtkSnapshotRow{study_id,  job_id,    index,    s.integer(0),
+                                s.real(1), s.text(2), s.text(3)};
+        });
+    if (!rows.ok()) {
+      return rows.error();
+    }
+    if (rows->empty()) {
+      return Error{ErrorCode::kNotFound,
+                   "no snapshot " + std::to_string(index) + " of " + job_name(study_id, job_id)};
+    }
+    return std::move(rows->front());
   });
 }
 
