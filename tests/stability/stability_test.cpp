@@ -114,6 +114,24 @@ double mechanical_energy(const World& world) {
   return energy;
 }
 
+// Steps the world, asserting after every step a finite state and no gain of mechanical energy
+// beyond 1e-9 of `scale` (a weight times one unit of height); keeps the reports if asked. Call
+// it inside ASSERT_NO_FATAL_FAILURE.
+void step_finite_without_energy_gain(World& world, int steps, double scale,
+                                     std::vector<StepReport>* reports = nullptr) {
+  double previous = mechanical_energy(world);
+  for (int step = 0; step < steps; ++step) {
+    Result<StepReport> report = world.step();
+    ASSERT_TRUE(report.ok()) << report.error().message;
+    ASSERT_TRUE(finite_state(world)) << "step " << step;
+    const double now = mechanical_energy(world);
+    ASSERT_LT(now, previous + 1e-9 * scale) << "step " << step;
+    previous = now;
+    if (reports)
+      reports->push_back(*report);
+  }
+}
+
 double lowest_vertex(const Body& body) {
   double lowest = INFINITY;
   for (const auto& v : body.shape->polyhedron.vertices())
@@ -140,20 +158,15 @@ TEST_P(MassRatio, DISABLED_AHeavyGrainOnALightOneStaysFiniteGainsNoEnergyAndIsCa
   heavy.position = Vec3(0.05, -0.03, 0.0);
   heavy.position.z() = world.highest_grain_point() - lowest_vertex(heavy) + 1e-3;
   const int heavy_index = world.add_body(heavy);
-  double previous = mechanical_energy(world);
-  const double scale = world.bodies()[heavy_index].mass;  // its weight over one unit of height
+  const int steps = 3000;
+  std::vector<StepReport> reports;
+  ASSERT_NO_FATAL_FAILURE(
+      step_finite_without_energy_gain(world, steps, world.bodies()[heavy_index].mass, &reports));
   std::int64_t sweeps = 0;
   int capped = 0;
-  const int steps = 3000;
-  for (int step = 0; step < steps; ++step) {
-    Result<StepReport> report = world.step();
-    ASSERT_TRUE(report.ok()) << report.error().message;
-    ASSERT_TRUE(finite_state(world)) << "step " << step;
-    sweeps += report->solver.sweeps;
-    capped += !report->solver.converged;
-    const double now = mechanical_energy(world);
-    ASSERT_LT(now, previous + 1e-9 * scale) << "step " << step;
-    previous = now;
+  for (const StepReport& report : reports) {
+    sweeps += report.solver.sweeps;
+    capped += !report.solver.converged;
   }
   // The light grain stays between the heavy one and the plate (the heavy one did not pass
   // through it), and the plate carries both weights.
@@ -192,16 +205,7 @@ TEST(Stability, DISABLED_ASliverOneHundredTimesThinnerThanWideSettlesFlatAndFini
   sliver.position.z() = -lowest_vertex(sliver) + 0.05;
   sliver.angular_velocity = Vec3(0.0, 0.0, 2.0);
   world.add_body(sliver);
-  double previous = mechanical_energy(world);
-  const double scale = world.bodies()[0].mass;
-  for (int step = 0; step < 8000; ++step) {
-    Result<StepReport> report = world.step();
-    ASSERT_TRUE(report.ok()) << report.error().message;
-    ASSERT_TRUE(finite_state(world)) << "step " << step;
-    const double now = mechanical_energy(world);
-    ASSERT_LT(now, previous + 1e-9 * scale) << "step " << step;
-    previous = now;
-  }
+  ASSERT_NO_FATAL_FAILURE(step_finite_without_energy_gain(world, 8000, world.bodies()[0].mass));
   const Body& rest = world.bodies()[0];
   // Flat on the plate: its centre half a thickness up, its lowest corner at the plate.
   EXPECT_NEAR(rest.position.z(), 0.005, 1e-3);
@@ -264,16 +268,7 @@ TEST(Stability, AGrainStartedHalfwayIntoTheCylinderWallGainsNoEnergy) {
   const double radius = 3.0;
   World world(settings, Container{0.0, std::nullopt, collision::CylinderWall{0.0, 0.0, radius}});
   world.add_body(placed(paper_grain(1.0, 31), Vec3(radius - 0.5, 0.0, 2.0)));
-  double previous = mechanical_energy(world);
-  const double scale = world.bodies()[0].mass;
-  for (int step = 0; step < 6000; ++step) {
-    Result<StepReport> report = world.step();
-    ASSERT_TRUE(report.ok()) << report.error().message;
-    ASSERT_TRUE(finite_state(world)) << "step " << step;
-    const double now = mechanical_energy(world);
-    ASSERT_LT(now, previous + 1e-9 * scale) << "step " << step;
-    previous = now;
-  }
+  ASSERT_NO_FATAL_FAILURE(step_finite_without_energy_gain(world, 6000, world.bodies()[0].mass));
   const Body& grain = world.bodies()[0];
   EXPECT_LE(std::hypot(grain.position.x(), grain.position.y()), radius - 0.5 + 1e-6);
   EXPECT_GT(lowest_vertex(grain), -0.01);
