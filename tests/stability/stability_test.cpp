@@ -132,6 +132,23 @@ void step_finite_without_energy_gain(World& world, int steps, double scale,
   }
 }
 
+// A paper grain dropped just above the bottom plate and left 2 000 steps to come to rest.
+void settle_a_paper_grain(World& world, std::uint64_t seed) {
+  world.add_body(placed(paper_grain(1.0, seed), Vec3(0, 0, 0.9)));
+  for (int step = 0; step < 2000; ++step)
+    ASSERT_TRUE(world.step().ok());
+}
+
+// The upward force the bottom plate exerted on the grains in the last step.
+double bottom_plate_force(const World& world) {
+  double impulse = 0.0;
+  for (const ContactRecord& c : world.contacts()) {
+    if (c.body_a == -1 - kBottomPlate)
+      impulse += c.impulse.z();
+  }
+  return impulse / world.settings().time_step;
+}
+
 double lowest_vertex(const Body& body) {
   double lowest = INFINITY;
   for (const auto& v : body.shape->polyhedron.vertices())
@@ -151,9 +168,7 @@ TEST_P(MassRatio, DISABLED_AHeavyGrainOnALightOneStaysFiniteGainsNoEnergyAndIsCa
   settings.time_step = kPaperTimeStep;
   settings.grain_friction = 0.4;
   World world(settings, Container{});
-  world.add_body(placed(paper_grain(1.0, 11), Vec3(0, 0, 0.9)));
-  for (int step = 0; step < 2000; ++step)
-    ASSERT_TRUE(world.step().ok());
+  ASSERT_NO_FATAL_FAILURE(settle_a_paper_grain(world, 11));
   Body heavy = make_grain(paper_grain(1.0, 12), ratio).value();
   heavy.position = Vec3(0.05, -0.03, 0.0);
   heavy.position.z() = world.highest_grain_point() - lowest_vertex(heavy) + 1e-3;
@@ -174,12 +189,7 @@ TEST_P(MassRatio, DISABLED_AHeavyGrainOnALightOneStaysFiniteGainsNoEnergyAndIsCa
   EXPECT_GT(world.bodies()[heavy_index].position.z(), light.position.z());
   EXPECT_GT(lowest_vertex(light), -0.01);
   const double weight = light.mass + world.bodies()[heavy_index].mass;
-  double carried = 0.0;
-  for (const ContactRecord& c : world.contacts()) {
-    if (c.body_a == -1 - kBottomPlate)
-      carried += c.impulse.z();
-  }
-  EXPECT_NEAR(carried / settings.time_step / weight, 1.0, 1e-3);
+  EXPECT_NEAR(bottom_plate_force(world) / weight, 1.0, 1e-3);
   // Its cost, for the record (ctest --output-on-failure shows it; the suite's XML keeps it).
   RecordProperty("sweeps_per_step", std::to_string(static_cast<double>(sweeps) / steps));
   RecordProperty("capped_steps", std::to_string(capped));
@@ -227,9 +237,7 @@ TEST(Stability, DISABLED_AMillionFoldLoadStepNeverPushesThePlateThroughTheGrain)
   settings.time_step = kPaperTimeStep;
   settings.grain_friction = 0.4;
   World world(settings, Container{});
-  world.add_body(placed(paper_grain(1.0, 21), Vec3(0, 0, 0.9)));
-  for (int step = 0; step < 2000; ++step)
-    ASSERT_TRUE(world.step().ok());
+  ASSERT_NO_FATAL_FAILURE(settle_a_paper_grain(world, 21));
   const double weight = world.bodies()[0].mass;
   TopPlate plate;
   plate.mode = TopPlateMode::kForce;
@@ -248,12 +256,7 @@ TEST(Stability, DISABLED_AMillionFoldLoadStepNeverPushesThePlateThroughTheGrain)
   // the load.
   EXPECT_GT(world.top_plate_height(), grain_top - 0.01);
   EXPECT_LT(std::abs(world.top_plate_velocity()), 1e-3);
-  double carried = 0.0;
-  for (const ContactRecord& c : world.contacts()) {
-    if (c.body_a == -1 - kBottomPlate)
-      carried += c.impulse.z();
-  }
-  EXPECT_NEAR(carried / settings.time_step / (plate.force_at_start + weight + plate.mass), 1.0,
+  EXPECT_NEAR(bottom_plate_force(world) / (plate.force_at_start + weight + plate.mass), 1.0,
               1e-3);
 }
 
