@@ -5,6 +5,7 @@
 //
 //   ./build/bench/bench/solver_study [grains=500] [steps=30] [cache=out/solver_study_bed.bin]
 //   ./build/bench/bench/solver_study 500 30 CACHE convergence [gs|nncg|all] [mu=0.4]
+//   ./build/bench/bench/solver_study 500 30 CACHE threads   # GS and NNCG at 1 and 2 threads
 //
 // The second form solves one step of the cached bed at sweep caps from 10 to 3 000 and prints
 // the residual reached at each, then (on stderr) where the error sits at 1 000 sweeps: by
@@ -42,6 +43,7 @@ struct Outcome {
   int capped_steps = 0;
   std::vector<Vec3> positions;
   double plate_height = 0.0;
+  SweepOrder order = SweepOrder::kSequential;
 };
 
 constexpr double kCylinderRadius = 7.0;  // 0.175 m in l_c
@@ -133,6 +135,7 @@ Outcome run(const Configuration& configuration, const std::vector<std::uint8_t>&
     updates += report->solver.contact_updates;
     outcome.mean_residual += report->solver.residual / steps;
     outcome.capped_steps += !report->solver.converged;
+    outcome.order = report->solver.order;
   }
   outcome.sweeps_per_step = static_cast<double>(sweeps) / steps;
   outcome.ms_per_step = 1e3 * seconds / steps;
@@ -257,8 +260,14 @@ int main(int argc, char** argv) {
       {"NNCG", settings(1e-4, 1.0, nncg)},
       {"NNCG + SOR 1.3", settings(1e-4, 1.3, nncg)},
       {"GS, impulse-change criterion", settings(1e-4, 1.0, none, 1, ConvergenceCriterion::kImpulseChange)},
-      {"NNCG, coloured, 2 threads", settings(1e-4, 1.0, nncg, 2)},
+      {"NNCG, 2 threads", settings(1e-4, 1.0, nncg, 2)},
   };
+  if (argc > 4 && std::string(argv[4]) == "threads") {  // the parallel sweep alone
+    configurations = {{"GS, 1 thread", settings(1e-4, 1.0, none)},
+                      {"GS, 2 threads", settings(1e-4, 1.0, none, 2)},
+                      {"NNCG, 1 thread", settings(1e-4, 1.0, nncg)},
+                      {"NNCG, 2 threads", settings(1e-4, 1.0, nncg, 2)}};
+  }
   std::vector<Outcome> outcomes;
   for (const Configuration& c : configurations)
     outcomes.push_back(run(c, bed, steps));
@@ -274,15 +283,18 @@ int main(int argc, char** argv) {
     for (std::size_t b = 0; b < o.positions.size(); ++b)
       error += (o.positions[b] - reference.positions[b]).norm() /
                static_cast<double>(o.positions.size());
-    std::printf("| %s | %.1f | %.2f | %.2e | %.1e | %d | %.1e |\n", configurations[i].name.c_str(),
+    const char* order = o.order == SweepOrder::kSlabs      ? "slabs"
+                        : o.order == SweepOrder::kColoured ? "coloured"
+                                                           : "sequential";
+    std::printf("| %s (%s) | %.1f | %.2f | %.2e | %.1e | %d | %.1e |\n", configurations[i].name.c_str(), order,
                 o.sweeps_per_step, o.ms_per_step, o.updates_per_second, o.mean_residual,
                 o.capped_steps, error);
     char line[512];
     std::snprintf(line, sizeof line,
-                  "%s{\"name\": \"%s\", \"sweeps_per_step\": %.3f, \"ms_solve_per_step\": %.4f, "
+                  "%s{\"name\": \"%s\", \"order\": \"%s\", \"sweeps_per_step\": %.3f, \"ms_solve_per_step\": %.4f, "
                   "\"contacts_per_step\": %.1f, \"contact_updates_per_s\": %.4g, "
                   "\"mean_residual\": %.3g, \"capped_steps\": %d, \"position_error\": %.3g}",
-                  i ? ", " : "", configurations[i].name.c_str(), o.sweeps_per_step, o.ms_per_step,
+                  i ? ", " : "", configurations[i].name.c_str(), order, o.sweeps_per_step, o.ms_per_step,
                   o.contacts_per_step, o.updates_per_second, o.mean_residual, o.capped_steps,
                   error);
     json += line;

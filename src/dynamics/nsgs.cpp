@@ -4,6 +4,8 @@
 #include <atomic>
 #include <cmath>
 #include <cstdint>
+#include <limits>
+#include <optional>
 
 #include <Eigen/LU>
 
@@ -157,21 +159,55 @@ Vec3 solve_coulomb_contact(const Mat3& W, const Vec3& q, double mu, const Vec3& 
 namespace {
 
 // The order of one sweep. Sequentially it is the contacts' own order, as one chunk. In
-// parallel, the contacts are grouped by body pair (the points of one manifold share both bodies
-// and stay together), the groups are coloured greedily so that no two groups of one colour move
-// the same body, and every colour is cut into one chunk per member at group boundaries. Members
-// sweep their chunks of a colour at the same time and meet at a barrier before the next colour.
-// Bodies that never move (zero inverse mass: the plates, the side wall) constrain no colour.
-// Within a colour the groups are independent, so the result does not depend on the number of
-// members, only on the colouring, which depends on the problem alone.
+// parallel the contacts are split into phases ("colours"): within a phase the members sweep
+// chunks that move disjoint sets of bodies, at the same time, and meet at a barrier before the
+// next phase. Chunks are cut only between indivisible units (below), balanced by contact count.
+// Within a phase the units are independent, so the result does not depend on the number of
+// members, only on the units, which depend on the problem alone. Bodies that never move (zero
+// inverse mass: the plates under displacement control, the bottom, the side wall) constrain
+// nothing. Two ways to make the units:
+//  - Slabs (the usual case for a bed or a column). The moving bodies are cut across their
+//    longest extent into slabs at least as wide as two of the largest lever arms, so two bodies
+//    in contact lie in the same slab or in neighbouring ones. A contact belongs to the lower
+//    slab of its bodies and so moves bodies of slabs i and i + 1 only: the even slabs are
+//    independent of each other, and so are the odd ones. Phases: even slabs, odd slabs, then the
+//    few contacts whose bodies are farther apart (the plate's contacts when the cut is not
+//    along z) on member 0. Three barriers a sweep.
+//  - Colours, where the problem is too short for four slabs: body-pair groups (the points of one
+//    manifold stay together) coloured greedily so that no two groups of a colour move the same
+//    body. A bed has some fifty colours, and so fifty barriers a sweep.
 struct SweepPlan {
   std::vector<int> order;      // contact indices, colour after colour
   std::vector<int> bounds;     // chunk c of member m in colour k: order[bounds[i] .. bounds[i+1])
   int colours = 1;             // with i = k * members + m
   int members = 1;
+  SweepOrder kind = SweepOrder::kSequential;
 
   int begin(int colour, int member) const { return bounds[colour * members + member]; }
   int end(int colour, int member) const { return bounds[colour * members + member + 1]; }
+
+  // Appends one colour made of indivisible units (lists of contacts), cut into one chunk per
+  // member at unit boundaries once a member holds its share of the colour's contacts.
+  void add_colour(const std::vector<std::vector<int>>& units) {
+    if (bounds.empty())
+      bounds.push_back(0);
+    std::size_t total = 0;
+    for (const auto& unit : units)
+      total += unit.size();
+    int member = 0;
+    std::size_t done = 0;
+    for (const auto& unit : units) {
+      order.insert(order.end(), unit.begin(), unit.end());
+      done += unit.size();
+      while (member < members - 1 &&
+             done * static_cast<std::size_t>(members) >= total * static_cast<std::size_t>(member + 1)) {
+        bounds.push_back(static_cast<int>(order.size()));
+        ++member;
+      }
+    }
+    for (; member < members; ++member)
+      bounds.push_back(static_cast<int>(order.size()));
+  }
 };
 
 SweepPlan sequential_plan(std::size_t contacts) {
@@ -185,6 +221,66 @@ SweepPlan sequential_plan(std::size_t contacts) {
 
 bool moves(const SolverBody& body) {
   return body.inverse_mass != Vec3::Zero() || body.inverse_inertia != Mat3::Zero();
+}
+
+constexpr int kMinSlabs = 4;   // fewer leave the members nothing to share
+constexpr int kMaxSlabs = 16;  // more only add contacts that reach past a neighbouring slab
+
+// The slab plan above, or nothing if the moving bodies span fewer than kMinSlabs slabs.
+std::optional<SweepPlan> slab_plan(const ContactProblem& problem, int members) {
+  Vec3 low = Vec3::Constant(std::numeric_limits<double>::infinity());
+  Vec3 high = -low;
+  for (const SolverBody& body : problem.bodies) {
+    if (!moves(body))
+      continue;
+    low = low.cwiseMin(body.position);
+    high = high.cwiseMax(body.position);
+  }
+  double reach = 0.0;  // the largest lever arm: no body reaches farther to a contact
+  for (const SolverContact& contact : problem.contacts)
+    reach = std::max({reach, contact.lever_a.norm(), contact.lever_b.norm()});
+  int axis = 0;
+  const double extent = (high - low).maxCoeff(&axis);
+  if (!(extent > 0.0) || !(reach > 0.0) || !std::isfinite(extent))
+    return std::nullopt;
+  const double fit = std::floor(extent / (2.0 * reach));
+  if (fit < kMinSlabs)
+    return std::nullopt;
+  const int slabs = static_cast<int>(std::min<double>(fit, kMaxSlabs));
+  const double width = extent / slabs;
+  auto slab_of = [&](int b) {
+    const double offset = (problem.bodies[b].position[axis] - low[axis]) / width;
+    return std::clamp(static_cast<int>(offset), 0, slabs - 1);
+  };
+  std::vector<std::vector<int>> in_slab(slabs);
+  std::vector<int> far_apart;
+  for (std::size_t c = 0; c < problem.contacts.size(); ++c) {
+    const SolverContact& contact = problem.contacts[c];
+    const bool a_moves = moves(problem.bodies[contact.body_a]);
+    const bool b_moves = moves(problem.bodies[contact.body_b]);
+    if (!a_moves && !b_moves) {
+      far_apart.push_back(static_cast<int>(c));
+      continue;
+    }
+    const int sa = a_moves ? slab_of(contact.body_a) : slab_of(contact.body_b);
+    const int sb = b_moves ? slab_of(contact.body_b) : sa;
+    if (std::abs(sa - sb) <= 1)
+      in_slab[std::min(sa, sb)].push_back(static_cast<int>(c));
+    else
+      far_apart.push_back(static_cast<int>(c));
+  }
+  SweepPlan plan;
+  plan.members = members;
+  plan.kind = SweepOrder::kSlabs;
+  plan.colours = 3;
+  for (int parity = 0; parity < 2; ++parity) {
+    std::vector<std::vector<int>> units;
+    for (int slab = parity; slab < slabs; slab += 2)
+      units.push_back(std::move(in_slab[slab]));
+    plan.add_colour(units);
+  }
+  plan.add_colour({far_apart});  // one unit: member 0 alone
+  return plan;
 }
 
 SweepPlan coloured_plan(const ContactProblem& problem, int members) {
@@ -231,35 +327,29 @@ SweepPlan coloured_plan(const ContactProblem& problem, int members) {
     colour_of[g] = colour;
     colours = std::max(colours, colour + 1);
   }
-  // Groups of each colour in their original order, then chunks balanced by contact count.
-  std::vector<std::vector<int>> by_colour(colours);
-  for (std::size_t g = 0; g < groups; ++g)
-    by_colour[colour_of[g]].push_back(static_cast<int>(g));
-  SweepPlan plan;
-  plan.colours = std::max(colours, 1);
-  plan.members = members;
-  plan.bounds.push_back(0);
-  for (int k = 0; k < colours; ++k) {
-    int total = 0;
-    for (int g : by_colour[k])
-      total += group_start[g + 1] - group_start[g];
-    int member = 0, done = 0;
-    for (int g : by_colour[k]) {
-      for (int c = group_start[g]; c < group_start[g + 1]; ++c)
-        plan.order.push_back(c);
-      done += group_start[g + 1] - group_start[g];
-      // Close this member's chunk once it holds its share of the colour.
-      while (member < members - 1 && done * members >= total * (member + 1)) {
-        plan.bounds.push_back(static_cast<int>(plan.order.size()));
-        ++member;
-      }
-    }
-    for (; member < members; ++member)
-      plan.bounds.push_back(static_cast<int>(plan.order.size()));
+  // Each colour's groups in their original order, one unit per group.
+  std::vector<std::vector<std::vector<int>>> by_colour(colours);
+  for (std::size_t g = 0; g < groups; ++g) {
+    std::vector<int> unit;
+    for (int c = group_start[g]; c < group_start[g + 1]; ++c)
+      unit.push_back(c);
+    by_colour[colour_of[g]].push_back(std::move(unit));
   }
+  SweepPlan plan;
+  plan.members = members;
+  plan.kind = SweepOrder::kColoured;
+  plan.colours = std::max(colours, 1);
+  for (const auto& units : by_colour)
+    plan.add_colour(units);
   if (colours == 0)
     plan.bounds.assign(static_cast<std::size_t>(members) + 1, 0);
   return plan;
+}
+
+SweepPlan parallel_plan(const ContactProblem& problem, int members) {
+  if (std::optional<SweepPlan> slabs = slab_plan(problem, members))
+    return std::move(*slabs);
+  return coloured_plan(problem, members);
 }
 
 // Gauss-Seidel over order[begin, end): each contact solved exactly for the current velocities of
@@ -315,22 +405,18 @@ double contact_velocity_error(const ContactProblem& problem, const SolverContact
   return contact.delassus(0, 0) * natural_map_residual(contact.delassus, u, mu, contact.impulse);
 }
 
-SolverStats solve_nsgs(ContactProblem& problem, const SolverSettings& settings, bool frictionless,
-                       ThreadTeam* team) {
+namespace {
+
+// The sweeps and the stop rule, over the contacts in the plan's order. Every sum is taken in
+// contact order, whatever the team size.
+SolverStats sweep_until_converged(ContactProblem& problem, const SweepPlan& plan,
+                                  const SolverSettings& settings, bool frictionless,
+                                  ThreadTeam* team) {
   SolverStats stats;
+  stats.order = plan.kind;
   auto& contacts = problem.contacts;
-  if (contacts.empty()) {
-    stats.converged = true;
-    return stats;
-  }
   const std::size_t n = contacts.size();
-  if (team && n < static_cast<std::size_t>(settings.contacts_per_thread) *
-                      static_cast<std::size_t>(team->size())) {
-    team = nullptr;  // too small to share: the same coloured order on the caller alone
-  }
-  const int members = team ? team->size() : 1;
-  const SweepPlan plan =
-      settings.threads > 1 ? coloured_plan(problem, members) : sequential_plan(n);
+  const int members = plan.members;
   const bool accelerated =
       settings.acceleration == SolverAcceleration::kNonsmoothConjugateGradient;
   // Per contact, so that every sum below is taken in contact order whatever the team size.
@@ -474,6 +560,45 @@ SolverStats solve_nsgs(ContactProblem& problem, const SolverSettings& settings, 
   for (const SolverContact& contact : contacts)
     sum += std::pow(contact_velocity_error(problem, contact, frictionless), 2);
   stats.residual = std::sqrt(sum / static_cast<double>(n)) / problem.velocity_scale;
+  return stats;
+}
+
+}  // namespace
+
+SolverStats solve_nsgs(ContactProblem& problem, const SolverSettings& settings, bool frictionless,
+                       ThreadTeam* team) {
+  const std::size_t n = problem.contacts.size();
+  if (n == 0) {
+    SolverStats stats;
+    stats.converged = true;
+    return stats;
+  }
+  if (settings.threads <= 1)
+    return sweep_until_converged(problem, sequential_plan(n), settings, frictionless, nullptr);
+  if (team && n < static_cast<std::size_t>(settings.contacts_per_thread) *
+                      static_cast<std::size_t>(team->size())) {
+    team = nullptr;  // too small to share: the same order on the caller alone
+  }
+  const SweepPlan plan = parallel_plan(problem, team ? team->size() : 1);
+  // The members' contacts laid out one after another in memory, in the plan's order, so that
+  // no two members write the same cache line (in the problem's own order the slabs interleave
+  // and the members would fight over every line); put back in the problem's order afterwards.
+  ContactProblem laid_out;
+  laid_out.bodies = std::move(problem.bodies);
+  laid_out.velocity_scale = problem.velocity_scale;
+  laid_out.contacts.reserve(n);
+  for (const int c : plan.order)
+    laid_out.contacts.push_back(problem.contacts[c]);
+  SweepPlan in_memory_order = plan;
+  for (std::size_t i = 0; i < n; ++i)
+    in_memory_order.order[i] = static_cast<int>(i);
+  SolverStats stats =
+      sweep_until_converged(laid_out, in_memory_order, settings, frictionless, team);
+  problem.bodies = std::move(laid_out.bodies);
+  for (std::size_t i = 0; i < n; ++i)
+    problem.contacts[plan.order[i]].impulse = laid_out.contacts[i].impulse;
+  if (stats.failed_contact >= 0)
+    stats.failed_contact = plan.order[stats.failed_contact];
   return stats;
 }
 

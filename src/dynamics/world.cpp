@@ -335,6 +335,7 @@ void World::free_velocities() {
   for (int i = 0; i < grain_count; ++i) {
     const Body& body = bodies_[i];
     SolverBody& solver_body = problem_.bodies[i];
+    solver_body.position = body.position;
     solver_body.velocity = body.velocity;
     solver_body.angular_velocity = body.angular_velocity;
     if (body.kind != BodyKind::kDynamic) {
@@ -365,6 +366,7 @@ void World::free_velocities() {
   if (container_.top_plate) {
     const TopPlate& plate = *container_.top_plate;
     SolverBody& top = problem_.bodies[wall_body(kTopPlate)];
+    top.position = Vec3(0.0, 0.0, top_height_);
     if (plate.mode == TopPlateMode::kKinematic) {
       top.velocity = Vec3(0.0, 0.0, plate.velocity);
     } else if (plate.mode == TopPlateMode::kDriven) {

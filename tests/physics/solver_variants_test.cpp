@@ -1,8 +1,10 @@
 // The contact-dynamics invariants again, for every solver path: plain Gauss-Seidel, NNCG, and
-// the coloured parallel sweep at 2 threads. Units: the paper's non-dimensional ones (g = 1).
+// the parallel sweep at 2 threads, cut into slabs (the column, the pour) or coloured (a single
+// box, too short for slabs). Units: the paper's non-dimensional ones (g = 1).
 #include <algorithm>
 #include <cmath>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -40,26 +42,33 @@ Body box_body(double lx, double ly, double lz, const Vec3& center) {
   return make_grain(box.transformed(pose), 1.0).value();
 }
 
+// Ten boxes: tall enough for the parallel sweep to cut the column into slabs.
 TEST_P(SolverPaths, ColumnOfBoxesCarriesTheWeightAboveEachInterface) {
+  constexpr int kBoxes = 10;
   World world(settings(0.3), Container{});
-  for (int k = 0; k < 5; ++k)
+  for (int k = 0; k < kBoxes; ++k)
     world.add_body(box_body(1.0, 1.0, 1.0, Vec3(0, 0, 0.5 + k * (1.0 + 1e-4) + 1e-4)));
   const double weight = world.bodies()[0].mass;
-  for (int step = 0; step < 3000; ++step)
-    ASSERT_TRUE(world.step().ok());
-  std::vector<double> carried(5, 0.0);
+  SweepOrder order = SweepOrder::kSequential;
+  for (int step = 0; step < 3000; ++step) {
+    Result<StepReport> report = world.step();
+    ASSERT_TRUE(report.ok());
+    order = report->solver.order;
+  }
+  EXPECT_EQ(order, GetParam().threads > 1 ? SweepOrder::kSlabs : SweepOrder::kSequential);
+  std::vector<double> carried(kBoxes, 0.0);
   for (const ContactRecord& c : world.contacts()) {
     if (c.normal.z() > 0.5)
       carried[c.body_b] += c.impulse.z() / world.settings().time_step;
   }
-  for (int k = 0; k < 5; ++k)
-    EXPECT_NEAR(carried[k] / (weight * (5 - k)), 1.0, 1e-4) << "interface below box " << k;
+  for (int k = 0; k < kBoxes; ++k)
+    EXPECT_NEAR(carried[k] / (weight * (kBoxes - k)), 1.0, 1e-4) << "interface below box " << k;
 }
 
 TEST_P(SolverPaths, FrictionHoldsBelowMuMgAndSlidesAboveIt) {
   const double mu = 0.3;
   for (const double load : {0.2, 0.5}) {
-    World world(settings(mu), Container{});
+    World world(settings(mu), Container{});  // one body: the coloured sweep at 2 threads
     world.add_body(box_body(1.0, 1.0, 0.5, Vec3(0, 0, 0.25)));
     for (int step = 0; step < 100; ++step)
       ASSERT_TRUE(world.step().ok());
@@ -94,10 +103,12 @@ TEST_P(SolverPaths, PouredGrainsNeverGainEnergyAndEveryStepConverges) {
   const double start = previous;
   double peak_kinetic = 0.0, kinetic = 0.0;
   int capped = 0;
+  SweepOrder order = SweepOrder::kSequential;
   for (int step = 0; step < 3000; ++step) {
     Result<StepReport> report = world.step();
     ASSERT_TRUE(report.ok()) << report.error().message;
     capped += !report->solver.converged;
+    order = report->solver.order;
     const double now = energy();
     ASSERT_LT(now, previous + 1e-6 * start) << "step " << step;
     previous = now;
@@ -106,6 +117,8 @@ TEST_P(SolverPaths, PouredGrainsNeverGainEnergyAndEveryStepConverges) {
   }
   EXPECT_LT(kinetic, 0.5 * peak_kinetic);  // landed and losing its energy
   EXPECT_EQ(capped, 0);
+  // The pour is wider than tall: the slabs cut across the cylinder.
+  EXPECT_EQ(order, GetParam().threads > 1 ? SweepOrder::kSlabs : SweepOrder::kSequential);
 }
 
 INSTANTIATE_TEST_SUITE_P(
@@ -116,8 +129,12 @@ INSTANTIATE_TEST_SUITE_P(
                                  SolverAcceleration::kNonsmoothConjugateGradient, 2}),
     [](const ::testing::TestParamInfo<SolverPath>& path) { return path.param.name; });
 
-// The coloured sweep gives the same state for any thread count from 2 up.
-TEST(ColouredSweep, TwoAndThreeThreadsGiveTheSameStateHash) {
+// The parallel sweep gives the same state for any thread count from 2 up, cut into slabs (a
+// pile of twelve layers) or coloured (two layers, too short for four slabs).
+class ParallelSweep : public ::testing::TestWithParam<std::tuple<int, SweepOrder>> {};
+
+TEST_P(ParallelSweep, TwoAndThreeThreadsGiveTheSameStateHash) {
+  const auto [layers, expected_order] = GetParam();
   std::vector<std::uint64_t> hashes;
   for (const int threads : {2, 3}) {
     WorldSettings s;
@@ -127,13 +144,23 @@ TEST(ColouredSweep, TwoAndThreeThreadsGiveTheSameStateHash) {
     s.solver.contacts_per_thread = 1;  // the team really sweeps, barriers and all
     s.solver.acceleration = SolverAcceleration::kNonsmoothConjugateGradient;
     World world(s, Container{0.0, std::nullopt, collision::CylinderWall{0, 0, 4.0}});
-    testing::add_lattice_of_grains(world, 40, 4.0, 5);
-    for (int step = 0; step < 1500; ++step)
-      ASSERT_TRUE(world.step().ok());
+    testing::add_lattice_of_grains(world, 4 * layers, 4.0, 5);  // four grains a layer
+    SweepOrder order = SweepOrder::kSequential;
+    for (int step = 0; step < 1500; ++step) {
+      Result<StepReport> report = world.step();
+      ASSERT_TRUE(report.ok());
+      if (report->solver.sweeps > 0)
+        order = report->solver.order;
+    }
+    EXPECT_EQ(order, expected_order) << threads << " threads";
     hashes.push_back(world.state_hash());
   }
   EXPECT_EQ(hashes[0], hashes[1]);
 }
+
+INSTANTIATE_TEST_SUITE_P(TallAndShort, ParallelSweep,
+                         ::testing::Values(std::tuple{12, SweepOrder::kSlabs},
+                                           std::tuple{2, SweepOrder::kColoured}));
 
 }  // namespace
 }  // namespace crush::dynamics

@@ -28,9 +28,11 @@ namespace crush::dynamics {
 using Vec3 = Eigen::Vector3d;
 using Mat3 = Eigen::Matrix3d;
 
-// What the solver needs of a body: its velocity (updated in place while solving), its inverse
-// mass (a diagonal, so a plate moving along z only has (0, 0, 1/M)) and inverse world inertia.
+// What the solver needs of a body: its position, its velocity (updated in place while solving),
+// its inverse mass (a diagonal, so a plate moving along z only has (0, 0, 1/M)) and inverse world
+// inertia.
 struct SolverBody {
+  Vec3 position = Vec3::Zero();  // centre of mass; the parallel sweep cuts the problem by it
   Vec3 velocity = Vec3::Zero();
   Vec3 angular_velocity = Vec3::Zero();
   Vec3 inverse_mass = Vec3::Zero();

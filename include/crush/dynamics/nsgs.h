@@ -52,8 +52,9 @@ struct SolverSettings {
   SolverAcceleration acceleration = SolverAcceleration::kNone;
   ConvergenceCriterion criterion = ConvergenceCriterion::kVelocityResidual;
   // Members of the sweep, >= 1. With 1 the contacts are swept in their own order; with more
-  // they are swept colour by colour (see nsgs.cpp, SweepPlan), and the result is the same for
-  // any number of threads above 1, but not the same as with 1.
+  // the problem is cut into slabs, or coloured where it is too short for slabs (see nsgs.cpp,
+  // SweepPlan), and the result is the same for any number of threads above 1, but not the
+  // same as with 1.
   int threads = 1;
   // Below this many contacts per thread the barriers cost more than the sweep, and the caller
   // sweeps the same coloured order alone (same result). >= 1; tests lower it to exercise the
@@ -61,7 +62,15 @@ struct SolverSettings {
   int contacts_per_thread = 512;
 };
 
+// How a sweep with threads > 1 was ordered (nsgs.cpp, SweepPlan).
+enum class SweepOrder {
+  kSequential,  // threads = 1: the contacts' own order
+  kSlabs,       // slabs across the longest extent, even slabs then odd ones
+  kColoured,    // body-pair groups coloured so that no two of a colour share a body
+};
+
 struct SolverStats {
+  SweepOrder order = SweepOrder::kSequential;
   int sweeps = 0;
   bool converged = false;
   double change = 0.0;    // last checked relative impulse change
