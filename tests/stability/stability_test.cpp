@@ -159,7 +159,13 @@ double lowest_vertex(const Body& body) {
 // A heavy grain on a light one on the bottom plate, mass ratios 1:1e3 and 1:1e6: the light one
 // is the worst case for Gauss-Seidel (its contacts must carry a load far above its weight).
 // DISABLED (found 2026-12-16, issue 11): at both ratios the pair gains energy when the heavy
-// grain lands (1:1e3: 3 098.58 -> 3 099.18 at step 573, 2e-4 of the total). Enable with the fix.
+// grain lands (1:1e3: 3 098.58 -> 3 099.18 at step 573, 2e-4 of the total). Traced later the
+// same day: the landing steps end at the sweep cap (1 000 sweeps, velocity residual 2e-2 to
+// 5e-2 of the velocity scale); every local solve is exact (error 1e-13 right after it), but
+// Gauss-Seidel drains the heavy grain's momentum through the light one by a factor of about
+// 1 / (1 + m / M) a sweep, and a capped iterate is not an energy-decreasing state: the heavy
+// grain spins up (|w| 0.56 -> 0.65) while it slows. Enable with a solve that treats a light
+// body between heavy ones as one block (docs/contact_dynamics.md, "Where the sweeps stall").
 class MassRatio : public ::testing::TestWithParam<double> {};
 
 TEST_P(MassRatio, DISABLED_AHeavyGrainOnALightOneStaysFiniteGainsNoEnergyAndIsCarried) {
@@ -202,8 +208,15 @@ INSTANTIATE_TEST_SUITE_P(Ratios, MassRatio, ::testing::Values(1e3, 1e6),
                          });
 
 // A sliver a hundred times wider than thick, dropped tilted onto the plate with friction.
-// DISABLED (found 2026-12-16, issue 11): the resting sliver gains about 1e-9 of its energy in
-// some steps (step 536), above round-off. Enable with the fix.
+// DISABLED (found 2026-12-16, issue 11): the sliver gains energy at its first touchdown (step
+// 536, +3.6e-10 = 3.6e-8 of m g l_c, one corner, impulse 8e-7, the step converged), above
+// round-off. Traced later the same day: the discrete energy change of a step is
+// sum_c r_c . (u+ + u-) / 2 at the contact points (theta = 1/2), and it is positive when the
+// corner that lands was still rising at the start of the step. Half of the gain is the
+// second-order rotation term of the gap bias (contact_problem.h): with n . w x (w x l) < 0 it
+// asks for a separating velocity and does work r_n |b| / 2; without that term the gain is
+// 1.7e-10. Both are O(h^2) per event, not a drift: the run loses its energy as before.
+// Enable with a touchdown that is energy-consistent (or a bound derived from the scheme).
 TEST(Stability, DISABLED_ASliverOneHundredTimesThinnerThanWideSettlesFlatAndFinite) {
   WorldSettings settings;
   settings.time_step = kPaperTimeStep;
