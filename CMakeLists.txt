@@ -13,7 +13,9 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 option(CRUSH_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(CRUSH_BUILD_BENCH "Build the Google Benchmark programs" ON)
-option(CRUSH_WARNINGS_AS_ERRORS "Treat warnings on crush targets as errors" ON)
+option(CRUSH_WARNINGS_AS_ERRORS
+       "Treat warnings on crush targets as errors (the dev, debug and sanitizer presets; not a plain build, whose compiler we do not choose)"
+       OFF)
 option(CRUSH_BUILD_SERVICE "Build crushd and the crush CLI (gRPC, SQLite)" ON)
 
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
