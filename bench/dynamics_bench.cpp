@@ -39,7 +39,7 @@ struct PhaseTotals {
     state.counters[prefix + "sweeps_per_step"] = static_cast<double>(sweeps) / n;
     state.counters[prefix + "contact_updates_per_s"] =
         static_cast<double>(contact_updates) / stages.solve_contacts;
-    state.counters[prefix + "ms_detect_per_step"] = 1e3 * stages.detect_contacts / n;
+    state.counters[prefix + "ms_detect_per_step"] = 1e3 * stages.detection() / n;
     state.counters[prefix + "ms_assemble_per_step"] = 1e3 * stages.assemble_problem / n;
     state.counters[prefix + "ms_solve_per_step"] = 1e3 * stages.solve_contacts / n;
     state.counters[prefix + "ms_other_per_step"] =

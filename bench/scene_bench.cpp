@@ -125,11 +125,13 @@ int main(int argc, char** argv) {
       std::printf(", \"packing_fraction\": %.4f, \"coordination\": %.3f",
                   packing_fraction(simulation.world()), coordination_number(simulation.world()));
     }
-    std::printf(", \"stage_s\": {\"pose_shapes\": %.2f, \"detect_contacts\": %.2f, "
+    std::printf(", \"stage_s\": {\"pose_shapes\": %.2f, \"wall_contacts\": %.2f, "
+                "\"broad_phase\": %.2f, \"narrow_phase\": %.2f, "
                 "\"free_velocities\": %.2f, \"assemble_problem\": %.2f, "
                 "\"solve_contacts\": %.2f, \"integrate_positions\": %.2f}",
-                stages.pose_shapes, stages.detect_contacts, stages.free_velocities,
-                stages.assemble_problem, stages.solve_contacts, stages.integrate_positions);
+                stages.pose_shapes, stages.wall_contacts, stages.broad_phase, stages.narrow_phase,
+                stages.free_velocities, stages.assemble_problem, stages.solve_contacts,
+                stages.integrate_positions);
     std::printf(", \"steps_per_s_by_pieces\": {");
     bool first = true;
     for (const auto& [bucket, totals] : by_fragments) {

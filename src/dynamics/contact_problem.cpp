@@ -38,10 +38,17 @@ void apply_impulse(ContactProblem& problem, const SolverContact& contact,
   const Vec3 world = contact.frame.transpose() * local_change;
   SolverBody& a = problem.bodies[contact.body_a];
   SolverBody& b = problem.bodies[contact.body_b];
-  b.velocity += b.inverse_mass.cwiseProduct(world);
-  b.angular_velocity += b.inverse_inertia * contact.lever_b.cross(world);
-  a.velocity -= a.inverse_mass.cwiseProduct(world);
-  a.angular_velocity -= a.inverse_inertia * contact.lever_a.cross(world);
+  // A body that cannot move is not written at all: the walls take contacts from every part of
+  // a parallel sweep, and writes of zero to them would still pass their cache line between
+  // the cores (and race).
+  if (moves(b)) {
+    b.velocity += b.inverse_mass.cwiseProduct(world);
+    b.angular_velocity += b.inverse_inertia * contact.lever_b.cross(world);
+  }
+  if (moves(a)) {
+    a.velocity -= a.inverse_mass.cwiseProduct(world);
+    a.angular_velocity -= a.inverse_inertia * contact.lever_a.cross(world);
+  }
 }
 
 }  // namespace crush::dynamics

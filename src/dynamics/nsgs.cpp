@@ -162,18 +162,20 @@ namespace {
 // parallel the contacts are split into phases ("colours"): within a phase the members sweep
 // chunks that move disjoint sets of bodies, at the same time, and meet at a barrier before the
 // next phase. Chunks are cut only between indivisible units (below), balanced by contact count.
-// Within a phase the units are independent, so the result does not depend on the number of
-// members, only on the units, which depend on the problem alone. Bodies that never move (zero
-// inverse mass: the plates under displacement control, the bottom, the side wall) constrain
-// nothing. Two ways to make the units:
+// Within a phase the units are independent, so the result does not depend on how the units
+// are shared among the members, only on the units, which depend on the problem and the thread
+// count (the slabs) or on the problem alone (the colours). Bodies that never move (zero inverse
+// mass: the plates under displacement control, the bottom, the side wall) constrain nothing.
+// Two ways to make the units:
 //  - Slabs (the usual case for a bed or a column). The moving bodies are cut across their
-//    longest extent into slabs at least as wide as two of the largest lever arms, so two bodies
-//    in contact lie in the same slab or in neighbouring ones. A contact belongs to the lower
-//    slab of its bodies and so moves bodies of slabs i and i + 1 only: the even slabs are
-//    independent of each other, and so are the odd ones. Phases: even slabs, odd slabs, then the
-//    few contacts whose bodies are farther apart (the plate's contacts when the cut is not
-//    along z) on member 0. Three barriers a sweep.
-//  - Colours, where the problem is too short for four slabs: body-pair groups (the points of one
+//    longest extent into two slabs per thread, each at least as wide as two of the largest
+//    lever arms, so two bodies in contact lie in the same slab or in neighbouring ones, and
+//    with equal numbers of contacts, so every member has the same work. A contact belongs to
+//    the lower slab of its bodies and so moves bodies of slabs i and i + 1 only: the even slabs
+//    are independent of each other, and so are the odd ones. Phases: even slabs, odd slabs,
+//    then the few contacts whose bodies are farther apart (the plate's contacts when the cut is
+//    not along z) on member 0. Three barriers a sweep.
+//  - Colours, where the problem is too short for the slabs: body-pair groups (the points of one
 //    manifold stay together) coloured greedily so that no two groups of a colour move the same
 //    body. A bed has some fifty colours, and so fifty barriers a sweep.
 struct SweepPlan {
@@ -187,25 +189,25 @@ struct SweepPlan {
   int end(int colour, int member) const { return bounds[colour * members + member + 1]; }
 
   // Appends one colour made of indivisible units (lists of contacts), cut into one chunk per
-  // member at unit boundaries once a member holds its share of the colour's contacts.
+  // member at unit boundaries: a member's chunk ends before the unit whose middle would take it
+  // past its share of the colour's contacts.
   void add_colour(const std::vector<std::vector<int>>& units) {
     if (bounds.empty())
       bounds.push_back(0);
+    const std::size_t shares = static_cast<std::size_t>(members);
     std::size_t total = 0;
     for (const auto& unit : units)
       total += unit.size();
-    int member = 0;
-    std::size_t done = 0;
+    std::size_t member = 0, done = 0;
     for (const auto& unit : units) {
-      order.insert(order.end(), unit.begin(), unit.end());
-      done += unit.size();
-      while (member < members - 1 &&
-             done * static_cast<std::size_t>(members) >= total * static_cast<std::size_t>(member + 1)) {
+      while (member + 1 < shares && (2 * done + unit.size()) * shares > 2 * total * (member + 1)) {
         bounds.push_back(static_cast<int>(order.size()));
         ++member;
       }
+      order.insert(order.end(), unit.begin(), unit.end());
+      done += unit.size();
     }
-    for (; member < members; ++member)
+    for (; member < shares; ++member)
       bounds.push_back(static_cast<int>(order.size()));
   }
 };
@@ -219,15 +221,11 @@ SweepPlan sequential_plan(std::size_t contacts) {
   return plan;
 }
 
-bool moves(const SolverBody& body) {
-  return body.inverse_mass != Vec3::Zero() || body.inverse_inertia != Mat3::Zero();
-}
-
-constexpr int kMinSlabs = 4;   // fewer leave the members nothing to share
-constexpr int kMaxSlabs = 16;  // more only add contacts that reach past a neighbouring slab
-
-// The slab plan above, or nothing if the moving bodies span fewer than kMinSlabs slabs.
-std::optional<SweepPlan> slab_plan(const ContactProblem& problem, int members) {
+// The slab plan above, or nothing if the moving bodies are too short for two slabs a thread.
+// There are two slabs per thread, so that each phase gives every thread one slab, and the cuts
+// are placed so that the slabs hold equal numbers of contacts; a cut is moved up where that
+// would leave a slab narrower than two lever arms.
+std::optional<SweepPlan> slab_plan(const ContactProblem& problem, int members, int threads) {
   Vec3 low = Vec3::Constant(std::numeric_limits<double>::infinity());
   Vec3 high = -low;
   for (const SolverBody& body : problem.bodies) {
@@ -241,16 +239,36 @@ std::optional<SweepPlan> slab_plan(const ContactProblem& problem, int members) {
     reach = std::max({reach, contact.lever_a.norm(), contact.lever_b.norm()});
   int axis = 0;
   const double extent = (high - low).maxCoeff(&axis);
-  if (!(extent > 0.0) || !(reach > 0.0) || !std::isfinite(extent))
+  const int slabs = 2 * threads;
+  const double min_width = 2.0 * reach;
+  if (!std::isfinite(extent) || !(reach > 0.0) || extent < slabs * min_width)
     return std::nullopt;
-  const double fit = std::floor(extent / (2.0 * reach));
-  if (fit < kMinSlabs)
+  auto coordinate = [&](int b) { return problem.bodies[b].position[axis]; };
+  // A contact goes to the slab of its lower moving body: cut at the quantiles of that height.
+  std::vector<double> keys;
+  keys.reserve(problem.contacts.size());
+  for (const SolverContact& contact : problem.contacts) {
+    const bool a_moves = moves(problem.bodies[contact.body_a]);
+    const bool b_moves = moves(problem.bodies[contact.body_b]);
+    if (a_moves && b_moves)
+      keys.push_back(std::min(coordinate(contact.body_a), coordinate(contact.body_b)));
+    else if (a_moves || b_moves)
+      keys.push_back(coordinate(a_moves ? contact.body_a : contact.body_b));
+  }
+  std::sort(keys.begin(), keys.end());
+  std::vector<double> cuts(slabs - 1);  // slab k holds [cuts[k-1], cuts[k])
+  double previous = low[axis];
+  for (int k = 0; k < slabs - 1; ++k) {
+    const std::size_t at = keys.size() * static_cast<std::size_t>(k + 1) / slabs;
+    const double quantile = keys.empty() ? low[axis] : keys[std::min(at, keys.size() - 1)];
+    cuts[k] = std::max(quantile, previous + min_width);
+    previous = cuts[k];
+  }
+  if (high[axis] - cuts.back() < min_width)  // the top slab too would be too narrow
     return std::nullopt;
-  const int slabs = static_cast<int>(std::min<double>(fit, kMaxSlabs));
-  const double width = extent / slabs;
   auto slab_of = [&](int b) {
-    const double offset = (problem.bodies[b].position[axis] - low[axis]) / width;
-    return std::clamp(static_cast<int>(offset), 0, slabs - 1);
+    return static_cast<int>(std::upper_bound(cuts.begin(), cuts.end(), coordinate(b)) -
+                            cuts.begin());
   };
   std::vector<std::vector<int>> in_slab(slabs);
   std::vector<int> far_apart;
@@ -346,8 +364,10 @@ SweepPlan coloured_plan(const ContactProblem& problem, int members) {
   return plan;
 }
 
-SweepPlan parallel_plan(const ContactProblem& problem, int members) {
-  if (std::optional<SweepPlan> slabs = slab_plan(problem, members))
+// The plan for `threads` threads, cut into chunks for `members` (the team, or 1 when the
+// problem is too small to share: the same order either way).
+SweepPlan parallel_plan(const ContactProblem& problem, int members, int threads) {
+  if (std::optional<SweepPlan> slabs = slab_plan(problem, members, threads))
     return std::move(*slabs);
   return coloured_plan(problem, members);
 }
@@ -424,7 +444,12 @@ SolverStats sweep_until_converged(ContactProblem& problem, const SweepPlan& plan
   std::vector<Vec3> direction(n);   // conjugate direction p (accelerated only)
   std::vector<double> per_contact(n);   // squared impulse change of the sweep
   std::vector<double> per_contact_error(n);  // squared velocity error (at checks)
-  std::vector<SolverStats> member_stats(members);
+  // Each member counts into its own cache line: the counters change at every contact, and two
+  // members writing one line would pass it back and forth between the cores.
+  struct alignas(64) MemberStats {
+    SolverStats stats;
+  };
+  std::vector<MemberStats> member_stats(members);
   std::atomic<bool> failed{false};
   struct Shared {  // written by member 0 between barriers
     bool stop = false;
@@ -443,7 +468,7 @@ SolverStats sweep_until_converged(ContactProblem& problem, const SweepPlan& plan
     }
   };
   auto region = [&](int member) {
-    SolverStats& mine = member_stats[member];
+    SolverStats& mine = member_stats[member].stats;
     for (int sweep = 1; sweep <= settings.max_sweeps; ++sweep) {
       const bool check = sweep % settings.check_interval == 0 || sweep == settings.max_sweeps;
       if (check || accelerated)
@@ -544,7 +569,7 @@ SolverStats sweep_until_converged(ContactProblem& problem, const SweepPlan& plan
   else
     region(0);
 
-  for (const SolverStats& m : member_stats) {
+  for (const auto& [m] : member_stats) {
     stats.contact_updates += m.contact_updates;
     stats.cone_solves += m.cone_solves;
     stats.newton_fallbacks += m.newton_fallbacks;
@@ -579,7 +604,7 @@ SolverStats solve_nsgs(ContactProblem& problem, const SolverSettings& settings, 
                       static_cast<std::size_t>(team->size())) {
     team = nullptr;  // too small to share: the same order on the caller alone
   }
-  const SweepPlan plan = parallel_plan(problem, team ? team->size() : 1);
+  const SweepPlan plan = parallel_plan(problem, team ? team->size() : 1, settings.threads);
   // The members' contacts laid out one after another in memory, in the plan's order, so that
   // no two members write the same cache line (in the problem's own order the slabs interleave
   // and the members would fight over every line); put back in the problem's order afterwards.

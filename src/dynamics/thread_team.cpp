@@ -1,8 +1,14 @@
 #include "crush/dynamics/thread_team.h"
 
 #include <cassert>
+#include <chrono>
 
 namespace crush::dynamics {
+namespace {
+
+constexpr std::chrono::microseconds kSpinTime{50};  // of polling before a member sleeps
+
+}  // namespace
 
 ThreadTeam::ThreadTeam(int size) : size_(size) {
   assert(size >= 1);
@@ -66,12 +72,21 @@ void ThreadTeam::barrier() {
   if (arrived_.fetch_add(1, std::memory_order_acq_rel) + 1 == size_) {
     arrived_.store(0, std::memory_order_relaxed);
     barrier_phase_.store(phase + 1, std::memory_order_release);
+    barrier_phase_.notify_all();
     return;
   }
-  for (int spin = 0; barrier_phase_.load(std::memory_order_acquire) == phase; ++spin) {
-    if (spin > 2000)
-      std::this_thread::yield();
+  // Spin for a while (the members of a balanced sweep arrive within microseconds of each
+  // other), then sleep on the phase word, so that a member whose partner has lost its core (more
+  // threads than cores) does not burn the core that partner needs.
+  const auto give_up = std::chrono::steady_clock::now() + kSpinTime;
+  for (int spin = 1;; ++spin) {
+    if (barrier_phase_.load(std::memory_order_acquire) != phase)
+      return;
+    if (spin % 256 == 0 && std::chrono::steady_clock::now() > give_up)
+      break;
   }
+  while (barrier_phase_.load(std::memory_order_acquire) == phase)
+    barrier_phase_.wait(phase, std::memory_order_acquire);
 }
 
 }  // namespace crush::dynamics

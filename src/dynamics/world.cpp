@@ -14,19 +14,19 @@
 namespace crush::dynamics {
 namespace {
 
-class StageTimer {
- public:
-  explicit StageTimer(double& sink) : sink_(sink), start_(std::chrono::steady_clock::now()) {}
-  ~StageTimer() {
-    sink_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
-  }
-  StageTimer(const StageTimer&) = delete;
-  StageTimer& operator=(const StageTimer&) = delete;
-
- private:
-  double& sink_;
-  std::chrono::steady_clock::time_point start_;
-};
+// Runs one stage of the step and stores its wall time in `seconds`; returns what it returns.
+template <typename Stage>
+auto timed(double& seconds, Stage&& stage) {
+  const auto start = std::chrono::steady_clock::now();
+  struct Store {
+    double& seconds;
+    std::chrono::steady_clock::time_point start;
+    ~Store() {
+      seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    }
+  } store{seconds, start};
+  return stage();
+}
 
 Mat3 skew(const Vec3& v) {
   Mat3 m;
@@ -212,30 +212,26 @@ Status World::place_top_plate(const TopPlate& plate) {
 
 Result<StepReport> World::step() {
   StepReport report;
-  {
-    StageTimer timer(report.times.pose_shapes);
-    pose_shapes();
-  }
-  {
-    StageTimer timer(report.times.detect_contacts);
-    detect_contacts();
-  }
-  {
-    StageTimer timer(report.times.free_velocities);
-    free_velocities();
-  }
-  {
-    StageTimer timer(report.times.assemble_problem);
-    report.warm_started = assemble_problem();
-  }
-  {
-    StageTimer timer(report.times.solve_contacts);
-    report.solver = solve_contacts();
-  }
-  if (report.solver.failed_contact >= 0) {
-    const SolverContact& bad = problem_.contacts[report.solver.failed_contact];
+  StageTimes& times = report.times;
+  timed(times.pose_shapes, [&] { pose_shapes(); });
+  timed(times.wall_contacts, [&] { find_wall_contacts(); });
+  timed(times.broad_phase, [&] { find_pairs(); });
+  timed(times.narrow_phase, [&] { find_pair_contacts(); });
+  timed(times.free_velocities, [&] { free_velocities(); });
+  report.warm_started = timed(times.assemble_problem, [&] { return assemble_problem(); });
+  report.solver = timed(times.solve_contacts, [&] { return solve_contacts(); });
+  if (Status solved = check_solution(report.solver); !solved.ok())
+    return solved.error();
+  timed(times.integrate_positions, [&] { integrate_positions(); });
+  fill_report(report);
+  return report;
+}
+
+Status World::check_solution(const SolverStats& solver) const {
+  if (solver.failed_contact >= 0) {
+    const SolverContact& bad = problem_.contacts[solver.failed_contact];
     return Error::internal("solver produced a non-finite impulse at contact " +
-                           std::to_string(report.solver.failed_contact) + " between bodies " +
+                           std::to_string(solver.failed_contact) + " between bodies " +
                            std::to_string(bad.body_a) + " and " + std::to_string(bad.body_b) +
                            " at step " + std::to_string(step_count_));
   }
@@ -246,10 +242,10 @@ Result<StepReport> World::step() {
                              std::to_string(step_count_) + " (no contact involved)");
     }
   }
-  {
-    StageTimer timer(report.times.integrate_positions);
-    integrate_positions();
-  }
+  return Status::Ok();
+}
+
+void World::fill_report(StepReport& report) const {
   report.step = step_count_;
   report.time = time_;
   report.contact_count = static_cast<int>(problem_.contacts.size());
@@ -266,7 +262,6 @@ Result<StepReport> World::step() {
     force /= settings_.time_step;
   report.top_plate_height = top_height_;
   report.top_plate_velocity = top_velocity_;
-  return report;
 }
 
 void World::pose_shapes() {
@@ -276,20 +271,19 @@ void World::pose_shapes() {
   }
 }
 
-void World::detect_contacts() {
+void World::add_manifold(int a, int b, const collision::ContactManifold& manifold) {
+  for (const collision::ContactPoint& point : manifold.active_points()) {
+    detected_.push_back({a, b, manifold.normal, point});
+    keys_.push_back({id_of(a), id_of(b), point.feature_id});
+  }
+}
+
+void World::find_wall_contacts() {
   detected_.clear();
   keys_.clear();
-  const int grain_count = static_cast<int>(bodies_.size());
-  auto add_manifold = [&](int a, int b, const collision::ContactManifold& manifold) {
-    for (const collision::ContactPoint& point : manifold.active_points()) {
-      detected_.push_back({a, b, manifold.normal, point});
-      keys_.push_back({id_of(a), id_of(b), point.feature_id});
-    }
-  };
-  // Walls first, grain by grain.
   const geometry::Plane bottom{Vec3::UnitZ(), container_.bottom_height};
   const geometry::Plane top{-Vec3::UnitZ(), -top_height_};
-  for (int i = 0; i < grain_count; ++i) {
+  for (int i = 0; i < static_cast<int>(bodies_.size()); ++i) {
     const collision::PosedPolyhedron& grain = posed_[i];
     const double alert = alert_distance(grain.bounding_radius);
     if (auto m = collision::collide_with_plane(bottom, grain, alert)) {
@@ -307,14 +301,21 @@ void World::detect_contacts() {
         add_manifold(wall_body(kSideWall), i, m);
     }
   }
-  // Grain pairs.
+}
+
+void World::find_pairs() {
+  const std::size_t grain_count = bodies_.size();
   boxes_.resize(grain_count);
   margins_.resize(grain_count);
-  for (int i = 0; i < grain_count; ++i) {
+  for (std::size_t i = 0; i < grain_count; ++i) {
     boxes_[i] = posed_[i].box;
     margins_[i] = 0.5 * alert_distance(posed_[i].bounding_radius);
   }
   broad_phase_.find_pairs(boxes_, margins_, pairs_);
+}
+
+// Each pair's search starts from last step's common-plane normal of the same two bodies.
+void World::find_pair_contacts() {
   std::unordered_map<ContactKey, Vec3, ContactKeyHash> normals;
   for (const auto& [i, j] : pairs_) {
     const ContactKey pair_key{bodies_[i].id, bodies_[j].id, 0};

@@ -42,9 +42,9 @@ Body box_body(double lx, double ly, double lz, const Vec3& center) {
   return make_grain(box.transformed(pose), 1.0).value();
 }
 
-// Ten boxes: tall enough for the parallel sweep to cut the column into slabs.
+// Eight boxes: tall enough for the parallel sweep to cut the column into four slabs.
 TEST_P(SolverPaths, ColumnOfBoxesCarriesTheWeightAboveEachInterface) {
-  constexpr int kBoxes = 10;
+  constexpr int kBoxes = 8;
   World world(settings(0.3), Container{});
   for (int k = 0; k < kBoxes; ++k)
     world.add_body(box_body(1.0, 1.0, 1.0, Vec3(0, 0, 0.5 + k * (1.0 + 1e-4) + 1e-4)));
@@ -129,38 +129,47 @@ INSTANTIATE_TEST_SUITE_P(
                                  SolverAcceleration::kNonsmoothConjugateGradient, 2}),
     [](const ::testing::TestParamInfo<SolverPath>& path) { return path.param.name; });
 
-// The parallel sweep gives the same state for any thread count from 2 up, cut into slabs (a
-// pile of twelve layers) or coloured (two layers, too short for four slabs).
+// The parallel sweep is deterministic for a given thread count: the team gives the state that
+// the same plan swept by the caller alone gives (a problem too small to share), run after run.
+// Boxes stacked with offsets push on each other from the first step, so the order of the
+// sweep shows in the state: the 1-thread natural order must give another one.
 class ParallelSweep : public ::testing::TestWithParam<std::tuple<int, SweepOrder>> {};
 
-TEST_P(ParallelSweep, TwoAndThreeThreadsGiveTheSameStateHash) {
-  const auto [layers, expected_order] = GetParam();
-  std::vector<std::uint64_t> hashes;
-  for (const int threads : {2, 3}) {
+TEST_P(ParallelSweep, AThreadCountGivesOneStateWithOrWithoutItsTeam) {
+  const auto [boxes, expected_order] = GetParam();
+  auto run = [&, boxes = boxes](int threads, int contacts_per_thread, SweepOrder* order) {
     WorldSettings s;
     s.time_step = testing::kPaperTimeStep;
     s.grain_friction = 0.4;
     s.solver.threads = threads;
-    s.solver.contacts_per_thread = 1;  // the team really sweeps, barriers and all
+    s.solver.contacts_per_thread = contacts_per_thread;
     s.solver.acceleration = SolverAcceleration::kNonsmoothConjugateGradient;
-    World world(s, Container{0.0, std::nullopt, collision::CylinderWall{0, 0, 4.0}});
-    testing::add_lattice_of_grains(world, 4 * layers, 4.0, 5);  // four grains a layer
-    SweepOrder order = SweepOrder::kSequential;
-    for (int step = 0; step < 1500; ++step) {
-      Result<StepReport> report = world.step();
-      ASSERT_TRUE(report.ok());
-      if (report->solver.sweeps > 0)
-        order = report->solver.order;
+    World world(s, Container{});
+    for (int k = 0; k < boxes; ++k) {
+      const double shift = 0.2 * ((k % 3) - 1);
+      world.add_body(box_body(1.0, 1.0, 1.0, Vec3(shift, -shift, 0.5 + k * (1.0 + 1e-4) + 1e-4)));
     }
-    EXPECT_EQ(order, expected_order) << threads << " threads";
-    hashes.push_back(world.state_hash());
-  }
-  EXPECT_EQ(hashes[0], hashes[1]);
+    for (int step = 0; step < 300; ++step) {
+      Result<StepReport> report = world.step();
+      EXPECT_TRUE(report.ok());
+      if (report.ok() && report->solver.sweeps > 0)
+        *order = report->solver.order;
+    }
+    return world.state_hash();
+  };
+  SweepOrder team_order = SweepOrder::kSequential, alone_order = SweepOrder::kSequential;
+  SweepOrder natural_order = SweepOrder::kSequential;
+  const std::uint64_t team = run(2, 1, &team_order);
+  EXPECT_EQ(run(2, 1, &team_order), team) << "run after run";
+  EXPECT_EQ(run(2, 1 << 30, &alone_order), team) << "the team against the caller alone";
+  EXPECT_NE(run(1, 1, &natural_order), team) << "the scene must be sensitive to the order";
+  EXPECT_EQ(team_order, expected_order);
+  EXPECT_EQ(alone_order, expected_order);
 }
 
 INSTANTIATE_TEST_SUITE_P(TallAndShort, ParallelSweep,
-                         ::testing::Values(std::tuple{12, SweepOrder::kSlabs},
-                                           std::tuple{2, SweepOrder::kColoured}));
+                         ::testing::Values(std::tuple{8, SweepOrder::kSlabs},
+                                           std::tuple{3, SweepOrder::kColoured}));
 
 }  // namespace
 }  // namespace crush::dynamics

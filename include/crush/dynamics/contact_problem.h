@@ -59,6 +59,11 @@ struct ContactProblem {
   double velocity_scale = 1.0;
 };
 
+// Whether impulses change the body's velocity (false for the walls and fixed bodies).
+inline bool moves(const SolverBody& body) {
+  return body.inverse_mass != Vec3::Zero() || body.inverse_inertia != Mat3::Zero();
+}
+
 // Local relative velocity of contact c for the current body velocities.
 Vec3 local_velocity(const ContactProblem& problem, const SolverContact& contact);
 

@@ -52,9 +52,9 @@ struct SolverSettings {
   SolverAcceleration acceleration = SolverAcceleration::kNone;
   ConvergenceCriterion criterion = ConvergenceCriterion::kVelocityResidual;
   // Members of the sweep, >= 1. With 1 the contacts are swept in their own order; with more
-  // the problem is cut into slabs, or coloured where it is too short for slabs (see nsgs.cpp,
-  // SweepPlan), and the result is the same for any number of threads above 1, but not the
-  // same as with 1.
+  // the problem is cut into two slabs per thread, or coloured where it is too short for slabs
+  // (see nsgs.cpp, SweepPlan). The result is deterministic for a given thread count, and
+  // differs between thread counts.
   int threads = 1;
   // Below this many contacts per thread the barriers cost more than the sweep, and the caller
   // sweeps the same coloured order alone (same result). >= 1; tests lower it to exercise the

@@ -1,7 +1,8 @@
 // A fixed team of threads for the parallel contact sweep (nsgs.h). The caller is member 0 and
 // size - 1 workers wait, blocked, between parallel regions; inside a region the members meet
-// at barriers that spin briefly and then yield, since a sweep between two barriers lasts
-// microseconds. One region runs at a time; a team is used by one solver at a time.
+// at barriers that spin briefly, since a sweep between two barriers lasts microseconds, and
+// then sleep on the phase word (std::atomic::wait) rather than burn a core another member
+// needs. One region runs at a time; a team is used by one solver at a time.
 #pragma once
 
 #include <atomic>

@@ -3,12 +3,15 @@
 //
 // One step (World::step) reads as a table of contents:
 //   pose_shapes          world vertices and face planes of every grain, from its pose
-//   detect_contacts      broad phase, grain-grain common planes, plate and cylinder contacts
+//   find_wall_contacts   plate and cylinder contacts, grain by grain
+//   find_pairs           broad phase: grain pairs whose boxes (with margins) overlap
+//   find_pair_contacts   narrow phase: the common plane and contact points of each pair
 //   free_velocities      v_free = v + h M^-1 F_ext; gyroscopic term by the implicit midpoint rule
 //   assemble_problem     local frames, Delassus blocks, gap anticipation, warm start
 //   solve_contacts       NSGS (nsgs.h) for the contact impulses
+//   check_solution       a non-finite impulse or velocity fails the step, the world unchanged
 //   integrate_positions  x += h ((1 - theta) v_m + theta v_m+1); R = R_m cay(h w_theta)
-//   report               wall forces, kinetic energy, timings
+//   fill_report          wall forces, kinetic energy, plate state (timings are taken per stage)
 //
 // The gyroscopic term. Torque-free rotation is integrated in the body frame by the implicit
 // midpoint rule, I (w1 - w0) = -h w_mid x I w_mid (solved by Newton), and the orientation by the
@@ -109,16 +112,19 @@ struct ContactRecord {
 };
 
 struct StageTimes {  // seconds of wall time per stage of the last step
-  double pose_shapes = 0, detect_contacts = 0, free_velocities = 0, assemble_problem = 0,
-         solve_contacts = 0, integrate_positions = 0;
+  double pose_shapes = 0, wall_contacts = 0, broad_phase = 0, narrow_phase = 0,
+         free_velocities = 0, assemble_problem = 0, solve_contacts = 0, integrate_positions = 0;
 
+  double detection() const { return wall_contacts + broad_phase + narrow_phase; }
   double total() const {
-    return pose_shapes + detect_contacts + free_velocities + assemble_problem + solve_contacts +
+    return pose_shapes + detection() + free_velocities + assemble_problem + solve_contacts +
            integrate_positions;
   }
   StageTimes& operator+=(const StageTimes& other) {
     pose_shapes += other.pose_shapes;
-    detect_contacts += other.detect_contacts;
+    wall_contacts += other.wall_contacts;
+    broad_phase += other.broad_phase;
+    narrow_phase += other.narrow_phase;
     free_velocities += other.free_velocities;
     assemble_problem += other.assemble_problem;
     solve_contacts += other.solve_contacts;
@@ -208,11 +214,16 @@ class World {
   };
 
   void pose_shapes();
-  void detect_contacts();
+  void find_wall_contacts();  // starts the step's contact list
+  void find_pairs();
+  void find_pair_contacts();
+  void add_manifold(int a, int b, const collision::ContactManifold& manifold);
   void free_velocities();
   int assemble_problem();  // returns the number of warm-started contacts
   SolverStats solve_contacts();
+  Status check_solution(const SolverStats& solver) const;
   void integrate_positions();
+  void fill_report(StepReport& report) const;
 
   int wall_body(Wall wall) const { return static_cast<int>(bodies_.size()) + wall; }
   std::uint64_t id_of(int solver_body) const;
