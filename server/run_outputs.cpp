@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <cmath>
 #include <cstdlib>
 #include <cstring>
 #include <fcntl.h>
@@ -37,14 +38,18 @@ Status write_series(const scene::Simulation& sim, const std::string& path) {
   if (!f)
     return Error::invalid_argument("cannot write " + path);
   f << "step,phase,time_s,u_z_m,h_m,force_N,fracture_area_m2,fragments,fragments_ever,"
-       "kinetic_energy_J,contacts,sweeps,residual,steps_per_s,peak_force_N\n";
+       "kinetic_energy_J,contacts,sweeps,residual,steps_per_s,peak_force_N,inertial_number,"
+       "stop_reason\n";
   f.precision(10);
   for (const scene::Progress& p : sim.series()) {
     f << p.step << ',' << scene::to_string(p.phase) << ',' << p.time << ',' << p.plate_displacement
       << ',' << p.plate_height << ',' << p.plate_force << ',' << p.fracture_area << ','
       << p.fragments << ',' << p.fragments_ever << ',' << p.kinetic_energy << ',' << p.contacts
       << ',' << p.sweeps << ',' << p.residual << ',' << p.steps_per_second << ','
-      << p.plate_force_peak << '\n';
+      << p.plate_force_peak << ',';
+    if (!std::isnan(p.inertial_number))  // undefined (before loading, no force): an empty cell
+      f << p.inertial_number;
+    f << ',' << p.stop_reason << '\n';
   }
   return Status::Ok();
 }

@@ -131,6 +131,8 @@ storage::SeriesRow series_row(const scene::SceneSpec& spec, const scene::Progres
   r.steps_per_second = p.steps_per_second;
   r.phase = phase_message(p.phase);
   r.progress = scene::stop_progress(spec, p);
+  r.inertial_number = p.inertial_number;
+  r.stop_reason = p.stop_reason;
   return r;
 }
 
@@ -156,6 +158,9 @@ crush::v1::SeriesSample sample_message(const storage::SeriesRow& r) {
                                                 : crush::v1::PHASE_UNSPECIFIED);
   if (!std::isnan(r.progress))
     s.set_progress(r.progress);
+  if (!std::isnan(r.inertial_number))
+    s.set_inertial_number(r.inertial_number);
+  s.set_stop_reason(r.stop_reason);
   return s;
 }
 

@@ -152,6 +152,14 @@ CREATE TABLE vtk_snapshots (
 ) STRICT;
 )sql";
 
+// Version 4: each series sample's inertial number (NULL: undefined, e.g. before loading, or
+// not recorded by version 3) and the run's stop reason on its last sample ('' on the others and
+// on samples stored by version 3).
+constexpr const char* kSchemaV4 = R"sql(
+ALTER TABLE series ADD COLUMN inertial_number REAL;
+ALTER TABLE series ADD COLUMN stop_reason TEXT NOT NULL DEFAULT '';
+)sql";
+
 struct Migration {
   int to_version;
   const char* sql;
@@ -162,6 +170,7 @@ constexpr Migration kMigrations[] = {
     {1, kSchemaV1},
     {2, kSchemaV2},
     {3, kSchemaV3},
+    {4, kSchemaV4},
 };
 static_assert(sizeof(kMigrations) / sizeof(kMigrations[0]) == kSchemaVersion);
 

@@ -1102,8 +1102,9 @@ Status Store::append_series(std::vector<SeriesRow> rows) {
     Result<Statement> ins = c.prepare(
         "INSERT OR REPLACE INTO series (study_id, job_id, step, time, plate_displacement, "
         "plate_height, plate_force, plate_force_peak, fracture_area, fragments, kinetic_energy, "
-        "sweeps, residual, steps_per_second, phase, progress) "
-        "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16)");
+        "sweeps, residual, steps_per_second, phase, progress, inertial_number, stop_reason) "
+        "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17, "
+        "?18)");
     if (!ins.ok()) {
       return ins.error();
     }
@@ -1123,7 +1124,9 @@ Status Store::append_series(std::vector<SeriesRow> rows) {
           .bind_real(13, r.residual)
           .bind_real(14, r.steps_per_second)
           .bind_int(15, r.phase)
-          .bind_real(16, r.progress);
+          .bind_real(16, r.progress)
+          .bind_real(17, r.inertial_number)
+          .bind_text(18, r.stop_reason);
       if (Status s = ins->run(); !s) {
         return s;
       }
@@ -1144,7 +1147,8 @@ Result<std::vector<SeriesRow>> Store::series(const std::string& study_id, const 
             c,
             "SELECT study_id, job_id, step, time, plate_displacement, plate_height, plate_force, "
             "plate_force_peak, fracture_area, fragments, kinetic_energy, sweeps, residual, "
-            "steps_per_second, phase, progress FROM series WHERE study_id = ?1 AND job_id = ?2 "
+            "steps_per_second, phase, progress, inertial_number, stop_reason FROM series "
+            "WHERE study_id = ?1 AND job_id = ?2 "
             "AND step > ?3 "
             "ORDER BY step LIMIT ?4",
             [&](Statement& s) {
@@ -1171,6 +1175,8 @@ Result<std::vector<SeriesRow>> Store::series(const std::string& study_id, const 
               r.steps_per_second = s.real(13);
               r.phase = static_cast<int>(s.integer(14));
               r.progress = s.real(15);
+              r.inertial_number = s.real(16);
+              r.stop_reason = s.text(17);
               return r;
             }),
         study_id, job_id);

@@ -45,6 +45,7 @@
 #include <cstdint>
 #include <memory>
 #include <optional>
+#include <limits>
 #include <string>
 #include <utility>
 #include <vector>
@@ -127,6 +128,9 @@ struct SeriesRow {
   double steps_per_second = 0.0;
   int phase = 0;          // crush.v1.Phase; 0: not recorded (schema version 1)
   double progress = 0.0;  // [0, 1]; NaN: not recorded (schema version 1)
+  double inertial_number = std::numeric_limits<double>::quiet_NaN();  // NaN: undefined or
+                                                                      // not recorded (< 4)
+  std::string stop_reason = {};  // the last sample's only; empty on the others
 };
 
 // One PSD snapshot of a job; (study_id, job_id, index) is the key.

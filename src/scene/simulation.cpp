@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <new>
 
 #include "crush/common/random.h"
@@ -16,29 +17,99 @@ namespace {
 using Vec3 = Eigen::Vector3d;
 
 constexpr double kGravity = 9.81;  // m/s^2
-constexpr std::uint32_t kCheckpointVersion = 2;  // 2: sweep-cap step count
+// 2: sweep-cap step count; 3: a Progress is written field by field, with its inertial number
+// and stop reason. Version 2 checkpoints are still restored (a job interrupted by an older
+// crushd resumes).
+constexpr std::uint32_t kCheckpointVersion = 3;
 
 double wall_seconds() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
 
+// A Progress as checkpoint version 2 stored it: the struct's bytes. Never change this layout.
+struct ProgressV2 {
+  std::int64_t step;
+  Phase phase;
+  double time, plate_displacement, plate_height, plate_force, plate_force_peak, fracture_area;
+  int fragments, fragments_ever;
+  double kinetic_energy;
+  int contacts, sweeps;
+  double residual, steps_per_second;
+};
+
+void put_progress(ByteWriter& out, const Progress& p) {
+  out.put(p.step);
+  out.put(p.phase);
+  for (double value : {p.time, p.plate_displacement, p.plate_height, p.plate_force,
+                       p.plate_force_peak, p.fracture_area, p.kinetic_energy, p.residual,
+                       p.steps_per_second, p.inertial_number})
+    out.put(value);
+  for (int value : {p.fragments, p.fragments_ever, p.contacts, p.sweeps})
+    out.put(value);
+  out.put_string(p.stop_reason);
+}
+
+Progress get_progress(ByteReader& in, std::uint32_t version) {
+  Progress p;
+  if (version == 2) {
+    const auto old = in.get<ProgressV2>();
+    p.step = old.step;
+    p.phase = old.phase;
+    p.time = old.time;
+    p.plate_displacement = old.plate_displacement;
+    p.plate_height = old.plate_height;
+    p.plate_force = old.plate_force;
+    p.plate_force_peak = old.plate_force_peak;
+    p.fracture_area = old.fracture_area;
+    p.fragments = old.fragments;
+    p.fragments_ever = old.fragments_ever;
+    p.kinetic_energy = old.kinetic_energy;
+    p.contacts = old.contacts;
+    p.sweeps = old.sweeps;
+    p.residual = old.residual;
+    p.steps_per_second = old.steps_per_second;
+    return p;  // no inertial number (NaN), no stop reason: version 2 did not record them
+  }
+  p.step = in.get<std::int64_t>();
+  p.phase = in.get<Phase>();
+  for (double* value : {&p.time, &p.plate_displacement, &p.plate_height, &p.plate_force,
+                        &p.plate_force_peak, &p.fracture_area, &p.kinetic_energy, &p.residual,
+                        &p.steps_per_second, &p.inertial_number})
+    *value = in.get<double>();
+  for (int* value : {&p.fragments, &p.fragments_ever, &p.contacts, &p.sweeps})
+    *value = in.get<int>();
+  p.stop_reason = in.get_string();
+  return p;
+}
+
 void put_progress_vector(ByteWriter& out, const std::vector<Progress>& values) {
-  out.put_vector(values);
+  out.put<std::uint64_t>(values.size());
+  for (const Progress& p : values)
+    put_progress(out, p);
+}
+
+std::vector<Progress> get_progress_vector(ByteReader& in, std::uint32_t version) {
+  const auto count = in.get<std::uint64_t>();
+  std::vector<Progress> values;
+  // A corrupt count reads past the end, which stops the loop and fails the restore.
+  for (std::uint64_t i = 0; in.ok() && i < count; ++i)
+    values.push_back(get_progress(in, version));
+  return values;
 }
 
 void put_psd(ByteWriter& out, const PsdSnapshot& psd) {
   out.put_string(psd.trigger);
   out.put(psd.target);
-  out.put(psd.at);
+  put_progress(out, psd.at);
   out.put_vector(psd.diameters);
   out.put_vector(psd.volumes);
 }
 
-PsdSnapshot get_psd(ByteReader& in) {
+PsdSnapshot get_psd(ByteReader& in, std::uint32_t version) {
   PsdSnapshot psd;
   psd.trigger = in.get_string();
   psd.target = in.get<double>();
-  psd.at = in.get<Progress>();
+  psd.at = get_progress(in, version);
   psd.diameters = in.get_vector<double>();
   psd.volumes = in.get_vector<double>();
   return psd;
@@ -46,17 +117,17 @@ PsdSnapshot get_psd(ByteReader& in) {
 
 void put_network(ByteWriter& out, const NetworkSnapshot& network) {
   out.put(network.target_load);
-  out.put(network.at);
+  put_progress(out, network.at);
   out.put_vector(network.contacts);
   out.put_vector(network.diameters);
   out.put_vector(network.generations);
   out.put_vector(network.positions);
 }
 
-NetworkSnapshot get_network(ByteReader& in) {
+NetworkSnapshot get_network(ByteReader& in, std::uint32_t version) {
   NetworkSnapshot network;
   network.target_load = in.get<double>();
-  network.at = in.get<Progress>();
+  network.at = get_progress(in, version);
   network.contacts = in.get_vector<NetworkSnapshot::Contact>();
   network.diameters = in.get_vector<double>();
   network.generations = in.get_vector<int>();
@@ -385,7 +456,36 @@ Progress Simulation::current() const {
   p.contacts = last_report_.contact_count;
   p.sweeps = last_report_.solver.sweeps;
   p.residual = last_report_.solver.residual;
+  p.inertial_number = current_inertial_number();
+  if (phase_ == Phase::kDone)
+    p.stop_reason = stop_reason_;
   return p;
+}
+
+double Simulation::current_inertial_number() const {
+  if (phase_ == Phase::kPreparation || preparation_end_.empty() || world_->bodies().empty())
+    return std::numeric_limits<double>::quiet_NaN();  // no plate yet, or nothing to press
+  double diameters = 0.0;
+  for (const dynamics::Body& b : world_->bodies())
+    diameters += b.shape->diameter;
+  const double mean_diameter =
+      diameters / static_cast<double>(world_->bodies().size()) * units::kLength;
+  return inertial_number(std::abs(world_->top_plate_velocity()) * units::kVelocity,
+                         world_->top_plate_height() * units::kLength, plate_force_ * units::kForce,
+                         mean_diameter, scene_.material.density, scene_.container.cylinder_radius);
+}
+
+double inertial_number(double plate_speed, double plate_height, double plate_force,
+                       double mean_diameter, double density, double cylinder_radius) {
+  const double undefined = std::numeric_limits<double>::quiet_NaN();
+  // Written as !(x > 0) so that a NaN argument is undefined too.
+  if (!(plate_force > 0.0) || !(plate_height > 0.0) || !(cylinder_radius > 0.0) ||
+      !(mean_diameter > 0.0) || !(density > 0.0) || !(plate_speed >= 0.0))
+    return undefined;
+  const double axial_stress = plate_force / (M_PI * cylinder_radius * cylinder_radius);  // Pa
+  const double strain_rate = plate_speed / plate_height;                                 // 1/s
+  const double value = strain_rate * mean_diameter * std::sqrt(density / axial_stress);
+  return std::isfinite(value) ? value : undefined;
 }
 
 void Simulation::record_outputs(const dynamics::StepReport& report) {
@@ -547,8 +647,9 @@ std::vector<std::uint8_t> Simulation::checkpoint() const {
 
 Status Simulation::restore(const std::vector<std::uint8_t>& bytes) {
   ByteReader in(bytes);
-  if (in.get<std::uint32_t>() != kCheckpointVersion) {
-    return Error::invalid_argument("checkpoint: unknown version");
+  const auto version = in.get<std::uint32_t>();
+  if (version != kCheckpointVersion && version != 2) {
+    return Error::invalid_argument("checkpoint: unknown version " + std::to_string(version));
   }
   const auto phase = in.get<Phase>();
   const double loading_start = in.get<double>();
@@ -582,19 +683,19 @@ Status Simulation::restore(const std::vector<std::uint8_t>& bytes) {
     if (Status fracture_ok = fracture_->restore(in); !fracture_ok)
       return fracture_ok;
   }
-  std::vector<Progress> series = in.get_vector<Progress>();
+  std::vector<Progress> series = get_progress_vector(in, version);
   const auto psd_count = in.get<std::uint64_t>();
   if (!in.ok() || psd_count > 1'000'000)
     return Error::invalid_argument("checkpoint: truncated");
   std::vector<PsdSnapshot> psds;
   for (std::uint64_t i = 0; i < psd_count; ++i)
-    psds.push_back(get_psd(in));
+    psds.push_back(get_psd(in, version));
   const auto network_count = in.get<std::uint64_t>();
   if (!in.ok() || network_count > 1'000'000)
     return Error::invalid_argument("checkpoint: truncated");
   std::vector<NetworkSnapshot> networks;
   for (std::uint64_t i = 0; i < network_count; ++i)
-    networks.push_back(get_network(in));
+    networks.push_back(get_network(in, version));
   if (!in.ok() || !in.at_end())
     return Error::invalid_argument("checkpoint: truncated or corrupt");
   phase_ = phase;

@@ -1,5 +1,7 @@
 // The quick scenes end to end through the run loop, and the run loop's own guarantees.
 #include <cmath>
+#include <fstream>
+#include <iterator>
 #include <numeric>
 #include <string>
 
@@ -96,6 +98,68 @@ TEST(QuickScenes, PackedBedSettlesCompactsThenBreaksWithAFinitePowerLaw) {
   EXPECT_GT(tail->alpha, 1.0);
 }
 
+// Issue 10 item 2: the inertial number says whether a run is quasi-static (docs/validation.md).
+TEST(InertialNumber, ScalesLinearlyWithThePlateSpeedAtTheSameStateAndVanishesAtRest) {
+  // The paper's single grain: v = 2.5e-4 m/s, h = d = 5 cm, rho_s = 2500 kg/m^3, R = 12.5 cm,
+  // F = 1 kN: P = 1000 / (pi 0.125^2) = 20 372 Pa, eps_dot = 5e-3 1/s,
+  // I = 5e-3 * 0.05 * sqrt(2500 / 20 372) = 8.758e-5, quasi-static by a factor 11.
+  const double paper = inertial_number(2.5e-4, 0.05, 1000.0, 0.05, 2500.0, 0.125);
+  EXPECT_NEAR(paper, 8.7578e-5, 1e-8);
+  EXPECT_DOUBLE_EQ(inertial_number(5e-4, 0.05, 1000.0, 0.05, 2500.0, 0.125), 2.0 * paper);
+  EXPECT_DOUBLE_EQ(inertial_number(1e-2, 0.05, 1000.0, 0.05, 2500.0, 0.125), 40.0 * paper);
+  EXPECT_EQ(inertial_number(0.0, 0.05, 1000.0, 0.05, 2500.0, 0.125), 0.0) << "a plate at rest";
+  EXPECT_DOUBLE_EQ(inertial_number(2.5e-4, 0.05, 4000.0, 0.05, 2500.0, 0.125), 0.5 * paper)
+      << "I goes as 1 / sqrt(P)";
+  EXPECT_DOUBLE_EQ(inertial_number(2.5e-4, 0.025, 1000.0, 0.05, 2500.0, 0.125), 2.0 * paper)
+      << "the same speed over half the height is twice the strain rate";
+  // Undefined, never a division by zero: no force (or a pull), no height, no side wall, no
+  // grains, a NaN.
+  for (double value : {inertial_number(2.5e-4, 0.05, 0.0, 0.05, 2500.0, 0.125),
+                       inertial_number(2.5e-4, 0.05, -5.0, 0.05, 2500.0, 0.125),
+                       inertial_number(2.5e-4, 0.0, 1000.0, 0.05, 2500.0, 0.125),
+                       inertial_number(2.5e-4, 0.05, 1000.0, 0.05, 2500.0, 0.0),
+                       inertial_number(2.5e-4, 0.05, 1000.0, 0.0, 2500.0, 0.125),
+                       inertial_number(NAN, 0.05, 1000.0, 0.05, 2500.0, 0.125),
+                       inertial_number(2.5e-4, 0.05, NAN, 0.05, 2500.0, 0.125)})
+    EXPECT_TRUE(std::isnan(value)) << value;
+}
+
+TEST(InertialNumber, IsAbsentBeforeLoadingAndVanishesWhenAForcePlateComesToRestOnTheGrain) {
+  // A force-controlled plate on an unbreakable grain: it falls, meets the grain and rests on
+  // it while the load ramps; a rigid grain on a fixed bottom plate leaves it no speed.
+  SceneSpec scene = quick("single_grain");
+  scene.fracture.reset();
+  scene.outputs.psd_heights.clear();
+  scene.outputs.series_interval = 0.001;
+  scene.preparation.max_time = 0.005;
+  scene.loading.mode = LoadMode::kForce;
+  scene.loading.rate = 1e5;  // N/s
+  scene.loading.plate_mass = 0.05;
+  scene.loading.stop = StopSpec{};
+  scene.loading.stop.time = 0.1;
+  auto sim = make(scene);
+  ASSERT_TRUE(sim);
+  ASSERT_TRUE(sim->run().ok());
+  int undefined_under_load = 0;
+  std::vector<double> pressed;
+  for (const Progress& p : sim->series()) {
+    if (p.phase == Phase::kPreparation) {
+      EXPECT_TRUE(std::isnan(p.inertial_number)) << "no plate yet, step " << p.step;
+    } else if (!(p.plate_force > 0.0)) {
+      EXPECT_TRUE(std::isnan(p.inertial_number)) << "no force, step " << p.step;
+      ++undefined_under_load;
+    } else {
+      EXPECT_TRUE(std::isfinite(p.inertial_number)) << "step " << p.step;
+      EXPECT_GE(p.inertial_number, 0.0);
+      pressed.push_back(p.inertial_number);
+    }
+  }
+  ASSERT_GT(pressed.size(), 20u);
+  // At rest on the grain for the last half of the loading: quasi-static by orders of magnitude.
+  for (std::size_t i = pressed.size() / 2; i < pressed.size(); ++i)
+    EXPECT_LT(pressed[i], 1e-6) << "sample " << i << " of the pressed ones";
+}
+
 TEST(RunLoop, RestoreAndContinueGivesTheSameStateAsAnUninterruptedRun) {
   const SceneSpec scene = quick("single_grain");
   auto uninterrupted = make(scene);
@@ -177,6 +241,49 @@ TEST(RunLoop, APreparationProtocolDepositsWithItsOwnStepAndLoadsWithTheSolvers) 
   EXPECT_EQ(from_loading->state_hash(), uninterrupted->state_hash());
   EXPECT_EQ(from_preparation->state_hash(), uninterrupted->state_hash());
   EXPECT_EQ(interrupted->state_hash(), uninterrupted->state_hash());
+}
+
+// A job interrupted under checkpoint version 2 (crushd before schema 4) resumes under this
+// build. tests/data/single_grain_checkpoint_v2.bin was written by that code at step 16000 of
+// the scene beside it (the program that wrote it: the commit that added it).
+TEST(RunLoop, AVersionTwoCheckpointStillResumesAsTheUninterruptedRun) {
+  const std::string data = std::string(CRUSH_SOURCE_DIR) + "/tests/data/";
+  Result<SceneSpec> scene = load_scene_file(data + "single_grain_checkpoint_v2.json");
+  ASSERT_TRUE(scene.ok()) << scene.error().message;
+  std::ifstream file(data + "single_grain_checkpoint_v2.bin", std::ios::binary);
+  const std::vector<std::uint8_t> bytes{std::istreambuf_iterator<char>(file),
+                                        std::istreambuf_iterator<char>()};
+  ASSERT_EQ(bytes.size(), 12323u);
+  auto resumed = make(*scene);
+  auto uninterrupted = make(*scene);
+  ASSERT_TRUE(resumed && uninterrupted);
+  ASSERT_TRUE(resumed->restore(bytes).ok());
+  EXPECT_EQ(resumed->current().step, 16000);
+  ASSERT_FALSE(resumed->series().empty());
+  for (const Progress& p : resumed->series()) {  // version 2 recorded neither
+    EXPECT_TRUE(std::isnan(p.inertial_number));
+    EXPECT_EQ(p.stop_reason, "");
+  }
+  for (int step = 0; step < 16000; ++step)
+    ASSERT_TRUE(uninterrupted->advance().ok());
+  EXPECT_EQ(resumed->state_hash(), uninterrupted->state_hash());
+  for (int step = 16000; step < 32000; ++step) {
+    ASSERT_TRUE(resumed->advance().ok());
+    ASSERT_TRUE(uninterrupted->advance().ok());
+  }
+  EXPECT_EQ(resumed->state_hash(), uninterrupted->state_hash());
+  EXPECT_EQ(resumed->series().size(), uninterrupted->series().size());
+  // And a version-3 checkpoint of the resumed run round-trips with the new fields.
+  auto again = make(*scene);
+  ASSERT_TRUE(again->restore(resumed->checkpoint()).ok());
+  ASSERT_EQ(again->series().size(), resumed->series().size());
+  const Progress& before = resumed->series().back();
+  const Progress& after = again->series().back();
+  EXPECT_EQ(std::isnan(after.inertial_number), std::isnan(before.inertial_number));
+  if (!std::isnan(before.inertial_number)) {
+    EXPECT_EQ(after.inertial_number, before.inertial_number);
+  }
+  EXPECT_EQ(again->state_hash(), resumed->state_hash());
 }
 
 TEST(RunLoop, ACorruptCheckpointIsRefused) {

@@ -77,8 +77,12 @@ v1::GetSeriesResponse some_series() {
     s->set_sweeps(40 + i);
     s->set_residual(9.87654321e-5);
     s->set_steps_per_second(1520.5);
-    s->set_phase(v1::LOADING);
+    s->set_phase(i == 2 ? v1::DONE : v1::LOADING);
     s->set_progress(0.25 * i);
+    if (i > 0)  // the first sample, before the plate touches, has none
+      s->set_inertial_number(3.0e-4 * i / 7.0);
+    if (i == 2)
+      s->set_stop_reason("strain");
   }
   return series;
 }
@@ -144,14 +148,16 @@ TEST(ClientFormat, SeriesCsvReadsBackToTheSameNumbers) {
                                            "kinetic_energy_J",
                                            "sweeps",
                                            "residual",
-                                           "steps_per_s"};
+                                           "steps_per_s",
+                                           "inertial_number",
+                                           "stop_reason"};
   EXPECT_EQ(rows[0], header);
   for (int i = 0; i < 3; ++i) {
     const v1::SeriesSample& s = series.samples(i);
     const auto& row = rows[static_cast<std::size_t>(i) + 1];
     ASSERT_EQ(row.size(), header.size());
     EXPECT_EQ(std::stoll(row[0]), s.step());
-    EXPECT_EQ(row[1], "loading");
+    EXPECT_EQ(row[1], i == 2 ? "done" : "loading");
     EXPECT_EQ(std::stod(row[2]), s.progress());
     EXPECT_EQ(std::stod(row[3]), s.time());
     EXPECT_EQ(std::stod(row[4]), s.plate_displacement());
@@ -164,7 +170,14 @@ TEST(ClientFormat, SeriesCsvReadsBackToTheSameNumbers) {
     EXPECT_EQ(std::stoi(row[11]), s.sweeps());
     EXPECT_EQ(std::stod(row[12]), s.residual());
     EXPECT_EQ(std::stod(row[13]), s.steps_per_second());
+    if (s.has_inertial_number()) {
+      EXPECT_EQ(std::stod(row[14]), s.inertial_number());
+    } else {
+      EXPECT_EQ(row[14], "") << "an undefined inertial number is an empty cell, not 0";
+    }
+    EXPECT_EQ(row[15], s.stop_reason());
   }
+  EXPECT_EQ(rows[3][15], "strain");
 }
 
 TEST(ClientFormat, ASampleWithoutAPlateHasEmptyCellsNotZeros) {
@@ -198,9 +211,12 @@ TEST(ClientFormat, SeriesTableHasAlignedColumnsAndUnits) {
   ASSERT_EQ(lines.size(), 4u);
   EXPECT_NE(lines[0].find("F [N]"), std::string::npos);
   EXPECT_NE(lines[0].find("A [m^2]"), std::string::npos);
-  // Every column is numeric, hence right-aligned: all lines end at the same column.
-  for (const std::string& line : lines)
-    EXPECT_EQ(line.size(), lines[0].size()) << line;
+  // Numeric columns are right-aligned: each row's steps/s ends where its header ends (the
+  // number 1520.5 on every row); the stop reason, text, is left-aligned under its header.
+  const std::size_t speed_end = lines[0].find("steps/s") + std::string("steps/s").size();
+  for (std::size_t i = 1; i < lines.size(); ++i)
+    EXPECT_EQ(lines[i].find("1520.5") + std::string("1520.5").size(), speed_end) << lines[i];
+  EXPECT_EQ(lines[3].find("strain"), lines[0].find("stop")) << lines[3];
   EXPECT_NE(lines[2].find("12345.7"), std::string::npos) << lines[2];
 }
 

@@ -247,6 +247,9 @@ TEST_F(GatewayFixture, JsonRoutesAnswerInTheProto3JsonMappingAndErrorsNameTheFie
   const auto served_series = from_json<crush::v1::GetSeriesResponse>(series->body);
   EXPECT_GT(served_series.samples_size(), 10);
   EXPECT_TRUE(MessageDifferencer::Equals(served_series, *expected_series));
+  // The proto3 JSON mapping names the schema-4 fields in lowerCamelCase.
+  EXPECT_NE(series->body.find("\"inertialNumber\":"), std::string::npos);
+  EXPECT_NE(series->body.find("\"stopReason\":"), std::string::npos);
   auto paged = c.Get(("/v1/" + study + "/jobs/1/series?pageSize=5").c_str());
   ASSERT_TRUE(paged);
   const auto first_page = from_json<crush::v1::GetSeriesResponse>(paged->body);

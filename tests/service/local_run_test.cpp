@@ -2,6 +2,7 @@
 // a failed plot is a warning that carries gnuplot's own words, and what a scientist must know
 // about the results (overshoot, snapshots that are one state) is said.
 #include <algorithm>
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -9,6 +10,7 @@
 #include <random>
 #include <sstream>
 #include <sys/wait.h>
+#include <vector>
 
 #include <google/protobuf/struct.pb.h>
 #include <google/protobuf/util/json_util.h>
@@ -107,6 +109,53 @@ TEST_F(LocalRunTest, SummaryJsonIsValidJsonWhateverTheSceneIsCalled) {
     EXPECT_GT(f.at("step").number_value(), 0.0);
     EXPECT_GT(f.at("fragments").number_value(), 0.0);
   }
+}
+
+std::vector<std::string> csv_cells(const std::string& line) {
+  std::vector<std::string> cells;
+  std::stringstream in(line);
+  for (std::string cell; std::getline(in, cell, ',');)
+    cells.push_back(cell);
+  if (!line.empty() && line.back() == ',')
+    cells.emplace_back();  // a last empty cell
+  return cells;
+}
+
+TEST_F(LocalRunTest, SeriesCsvEndsWithTheStopReasonAndCarriesTheInertialNumber) {
+  // Issue 11 deliver 1: the stop reason is in the series too; issue 10 item 2: the inertial
+  // number says whether the run was quasi-static.
+  const fs::path out = dir_ / "out";
+  // A sample every 10 steps: the rigid contact's force is there at some steps only.
+  ASSERT_EQ(run(fast_scene(R"("series")", R"({"strain": 0.3})", R"({"seriesInterval": 0.0005})"),
+                out, false),
+            0)
+      << err_;
+  std::stringstream csv(read(out / "series.csv"));
+  std::string line;
+  ASSERT_TRUE(std::getline(csv, line));
+  const std::vector<std::string> header = csv_cells(line);
+  ASSERT_GE(header.size(), 2u);
+  EXPECT_EQ(header[header.size() - 2], "inertial_number");
+  EXPECT_EQ(header.back(), "stop_reason");
+  std::vector<std::vector<std::string>> rows;
+  while (std::getline(csv, line))
+    rows.push_back(csv_cells(line));
+  ASSERT_GE(rows.size(), 3u);
+  int pressed = 0;
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    ASSERT_EQ(rows[i].size(), header.size()) << "row " << i;
+    const bool last = i + 1 == rows.size();
+    EXPECT_EQ(rows[i].back(), last ? "strain" : "") << "row " << i;
+    const std::string& inertial = rows[i][header.size() - 2];
+    if (rows[i][1] == "preparation") {
+      EXPECT_EQ(inertial, "") << "no plate, no inertial number (row " << i << ")";
+    } else if (!inertial.empty()) {
+      const double value = std::stod(inertial);
+      EXPECT_TRUE(std::isfinite(value) && value >= 0.0) << inertial;
+      ++pressed;
+    }
+  }
+  EXPECT_GT(pressed, 0) << "the pressed grain has an inertial number";
 }
 
 TEST_F(LocalRunTest, ALoadThatJumpsPastSeveralTargetsInOneStepIsReported) {

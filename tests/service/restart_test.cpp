@@ -3,6 +3,7 @@
 // uninterrupted run's. SIGTERM drains and exits cleanly. Runs the real crushd binary.
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <csignal>
 #include <fcntl.h>
 #include <filesystem>
@@ -190,6 +191,16 @@ TEST(Restart, KilledMidRunTheJobResumesAndEndsAsAnUninterruptedRun) {
   EXPECT_EQ(last.fracture_area(), expected.fracture_area);  // bitwise
   EXPECT_EQ(last.fragments(), expected.fragments);
   EXPECT_EQ(last.plate_displacement(), expected.plate_displacement);
+  // The stop reason and the inertial number reach the series through the store (schema 4).
+  EXPECT_EQ(last.phase(), crush::v1::DONE);
+  EXPECT_FALSE(expected.stop_reason.empty());
+  EXPECT_EQ(last.stop_reason(), expected.stop_reason);
+  EXPECT_EQ(last.has_inertial_number(), !std::isnan(expected.inertial_number));
+  if (last.has_inertial_number()) {
+    EXPECT_EQ(last.inertial_number(), expected.inertial_number);  // bitwise
+  }
+  for (int i = 0; i + 1 < series.samples_size(); ++i)
+    EXPECT_EQ(series.samples(i).stop_reason(), "") << "only the last sample has a stop reason";
   EXPECT_EQ(server.terminate(), 0);  // SIGTERM: clean exit
   for (const char* suffix : {"", "-wal", "-shm", ".port"}) {
     std::filesystem::remove(database + suffix);

@@ -526,9 +526,12 @@ TEST_F(StoreTest, ParaViewSnapshotsRoundTripAndAVersionTwoFileIsMigratedKeepingI
     ASSERT_TRUE(store);
     ASSERT_TRUE(store->create_study(study("s", 1), jobs(2)).ok());
   }
-  // A version-2 file: the same tables without vtk_snapshots (made with Debian's sqlite3).
+  // A version-2 file: the same tables without vtk_snapshots and version 4's columns (made with
+  // Debian's sqlite3).
   const std::string downgrade =
-      "sqlite3 " + path_ + " 'DROP TABLE vtk_snapshots; PRAGMA user_version = 2;'";
+      "sqlite3 " + path_ +
+      " 'DROP TABLE vtk_snapshots; ALTER TABLE series DROP COLUMN inertial_number; "
+      "ALTER TABLE series DROP COLUMN stop_reason; PRAGMA user_version = 2;'";
   ASSERT_EQ(std::system(downgrade.c_str()), 0);
   ASSERT_EQ(header_field(path_, 60), 2u);
   auto store = open_store();
@@ -556,6 +559,46 @@ TEST_F(StoreTest, ParaViewSnapshotsRoundTripAndAVersionTwoFileIsMigratedKeepingI
   EXPECT_EQ(store->vtk_snapshot("s", "0", 2).error().code, ErrorCode::kNotFound);
   ASSERT_TRUE(store->delete_study("s").ok());
   EXPECT_EQ(store->vtk_snapshot("s", "0", 0).error().code, ErrorCode::kNotFound);
+}
+
+TEST_F(StoreTest, AVersionThreeFileIsMigratedAndSeriesRowsCarryTheInertialNumberAndStopReason) {
+  {  // A file as crushd with schema version 3 left it: one job with one series sample.
+    auto c = sql::Connection::open(path_, sql::Connection::Role::kWriter);
+    ASSERT_TRUE(c.ok()) << c.error().message;
+    for (int version = 1; version <= 3; ++version)
+      ASSERT_TRUE((*c)->exec(migration_sql(version)).ok()) << version;
+    ASSERT_TRUE((*c)->exec("PRAGMA application_id = 1129468744; PRAGMA user_version = 3;").ok());
+    ASSERT_TRUE((*c)->exec("INSERT INTO studies VALUES ('a', '{}', NULL, '', x'', 0, 1, 2);"
+                           "INSERT INTO jobs VALUES ('a', '0', 0, 7, 0.0, 3, '', 1.0, 900, 'load',"
+                           " 1, 2, '');"
+                           "INSERT INTO series VALUES ('a', '0', 900, 0.045, 1e-3, 0.03, 2.1e4, "
+                           "2.2e4, 1e-5, 3, 1e-6, 40, 1e-5, 500.0, 3, 1.0);")
+                    .ok());
+  }
+  auto store = open_store();
+  ASSERT_TRUE(store);
+  EXPECT_EQ(store->schema_version().value(), kSchemaVersion);
+  std::vector<SeriesRow> old_rows = store->series("a", "0", -1, 10).value();
+  ASSERT_EQ(old_rows.size(), 1u) << "the migration keeps the stored samples";
+  EXPECT_EQ(old_rows[0].step, 900);
+  EXPECT_DOUBLE_EQ(old_rows[0].plate_force, 2.1e4);
+  EXPECT_TRUE(std::isnan(old_rows[0].inertial_number)) << "not recorded by version 3";
+  EXPECT_EQ(old_rows[0].stop_reason, "") << "not recorded by version 3";
+
+  SeriesRow loading = old_rows[0];
+  loading.step = 1000;
+  loading.inertial_number = 2.5e-4;
+  SeriesRow done = loading;
+  done.step = 1100;
+  done.inertial_number = std::numeric_limits<double>::quiet_NaN();  // undefined: no force
+  done.stop_reason = "no_grains";
+  ASSERT_TRUE(store->append_series({loading, done}).ok());
+  const std::vector<SeriesRow> rows = store->series("a", "0", 900, 10).value();
+  ASSERT_EQ(rows.size(), 2u);
+  EXPECT_EQ(rows[0].inertial_number, 2.5e-4);
+  EXPECT_EQ(rows[0].stop_reason, "");
+  EXPECT_TRUE(std::isnan(rows[1].inertial_number)) << "NaN is stored as NULL and read as NaN";
+  EXPECT_EQ(rows[1].stop_reason, "no_grains");
 }
 
 TEST_F(StoreTest, NewerSchemaVersionIsRefusedAndLeftUnchanged) {

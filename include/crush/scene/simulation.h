@@ -17,6 +17,7 @@
 #include <atomic>
 #include <cstdint>
 #include <functional>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <string>
@@ -49,7 +50,24 @@ struct Progress {
   int sweeps = 0;
   double residual = 0.0;
   double steps_per_second = 0.0;  // wall clock, over the last progress interval
+  // The inertial number of the oedometric compression (inertial_number() below); NaN while
+  // it is undefined: before loading, with no force on the top plate, without a side wall.
+  double inertial_number = std::numeric_limits<double>::quiet_NaN();
+  // Why the run ended (RunSummary::stop_reason); set on the last sample (phase done) only.
+  std::string stop_reason;
 };
+
+// The inertial number of the oedometric compression (GDR MiDi 2004; da Cruz et al. 2005):
+//   I = eps_dot d_mean sqrt(rho_s / P),  eps_dot = |v_plate| / h,  P = F_top / (pi R^2),
+// the ratio of the time a grain takes to rearrange under the confining stress,
+// d sqrt(rho_s / P), to the time of the imposed deformation, 1 / eps_dot. I < 1e-3 is the
+// usual quasi-static regime. Arguments SI: plate speed m/s, plate height h m (above the bottom
+// plate), top-plate force N, mean grain diameter m, solid density kg/m^3, cylinder radius m.
+// NaN where it is undefined (never a division by zero): a force <= 0 (nothing pressed, or no
+// plate), h <= 0, no side wall (R <= 0), no grains (d_mean <= 0), or a value that is not
+// finite. Zero for a plate at rest under load.
+double inertial_number(double plate_speed, double plate_height, double plate_force,
+                       double mean_diameter, double density, double cylinder_radius);
 
 // Fragment sizes at one moment: every piece present then (in the simulation or removed).
 struct PsdSnapshot {
@@ -144,6 +162,7 @@ class Simulation {
   void record_outputs(const dynamics::StepReport& report);
   std::optional<std::string> stop_condition_met() const;
   std::optional<std::string> policy_limit_reached() const;
+  double current_inertial_number() const;
   PsdSnapshot psd_now(const std::string& trigger, double target) const;
   NetworkSnapshot network_now(double target_load) const;
 

@@ -229,6 +229,29 @@ TEST(RunLimits, MaxSimulatedTimeEndsTheRun) {
   EXPECT_NEAR(summary->final_state.time, 0.25, 1e-4);
 }
 
+TEST(RunLimits, TheLastSeriesSampleCarriesTheStopReasonAndNoOtherDoes) {
+  // Issue 11 deliver 1: every stop reason is reported in the series, the summary and the Job.
+  for (const char* reason : {"max_steps", "max_simulated_time"}) {
+    SceneSpec scene = quick_single_grain();
+    if (std::string(reason) == "max_steps")
+      scene.loading.stop.max_steps = 4300;  // into the loading (preparation: 4000 steps)
+    else
+      scene.loading.stop.max_simulated_time = 0.22;
+    Result<std::unique_ptr<Simulation>> sim = Simulation::create(scene);
+    ASSERT_TRUE(sim.ok()) << sim.error().message;
+    Result<RunSummary> summary = (*sim)->run();
+    ASSERT_TRUE(summary.ok()) << summary.error().message;
+    EXPECT_EQ(summary->stop_reason, reason);
+    EXPECT_EQ(summary->final_state.stop_reason, reason);
+    const std::vector<Progress>& series = (*sim)->series();
+    ASSERT_GE(series.size(), 2u);
+    EXPECT_EQ(series.back().phase, Phase::kDone);
+    EXPECT_EQ(series.back().stop_reason, reason);
+    for (std::size_t i = 0; i + 1 < series.size(); ++i)
+      EXPECT_EQ(series[i].stop_reason, "") << reason << ", sample " << i;
+  }
+}
+
 TEST(RunLimits, ADrivenPlateRestsOnAnUnbreakableGrainUntilTheLoadStop) {
   // Issue 11, observed 3: displacement control, no fracture, stop.load 1e9: the kinematic plate
   // passed through the grain and the bottom plate and went on. The plate is now driven through
