@@ -11,6 +11,8 @@
 #include <google/protobuf/descriptor.h>
 #include <google/protobuf/util/json_util.h>
 
+#include "crush/scene/scene_json.h"
+
 namespace crush::client {
 namespace {
 
@@ -220,14 +222,12 @@ grpc::Status set_leaf(pb::Message* message, const pb::FieldDescriptor* field, st
 
 grpc::Status parse_scene_json(std::string_view json, const std::string& origin,
                               crush::v1::Scene* scene) {
-  pb::util::JsonParseOptions options;
-  options.ignore_unknown_fields = false;
-  scene->Clear();
-  if (auto status =
-          pb::util::JsonStringToMessage(pb::StringPiece(json.data(), json.size()), scene, options);
-      !status.ok()) {
-    return invalid(origin + ": " + std::string(status.message()));
+  Result<crush::v1::Scene> parsed = scene::parse_scene_message(json);
+  if (!parsed) {
+    scene->Clear();
+    return invalid(origin + ": " + parsed.error().message);
   }
+  *scene = std::move(parsed).value();
   return grpc::Status::OK;
 }
 

@@ -36,7 +36,13 @@ crush_module(output
   SOURCES output/vtk_snapshot.cpp
   PUBLIC_DEPS crush::scene)
 
+# Scene JSON to the proto message, strictly: the one scene-file parser, shared with the crush
+# CLI (which links this and crush::common, never the engine's physics).
+crush_module(scene_json
+  SOURCES scene/scene_json.cpp
+  PUBLIC_DEPS crush::common crush::proto)
+
 # Scene files and the proto translation: the only engine-side code that sees protobuf.
 crush_module(scene_io
   SOURCES scene/scene_proto.cpp
-  PUBLIC_DEPS crush::scene crush::proto)
+  PUBLIC_DEPS crush::scene crush::scene_json crush::proto)

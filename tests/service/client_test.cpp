@@ -586,6 +586,27 @@ TEST_F(ClientSceneFile, UnknownFieldsInTheFileAreRejected) {
   EXPECT_NE(status.error_message().find("cuont"), std::string::npos) << status.error_message();
 }
 
+TEST_F(ClientSceneFile, SceneFilesAreReadAsStrictlyAsTheEngineReadsThem) {
+  // Issue 11: `crush submit` parsed scene files with protobuf's lenient JSON parser, so a file
+  // crushd run refuses was submitted, meaning whichever duplicate key won.
+  struct Case {
+    const char* json;
+    const char* expected;
+  };
+  for (const Case& c : {Case{R"({"grains": {"count": 3,}})", "grains: trailing comma before '}'"},
+                        Case{R"({"grains": {'count': 3}})", "grains: single quotes are not JSON"},
+                        Case{R"({"grains": {"count": 3, "count": 4}})",
+                             "grains.count: duplicate key"},
+                        Case{R"({"grains": {"count": "many"}})", "grains.count: "}}) {
+    const std::string path = write("strict.json", c.json);
+    v1::Scene scene;
+    const grpc::Status status = load_scene(path, {}, &scene);
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << c.json;
+    EXPECT_NE(status.error_message().find(path + ": " + c.expected), std::string::npos)
+        << c.json << " -> " << status.error_message();
+  }
+}
+
 TEST_F(ClientSceneFile, AMissingFileIsAnInvalidArgument) {
   v1::Scene scene;
   const grpc::Status status = load_scene((dir_ / "missing.json").string(), {}, &scene);
