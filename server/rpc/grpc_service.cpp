@@ -4,6 +4,7 @@
 #include <atomic>
 #include <fstream>
 #include <sstream>
+#include <type_traits>
 
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/health_check_service_interface.h>
@@ -43,93 +44,136 @@ grpc::Status to_grpc(const Error& error) {
   return {grpc::StatusCode::UNKNOWN, error.message};
 }
 
-class Server::Impl final : public CrushService::CallbackService {
+// The unary methods take their requests as bytes and parse them here: gRPC's typed callback
+// handler answers a request that does not parse with UNIMPLEMENTED and no message (issue 11),
+// which reads as "this server has no such method". The watches stay typed.
+using ServiceBase = CrushService::WithRawCallbackMethod_CreateStudy<
+    CrushService::WithRawCallbackMethod_GetStudy<CrushService::WithRawCallbackMethod_ListStudies<
+        CrushService::WithRawCallbackMethod_CancelStudy<
+            CrushService::WithRawCallbackMethod_DeleteStudy<
+                CrushService::WithRawCallbackMethod_GetJob<
+                    CrushService::WithRawCallbackMethod_ListJobs<
+                        CrushService::WithRawCallbackMethod_GetSeries<
+                            CrushService::WithRawCallbackMethod_GetDistribution<
+                                CrushService::WithRawCallbackMethod_GetFragments<
+                                    CrushService::WithRawCallbackMethod_GetAnisotropy<
+                                        CrushService::WithRawCallbackMethod_GetCoordination<
+                                            CrushService::WithCallbackMethod_WatchStudy<
+                                                CrushService::WithCallbackMethod_WatchJob<
+                                                    CrushService::Service>>>>>>>>>>>>>>;
+
+class Server::Impl final : public ServiceBase {
  public:
   Impl(jobs::JobService& service, std::optional<std::string> token)
       : service_(service), token_(std::move(token)) {}
 
-  // Unary handlers: authenticate, call, convert.
-  template <typename Response, typename Call>
-  grpc::ServerUnaryReactor* unary(grpc::CallbackServerContext* context, Response* response,
-                                  Call&& call) {
+  // Unary handlers: authenticate, parse, call, convert.
+  template <typename Request, typename Call>
+  grpc::ServerUnaryReactor* unary(grpc::CallbackServerContext* context,
+                                  const grpc::ByteBuffer* request_bytes,
+                                  grpc::ByteBuffer* response_bytes, Call&& call) {
     auto* reactor = context->DefaultReactor();
     if (grpc::Status denied = authenticate(context); !denied.ok()) {
       reactor->Finish(denied);
       return reactor;
     }
-    auto result = call();
+    Request request;
+    grpc::ByteBuffer copy(*request_bytes);  // Deserialize consumes its buffer
+    if (!grpc::SerializationTraits<Request>::Deserialize(&copy, &request).ok()) {
+      reactor->Finish({grpc::StatusCode::INVALID_ARGUMENT,
+                       "request: " + std::to_string(request_bytes->Length()) +
+                           " bytes that do not parse as " + Request::descriptor()->full_name() +
+                           " (crush/v1/crush_service.proto)"});
+      return reactor;
+    }
+    auto result = call(request);
     if (!result) {
       reactor->Finish(to_grpc(result.error()));
-    } else {
-      *response = std::move(result).value();
-      reactor->Finish(grpc::Status::OK);
+      return reactor;
     }
+    bool own_buffer = false;
+    reactor->Finish(
+        grpc::SerializationTraits<std::decay_t<decltype(*result)>>::Serialize(
+            *result, response_bytes, &own_buffer));
     return reactor;
   }
 
   grpc::ServerUnaryReactor* CreateStudy(grpc::CallbackServerContext* c,
-                                        const crush::v1::CreateStudyRequest* request,
-                                        crush::v1::Study* response) override {
-    return unary(c, response, [&] { return service_.create_study(*request); });
+                                        const grpc::ByteBuffer* request,
+                                        grpc::ByteBuffer* response) override {
+    return unary<crush::v1::CreateStudyRequest>(
+        c, request, response, [&](const auto& r) { return service_.create_study(r); });
   }
   grpc::ServerUnaryReactor* GetStudy(grpc::CallbackServerContext* c,
-                                     const crush::v1::GetStudyRequest* request,
-                                     crush::v1::Study* response) override {
-    return unary(c, response, [&] { return service_.get_study(request->name()); });
+                                     const grpc::ByteBuffer* request,
+                                     grpc::ByteBuffer* response) override {
+    return unary<crush::v1::GetStudyRequest>(
+        c, request, response, [&](const auto& r) { return service_.get_study(r.name()); });
   }
   grpc::ServerUnaryReactor* ListStudies(grpc::CallbackServerContext* c,
-                                        const crush::v1::ListStudiesRequest* request,
-                                        crush::v1::ListStudiesResponse* response) override {
-    return unary(c, response, [&] { return service_.list_studies(*request); });
+                                        const grpc::ByteBuffer* request,
+                                        grpc::ByteBuffer* response) override {
+    return unary<crush::v1::ListStudiesRequest>(
+        c, request, response, [&](const auto& r) { return service_.list_studies(r); });
   }
   grpc::ServerUnaryReactor* CancelStudy(grpc::CallbackServerContext* c,
-                                        const crush::v1::CancelStudyRequest* request,
-                                        crush::v1::Study* response) override {
-    return unary(c, response, [&] { return service_.cancel_study(request->name()); });
+                                        const grpc::ByteBuffer* request,
+                                        grpc::ByteBuffer* response) override {
+    return unary<crush::v1::CancelStudyRequest>(
+        c, request, response, [&](const auto& r) { return service_.cancel_study(r.name()); });
   }
   grpc::ServerUnaryReactor* DeleteStudy(grpc::CallbackServerContext* c,
-                                        const crush::v1::DeleteStudyRequest* request,
-                                        crush::v1::DeleteStudyResponse* response) override {
-    return unary(c, response, [&]() -> Result<crush::v1::DeleteStudyResponse> {
-      if (Status s = service_.delete_study(request->name()); !s)
-        return s.error();
-      return crush::v1::DeleteStudyResponse{};
-    });
+                                        const grpc::ByteBuffer* request,
+                                        grpc::ByteBuffer* response) override {
+    return unary<crush::v1::DeleteStudyRequest>(
+        c, request, response,
+        [&](const auto& r) -> Result<crush::v1::DeleteStudyResponse> {
+          if (Status s = service_.delete_study(r.name()); !s)
+            return s.error();
+          return crush::v1::DeleteStudyResponse{};
+        });
   }
   grpc::ServerUnaryReactor* GetJob(grpc::CallbackServerContext* c,
-                                   const crush::v1::GetJobRequest* request,
-                                   crush::v1::Job* response) override {
-    return unary(c, response, [&] { return service_.get_job(request->name()); });
+                                   const grpc::ByteBuffer* request,
+                                   grpc::ByteBuffer* response) override {
+    return unary<crush::v1::GetJobRequest>(
+        c, request, response, [&](const auto& r) { return service_.get_job(r.name()); });
   }
   grpc::ServerUnaryReactor* ListJobs(grpc::CallbackServerContext* c,
-                                     const crush::v1::ListJobsRequest* request,
-                                     crush::v1::ListJobsResponse* response) override {
-    return unary(c, response, [&] { return service_.list_jobs(*request); });
+                                     const grpc::ByteBuffer* request,
+                                     grpc::ByteBuffer* response) override {
+    return unary<crush::v1::ListJobsRequest>(
+        c, request, response, [&](const auto& r) { return service_.list_jobs(r); });
   }
   grpc::ServerUnaryReactor* GetSeries(grpc::CallbackServerContext* c,
-                                      const crush::v1::GetSeriesRequest* request,
-                                      crush::v1::GetSeriesResponse* response) override {
-    return unary(c, response, [&] { return service_.get_series(*request); });
+                                      const grpc::ByteBuffer* request,
+                                      grpc::ByteBuffer* response) override {
+    return unary<crush::v1::GetSeriesRequest>(
+        c, request, response, [&](const auto& r) { return service_.get_series(r); });
   }
   grpc::ServerUnaryReactor* GetDistribution(grpc::CallbackServerContext* c,
-                                            const crush::v1::GetDistributionRequest* request,
-                                            crush::v1::Distribution* response) override {
-    return unary(c, response, [&] { return service_.get_distribution(*request); });
+                                            const grpc::ByteBuffer* request,
+                                            grpc::ByteBuffer* response) override {
+    return unary<crush::v1::GetDistributionRequest>(
+        c, request, response, [&](const auto& r) { return service_.get_distribution(r); });
   }
   grpc::ServerUnaryReactor* GetFragments(grpc::CallbackServerContext* c,
-                                         const crush::v1::GetFragmentsRequest* request,
-                                         crush::v1::GetFragmentsResponse* response) override {
-    return unary(c, response, [&] { return service_.get_fragments(*request); });
+                                         const grpc::ByteBuffer* request,
+                                         grpc::ByteBuffer* response) override {
+    return unary<crush::v1::GetFragmentsRequest>(
+        c, request, response, [&](const auto& r) { return service_.get_fragments(r); });
   }
   grpc::ServerUnaryReactor* GetAnisotropy(grpc::CallbackServerContext* c,
-                                          const crush::v1::GetNetworkRequest* request,
-                                          crush::v1::Anisotropy* response) override {
-    return unary(c, response, [&] { return service_.get_anisotropy(*request); });
+                                          const grpc::ByteBuffer* request,
+                                          grpc::ByteBuffer* response) override {
+    return unary<crush::v1::GetNetworkRequest>(
+        c, request, response, [&](const auto& r) { return service_.get_anisotropy(r); });
   }
   grpc::ServerUnaryReactor* GetCoordination(grpc::CallbackServerContext* c,
-                                            const crush::v1::GetNetworkRequest* request,
-                                            crush::v1::Coordination* response) override {
-    return unary(c, response, [&] { return service_.get_coordination(*request); });
+                                            const grpc::ByteBuffer* request,
+                                            grpc::ByteBuffer* response) override {
+    return unary<crush::v1::GetNetworkRequest>(
+        c, request, response, [&](const auto& r) { return service_.get_coordination(r); });
   }
 
   grpc::ServerWriteReactor<crush::v1::Event>* WatchStudy(

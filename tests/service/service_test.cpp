@@ -932,6 +932,20 @@ TEST_F(ServiceFixture, ANonLoopbackListenerNeedsTlsAndATokenOrAnExplicitInsecure
 
 // Issue 11, deliver 7: random and mutated request bytes against the real server: every call
 // ends with a status, and the server serves on.
+// A unary call with raw request bytes, whatever they are; 10 s deadline.
+grpc::Status raw_unary_call(grpc::GenericStub& generic, const std::string& method,
+                            const std::string& bytes) {
+  grpc::Slice slice(bytes);
+  grpc::ByteBuffer request(&slice, 1);
+  grpc::ByteBuffer response;
+  grpc::ClientContext context;
+  context.set_deadline(std::chrono::system_clock::now() + 10s);
+  std::promise<grpc::Status> done;
+  generic.UnaryCall(&context, method, grpc::StubOptions(), &request, &response,
+                    [&done](grpc::Status status) { done.set_value(status); });
+  return done.get_future().get();
+}
+
 TEST_F(ServiceFixture, RandomAndMutatedRequestBytesNeverTakeTheServerDown) {
   grpc::GenericStub generic(channel_);
   const std::vector<std::string> methods = {"CreateStudy", "GetStudy",        "ListStudies",
@@ -963,15 +977,7 @@ TEST_F(ServiceFixture, RandomAndMutatedRequestBytesNeverTakeTheServerDown) {
         bytes.resize(next() % bytes.size());
     }
     const std::string method = "/crush.v1.CrushService/" + methods[next() % methods.size()];
-    grpc::Slice slice(bytes);
-    grpc::ByteBuffer request(&slice, 1);
-    grpc::ByteBuffer response;
-    grpc::ClientContext context;
-    context.set_deadline(std::chrono::system_clock::now() + 10s);
-    std::promise<grpc::Status> done;
-    generic.UnaryCall(&context, method, grpc::StubOptions(), &request, &response,
-                      [&done](grpc::Status status) { done.set_value(status); });
-    const grpc::Status status = done.get_future().get();
+    const grpc::Status status = raw_unary_call(generic, method, bytes);
     EXPECT_NE(status.error_code(), grpc::StatusCode::DEADLINE_EXCEEDED) << method;
     EXPECT_NE(status.error_code(), grpc::StatusCode::UNAVAILABLE) << method;
     ++answered;
@@ -984,6 +990,26 @@ TEST_F(ServiceFixture, RandomAndMutatedRequestBytesNeverTakeTheServerDown) {
   ASSERT_TRUE(health->Check(&context, request, &response).ok());
   EXPECT_EQ(response.status(), grpc::health::v1::HealthCheckResponse::SERVING);
   EXPECT_EQ(submit(kFastScene, 1).job_count(), 1);
+}
+
+TEST_F(ServiceFixture, AMalformedRequestIsInvalidArgumentNamingTheRequestType) {
+  // Issue 11, observed 8: gRPC's typed handler answered a request that does not parse with
+  // UNIMPLEMENTED and no message, which reads as "no such method".
+  grpc::GenericStub generic(channel_);
+  const std::string bytes = "\xff\xff\xff";  // a field tag whose varint never ends
+  for (const auto& [method, type] : std::vector<std::pair<std::string, std::string>>{
+           {"CreateStudy", "crush.v1.CreateStudyRequest"},
+           {"GetSeries", "crush.v1.GetSeriesRequest"},
+           {"GetCoordination", "crush.v1.GetNetworkRequest"}}) {
+    const grpc::Status status = raw_unary_call(generic, "/crush.v1.CrushService/" + method, bytes);
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << method;
+    EXPECT_NE(status.error_message().find("3 bytes that do not parse as " + type),
+              std::string::npos)
+        << method << ": " << status.error_message();
+  }
+  // A method that does not exist is still UNIMPLEMENTED.
+  EXPECT_EQ(raw_unary_call(generic, "/crush.v1.CrushService/NoSuchMethod", "").error_code(),
+            grpc::StatusCode::UNIMPLEMENTED);
 }
 
 // Runs the crush CLI in process against this server.
