@@ -1152,10 +1152,17 @@ void JobService::run_job(const QueuedJob& queued) {
 void JobService::drain() {
   if (draining_.exchange(true))
     return;
-  std::lock_guard lock(mutex_);
-  for (auto& [key, running] : running_)
-    running->stop_for_drain = true;
+  {
+    std::lock_guard lock(mutex_);
+    for (auto& [key, running] : running_)
+      running->stop_for_drain = true;
+  }
   work_available_.notify_all();
+  // Every watcher, idle ones too, is told now, so that it ends with "reconnect from sequence
+  // k" before the RPC server's shutdown would cancel it ("Cancelling all calls").
+  std::lock_guard lock(subscribers_mutex_);
+  for (const auto& [id, subscriber] : subscribers_)
+    subscriber.second();
 }
 
 Result<JobService::JobPage> JobService::job_page(const std::string& job_name, int page_size,

@@ -110,7 +110,8 @@ class JobService {
   ServiceStatus status();
 
   // Stops taking jobs, checkpoints the running ones and stops them (they stay RUNNING in the
-  // store and resume on the next start). Idempotent.
+  // store and resume on the next start), and nudges every watcher so that it ends with
+  // "reconnect from sequence k". Idempotent.
   void drain();
   bool draining() const { return draining_.load(); }
 

@@ -1,6 +1,7 @@
 // crushd killed with SIGKILL in the middle of a job and started again on the same file: the job
 // resumes from its checkpoint and completes, its events have no gap, and its result equals an
 // uninterrupted run's. SIGTERM drains and exits cleanly. Runs the real crushd binary.
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -13,6 +14,7 @@
 #include <sys/wait.h>
 #include <thread>
 #include <unistd.h>
+#include <vector>
 
 #include <google/protobuf/util/json_util.h>
 #include <grpcpp/grpcpp.h>
@@ -205,6 +207,89 @@ TEST(Restart, KilledMidRunTheJobResumesAndEndsAsAnUninterruptedRun) {
   for (const char* suffix : {"", "-wal", "-shm", ".port"}) {
     std::filesystem::remove(database + suffix);
   }
+}
+
+// Issue 11, observed 8: on SIGTERM, 4 of 6 watchers got "Cancelling all calls" instead of the
+// documented "reconnect from sequence k". Every watcher, whether it is reading or waiting for
+// the next event, must be told where to resume.
+TEST(Serve, OnSigtermEveryWatcherIsToldToReconnectFromItsLastSequence) {
+  const std::string database =
+      (std::filesystem::temp_directory_path() /
+       ("crushd-watchers-" + std::to_string(std::random_device{}()) + ".sqlite"))
+          .string();
+  Crushd server(database);
+  server.start();
+  crush::v1::CreateStudyRequest request;
+  ASSERT_TRUE(google::protobuf::util::JsonStringToMessage(kScene, request.mutable_scene()).ok());
+  crush::v1::Study study;
+  {
+    grpc::ClientContext context;
+    ASSERT_TRUE(server.stub().CreateStudy(&context, request, &study).ok());
+  }
+  const std::string job_name = study.name() + "/jobs/0";
+  for (int i = 0; i < 400 && job_state(server.stub(), job_name) != crush::v1::RUNNING; ++i)
+    std::this_thread::sleep_for(10ms);
+  ASSERT_EQ(job_state(server.stub(), job_name), crush::v1::RUNNING);
+
+  struct Watcher {
+    std::thread thread;
+    std::atomic<int> events{0};
+    std::int64_t last_sequence = 0;
+    grpc::Status status;
+  };
+  constexpr int kWatchers = 8;
+  std::vector<std::unique_ptr<Watcher>> watchers;
+  const std::string target = "127.0.0.1:" + std::to_string(server.port());
+  for (int i = 0; i < kWatchers; ++i) {
+    auto watcher = std::make_unique<Watcher>();
+    Watcher* w = watcher.get();
+    // Half watch the study, half the job; each on its own connection, as separate clients.
+    w->thread = std::thread([w, i, &study, &job_name, target] {
+      auto channel = grpc::CreateChannel(target, grpc::InsecureChannelCredentials());
+      auto stub = crush::v1::CrushService::NewStub(channel);
+      grpc::ClientContext context;
+      context.set_deadline(std::chrono::system_clock::now() + 60s);
+      std::unique_ptr<grpc::ClientReader<crush::v1::Event>> reader;
+      crush::v1::WatchStudyRequest study_request;
+      crush::v1::WatchJobRequest job_request;
+      if (i % 2 == 0) {
+        study_request.set_name(study.name());
+        reader = stub->WatchStudy(&context, study_request);
+      } else {
+        job_request.set_name(job_name);
+        reader = stub->WatchJob(&context, job_request);
+      }
+      crush::v1::Event event;
+      while (reader->Read(&event)) {
+        w->last_sequence = event.sequence();
+        ++w->events;
+      }
+      w->status = reader->Finish();
+    });
+    watchers.push_back(std::move(watcher));
+  }
+  const auto all_reading = [&] {
+    return std::all_of(watchers.begin(), watchers.end(),
+                       [](const auto& w) { return w->events.load() > 0; });
+  };
+  for (int i = 0; i < 500 && !all_reading(); ++i)
+    std::this_thread::sleep_for(10ms);
+  ASSERT_TRUE(all_reading()) << "every watcher gets the events so far";
+  std::this_thread::sleep_for(300ms);  // caught up: most now wait for the next event
+  ASSERT_EQ(job_state(server.stub(), job_name), crush::v1::RUNNING) << "finished too soon";
+  EXPECT_EQ(server.terminate(), 0);
+  for (int i = 0; i < kWatchers; ++i) {
+    Watcher& w = *watchers[static_cast<std::size_t>(i)];
+    w.thread.join();
+    EXPECT_EQ(w.status.error_code(), grpc::StatusCode::UNAVAILABLE)
+        << "watcher " << i << ": " << w.status.error_message();
+    EXPECT_NE(w.status.error_message().find("reconnect from sequence " +
+                                            std::to_string(w.last_sequence)),
+              std::string::npos)
+        << "watcher " << i << ": " << w.status.error_message();
+  }
+  for (const char* suffix : {"", "-wal", "-shm", ".port", ".http-port"})
+    std::filesystem::remove(database + suffix);
 }
 
 // The local runner: a quick scene to files, and a bad scene to exit code 2 naming the field.
