@@ -496,7 +496,7 @@ Result<crush::v1::ListStudiesResponse> JobService::list_studies(
   }
   std::string next_token;
   // No reply may exceed the 4 MiB message limit: a page also ends when it is nearly full.
-  constexpr std::size_t kReplyBudget = 4 * 1024 * 1024 - 64 * 1024;
+  const std::size_t reply_budget = options_.limits.max_reply_bytes;
   bool full = false;
   // Filtering by state happens after reading: keep reading pages until this one is full.
   while (response.studies_size() < page_size && !full) {
@@ -515,7 +515,7 @@ Result<crush::v1::ListStudiesResponse> JobService::list_studies(
       if (request.state_filter() == crush::v1::JOB_STATE_UNSPECIFIED ||
           study->state() == request.state_filter()) {
         if (response.studies_size() > 0 &&
-            response.ByteSizeLong() + study->ByteSizeLong() + 16 > kReplyBudget) {
+            response.ByteSizeLong() + study->ByteSizeLong() + 16 > reply_budget) {
           full = true;
           break;  // this study starts the next page
         }
@@ -1208,6 +1208,17 @@ Result<storage::VtkSnapshotRow> JobService::vtk_snapshot(const std::string& job_
   return store_.vtk_snapshot(study_id, job_id, index);
 }
 
+// Whether one more item of `item_bytes` keeps a listing reply within max_reply_bytes; adds it
+// to `reply_bytes` if so. The first item always fits (a page has at least one; one item is far
+// below the limit). 16 bytes cover the item's tag and length and the page token.
+bool JobService::fits_reply(std::size_t& reply_bytes, std::size_t item_bytes, int items) const {
+  const std::size_t with_item = reply_bytes + item_bytes + 16;
+  if (items > 0 && with_item > options_.limits.max_reply_bytes)
+    return false;
+  reply_bytes = with_item;
+  return true;
+}
+
 Result<crush::v1::GetSeriesResponse> JobService::get_series(
     const crush::v1::GetSeriesRequest& request) {
   Result<JobPage> page = job_page(request.job(), request.page_size(), request.page_token(), -1);
@@ -1219,8 +1230,15 @@ Result<crush::v1::GetSeriesResponse> JobService::get_series(
   if (!rows)
     return rows.error();
   crush::v1::GetSeriesResponse response;
-  for (const storage::SeriesRow& row : *rows)
-    *response.add_samples() = sample_message(row);
+  std::size_t bytes = 0;
+  for (const storage::SeriesRow& row : *rows) {
+    crush::v1::SeriesSample sample = sample_message(row);
+    if (!fits_reply(bytes, sample.ByteSizeLong(), response.samples_size())) {
+      response.set_next_page_token(std::to_string(response.samples().rbegin()->step()));
+      return response;  // this sample starts the next page
+    }
+    *response.add_samples() = std::move(sample);
+  }
   if (static_cast<int>(rows->size()) == page_size) {
     response.set_next_page_token(std::to_string(rows->back().step));
   }
@@ -1238,8 +1256,10 @@ Result<crush::v1::GetFragmentsResponse> JobService::get_fragments(
   if (!rows)
     return rows.error();
   crush::v1::GetFragmentsResponse response;
+  std::size_t bytes = 0;
   for (const storage::FragmentRow& r : *rows) {
-    auto* f = response.add_fragments();
+    crush::v1::Fragment fragment;
+    crush::v1::Fragment* f = &fragment;
     f->set_id(r.id);
     f->set_parent(r.parent);
     f->set_generation(r.generation);
@@ -1250,6 +1270,11 @@ Result<crush::v1::GetFragmentsResponse> JobService::get_fragments(
     f->set_diameter(r.diameter);
     f->set_death_step(r.death_step);
     f->set_death(r.death);
+    if (!fits_reply(bytes, fragment.ByteSizeLong(), response.fragments_size())) {
+      response.set_next_page_token(std::to_string(response.fragments().rbegin()->id()));
+      return response;  // this fragment starts the next page
+    }
+    *response.add_fragments() = std::move(fragment);
   }
   if (static_cast<int>(rows->size()) == page_size) {
     response.set_next_page_token(std::to_string(rows->back().id));

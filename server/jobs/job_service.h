@@ -38,6 +38,10 @@ struct ServiceLimits {
   int max_jobs_per_study = 10000;
   int max_queued_jobs = 10000;  // across all studies
   int max_grains = 100000;
+  // A listing reply (ListStudies, GetSeries, GetFragments page) ends early when the next item
+  // would take it past this many bytes, so that no reply exceeds gRPC's 4 MiB message limit;
+  // the next page starts with that item. Default 4 MiB - 64 KiB.
+  std::size_t max_reply_bytes = 4 * 1024 * 1024 - 64 * 1024;
 };
 
 struct ServiceOptions {
@@ -161,6 +165,7 @@ class JobService {
   static constexpr double kStoreRetrySeconds = 0.5;
   Status emit(const std::string& study_id, const std::string& job_id, crush::v1::Event event);
   void notify(const std::string& study_id);
+  bool fits_reply(std::size_t& reply_bytes, std::size_t item_bytes, int items) const;
   Result<crush::v1::Study> study_message(const storage::StudyRow& row);
   static crush::v1::Job job_message(const storage::JobRow& row);
 

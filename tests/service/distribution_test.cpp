@@ -325,4 +325,93 @@ TEST_F(DistributionTest, NetworkAnswersUseTheSnapshotAtOrAboveTheLoadOfEveryReal
 }
 
 }  // namespace
+// Issue 11: GetSeries and GetFragments pages were bounded by count (10 000) only, not by bytes;
+// no reply may exceed 4 MiB. With a small budget, each page stays within it and the pages
+// together give every row once, in order.
+TEST(ReplyPages, SeriesAndFragmentPagesStayWithinTheByteBudgetAndLoseNothing) {
+  std::mt19937_64 random{std::random_device{}()};
+  const std::string path =
+      (fs::temp_directory_path() / ("crush-pages-" + std::to_string(random()) + ".sqlite"))
+          .string();
+  {
+    auto store = storage::Store::open(path);
+    ASSERT_TRUE(store.ok()) << store.error().message;
+    storage::StudyRow study;
+    study.id = "s";
+    study.scene_json = "{}";
+    JobRow job;
+    job.id = "0";
+    job.state = JobState::kSucceeded;
+    ASSERT_TRUE((*store)->create_study(study, {job}).ok());
+    std::vector<storage::SeriesRow> series;
+    std::vector<storage::FragmentRow> fragments;
+    for (int i = 0; i < 500; ++i) {
+      storage::SeriesRow row;
+      row.study_id = "s";
+      row.job_id = "0";
+      row.step = 100 * (i + 1);
+      row.time = 0.005 * (i + 1);
+      row.plate_force = 12.5 * i;
+      row.phase = 2;
+      row.inertial_number = 1e-4;
+      series.push_back(row);
+      storage::FragmentRow fragment;
+      fragment.id = static_cast<std::uint64_t>(i + 1);  // body ids start at 1
+      fragment.generation = i % 7;
+      fragment.volume = 1e-6;
+      fragment.diameter = 0.01;
+      fragment.death = "alive";
+      fragments.push_back(fragment);
+    }
+    ASSERT_TRUE((*store)->append_series(series).ok());
+    ASSERT_TRUE((*store)->save_fragments("s", "0", fragments).ok());
+    ServiceOptions options;
+    options.limits.max_reply_bytes = 2000;  // a few dozen rows a page
+    auto service = JobService::start(**store, options);
+    ASSERT_TRUE(service.ok()) << service.error().message;
+
+    std::vector<std::int64_t> steps;
+    crush::v1::GetSeriesRequest series_request;
+    series_request.set_job("studies/s/jobs/0");
+    series_request.set_page_size(10000);
+    int series_pages = 0;
+    do {
+      Result<crush::v1::GetSeriesResponse> page = (*service)->get_series(series_request);
+      ASSERT_TRUE(page.ok()) << page.error().message;
+      EXPECT_LE(page->ByteSizeLong(), options.limits.max_reply_bytes);
+      ASSERT_GT(page->samples_size(), 0);
+      for (const auto& sample : page->samples())
+        steps.push_back(sample.step());
+      series_request.set_page_token(page->next_page_token());
+      ++series_pages;
+    } while (!series_request.page_token().empty() && series_pages < 1000);
+    EXPECT_GT(series_pages, 5) << "the byte budget, not the count, ended the pages";
+    ASSERT_EQ(steps.size(), 500u);
+    for (std::size_t i = 0; i < steps.size(); ++i)
+      EXPECT_EQ(steps[i], static_cast<std::int64_t>(100 * (i + 1)));
+
+    std::vector<std::uint64_t> ids;
+    crush::v1::GetFragmentsRequest fragments_request;
+    fragments_request.set_job("studies/s/jobs/0");
+    fragments_request.set_page_size(10000);
+    int fragment_pages = 0;
+    do {
+      Result<crush::v1::GetFragmentsResponse> page = (*service)->get_fragments(fragments_request);
+      ASSERT_TRUE(page.ok()) << page.error().message;
+      EXPECT_LE(page->ByteSizeLong(), options.limits.max_reply_bytes);
+      ASSERT_GT(page->fragments_size(), 0);
+      for (const auto& fragment : page->fragments())
+        ids.push_back(fragment.id());
+      fragments_request.set_page_token(page->next_page_token());
+      ++fragment_pages;
+    } while (!fragments_request.page_token().empty() && fragment_pages < 1000);
+    EXPECT_GT(fragment_pages, 5);
+    ASSERT_EQ(ids.size(), 500u);
+    for (std::size_t i = 0; i < ids.size(); ++i)
+      EXPECT_EQ(ids[i], i + 1);
+  }
+  for (const char* suffix : {"", "-wal", "-shm"})
+    fs::remove(path + suffix);
+}
+
 }  // namespace crush::jobs
