@@ -98,6 +98,9 @@ Result<crush::v1::Scene> with_field(const crush::v1::Scene& scene, const std::st
 // A stored scene is sent back whole in every Study: 1 MiB each keeps a Study far below the
 // 4 MiB message limit.
 constexpr std::size_t kMaxSceneBytes = 1024 * 1024;
+// Builds of one job that may start and never return (the process died in them) before the
+// job is FAILED instead of built again (docs/reliability.md).
+constexpr std::int64_t kMaxBuildAttempts = 3;
 
 crush::v1::Phase phase_message(scene::Phase phase) {
   switch (phase) {
@@ -900,8 +903,39 @@ void JobService::run_job(const QueuedJob& queued) {
     return running->cancel.load(std::memory_order_relaxed) ||
            running->stop_for_drain.load(std::memory_order_relaxed);
   };
+  // A build that never returned (the process died in it: the OOM killer, a crash) is counted
+  // in the store before building; past kMaxBuildAttempts of them the job is FAILED instead of
+  // taking the server down again on every start.
+  std::int64_t build_attempts = 0;
+  if (!persist(*running, false, [&]() -> Status {
+        Result<std::int64_t> attempts = store_.begin_build(queued.study_id, queued.job_id);
+        if (!attempts)
+          return attempts.error();
+        build_attempts = *attempts;
+        return Status::Ok();
+      })) {
+    stop_now(job);
+    forget();
+    return;
+  }
+  if (build_attempts > kMaxBuildAttempts) {
+    log_->error("job {}: the server died while building it {} times; FAILED, not built again",
+                job_label, build_attempts - 1);
+    finish(job, JobState::kFailed,
+           "build: the server died while building this job " +
+               std::to_string(build_attempts - 1) +
+               " times (out of memory or a crash); it is not built again");
+    forget();
+    return;
+  }
   Result<std::unique_ptr<scene::Simulation>> simulation =
       scene::Simulation::create(*spec, stop_requested);
+  if (!persist(*running, false,
+               [&] { return store_.end_build(queued.study_id, queued.job_id); })) {
+    stop_now(job);
+    forget();
+    return;
+  }
   if (!simulation) {
     if (running->cancel) {
       finish(job, JobState::kCancelled, "");

@@ -154,10 +154,12 @@ CREATE TABLE vtk_snapshots (
 
 // Version 4: each series sample's inertial number (NULL: undefined, e.g. before loading, or
 // not recorded by version 3) and the run's stop reason on its last sample ('' on the others and
-// on samples stored by version 3).
+// on samples stored by version 3); each job's builds that started and never returned (the
+// process died building it), so that such a job is failed instead of replayed for ever.
 constexpr const char* kSchemaV4 = R"sql(
 ALTER TABLE series ADD COLUMN inertial_number REAL;
 ALTER TABLE series ADD COLUMN stop_reason TEXT NOT NULL DEFAULT '';
+ALTER TABLE jobs ADD COLUMN build_attempts INTEGER NOT NULL DEFAULT 0;
 )sql";
 
 struct Migration {

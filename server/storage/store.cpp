@@ -938,6 +938,51 @@ Status Store::update_job(const JobRow& job) {
   });
 }
 
+Result<int64_t> Store::begin_build(const std::string& study_id, const std::string& job_id) {
+  int64_t attempts = 0;
+  Status s = impl_->write([&](Connection& c) -> Status {
+    Result<Statement> upd = c.prepare(
+        "UPDATE jobs SET build_attempts = build_attempts + 1 WHERE study_id = ?1 AND id = ?2 "
+        "RETURNING build_attempts");
+    if (!upd.ok()) {
+      return upd.error();
+    }
+    upd->bind_text(1, study_id).bind_text(2, job_id);
+    Result<bool> row = upd->step();
+    if (!row.ok()) {
+      return row.error();
+    }
+    if (!*row) {
+      return not_found(job_name(study_id, job_id) + " not found");
+    }
+    attempts = upd->integer(0);
+    Result<bool> end = upd->step();  // completes the statement
+    return end.ok() ? Status::Ok() : Status(end.error());
+  });
+  if (!s) {
+    return s.error();
+  }
+  return attempts;
+}
+
+Status Store::end_build(const std::string& study_id, const std::string& job_id) {
+  return impl_->write([&](Connection& c) -> Status {
+    Result<Statement> upd =
+        c.prepare("UPDATE jobs SET build_attempts = 0 WHERE study_id = ?1 AND id = ?2");
+    if (!upd.ok()) {
+      return upd.error();
+    }
+    upd->bind_text(1, study_id).bind_text(2, job_id);
+    if (Status r = upd->run(); !r) {
+      return r;
+    }
+    if (upd->changes() == 0) {
+      return not_found(job_name(study_id, job_id) + " not found");
+    }
+    return Status::Ok();
+  });
+}
+
 Result<std::vector<JobRow>> Store::jobs_in_states(const std::vector<JobState>& states) {
   std::string in;
   for (JobState s : states) {

@@ -230,6 +230,12 @@ class Store {
   // Updates state, error, progress, step, stop_reason, warnings and update time (and the
   // study's update time). kNotFound if the job does not exist.
   Status update_job(const JobRow& job);
+  // Builds of a job that started and have not returned (the process died while building it:
+  // the OOM killer, a crash). begin_build counts one more and returns the count, end_build
+  // (the build returned, built or refused) sets it back to 0. kNotFound if the job does not
+  // exist.
+  Result<int64_t> begin_build(const std::string& study_id, const std::string& job_id);
+  Status end_build(const std::string& study_id, const std::string& job_id);
   // Jobs of every study in any of the states (restart recovery: queued and running jobs), by
   // study creation then job order.
   Result<std::vector<JobRow>> jobs_in_states(const std::vector<JobState>& states);

@@ -209,6 +209,62 @@ TEST(Restart, KilledMidRunTheJobResumesAndEndsAsAnUninterruptedRun) {
   }
 }
 
+crush::v1::Job get_job(crush::v1::CrushService::Stub& stub, const std::string& job) {
+  crush::v1::GetJobRequest request;
+  request.set_name(job);
+  crush::v1::Job response;
+  grpc::ClientContext context;
+  (void)stub.GetJob(&context, request, &response);  // an empty Job if the call failed
+  return response;
+}
+
+// Issue 11, observed 1: a scene whose build killed crushd (std::bad_alloc) was picked up again
+// on every restart and killed it again (3 of 3). A build that never returns is counted in the
+// store; after 3 of them the job is FAILED instead of built again. kill -9 during the build
+// stands in for the crash.
+TEST(Restart, AJobWhoseBuildKillsTheServerIsFailedAfterThreeAttemptsNotReplayedForever) {
+  const std::string database =
+      (std::filesystem::temp_directory_path() /
+       ("crushd-build-" + std::to_string(std::random_device{}()) + ".sqlite"))
+          .string();
+  // 50 000 hulls of 20 vertices: seconds of building, well past the kill below.
+  constexpr const char* kSlowBuild = R"({
+    "grains": {"count": 50000, "vertexCount": 20, "radius": 0.001},
+    "container": {"cylinderRadius": 0}, "preparation": {"deposit": false},
+    "loading": {"displacementRate": 0.01, "stop": {"strain": 0.5}}})";
+  std::string job_name;
+  int kills = 0;
+  crush::v1::Job job;
+  for (int start = 0; start < 7; ++start) {
+    Crushd server(database);
+    server.start();
+    if (start == 0) {
+      crush::v1::CreateStudyRequest request;
+      ASSERT_TRUE(
+          google::protobuf::util::JsonStringToMessage(kSlowBuild, request.mutable_scene()).ok());
+      crush::v1::Study study;
+      grpc::ClientContext context;
+      ASSERT_TRUE(server.stub().CreateStudy(&context, request, &study).ok());
+      job_name = study.name() + "/jobs/0";
+    }
+    std::this_thread::sleep_for(1000ms);  // the worker is building (RUNNING)
+    job = get_job(server.stub(), job_name);
+    if (job.state() == crush::v1::FAILED) {
+      EXPECT_EQ(server.terminate(), 0);
+      break;
+    }
+    ASSERT_EQ(job.state(), crush::v1::RUNNING) << "start " << start << ": " << job.error();
+    server.kill_now();
+    ++kills;
+  }
+  EXPECT_EQ(job.state(), crush::v1::FAILED);
+  EXPECT_EQ(kills, 3) << "three builds that never returned, then FAILED without a fourth";
+  EXPECT_NE(job.error().find("died while building this job 3 times"), std::string::npos)
+      << job.error();
+  for (const char* suffix : {"", "-wal", "-shm", ".port", ".http-port"})
+    std::filesystem::remove(database + suffix);
+}
+
 // Issue 11, observed 8: on SIGTERM, 4 of 6 watchers got "Cancelling all calls" instead of the
 // documented "reconnect from sequence k". Every watcher, whether it is reading or waiting for
 // the next event, must be told where to resume.

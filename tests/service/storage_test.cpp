@@ -531,7 +531,8 @@ TEST_F(StoreTest, ParaViewSnapshotsRoundTripAndAVersionTwoFileIsMigratedKeepingI
   const std::string downgrade =
       "sqlite3 " + path_ +
       " 'DROP TABLE vtk_snapshots; ALTER TABLE series DROP COLUMN inertial_number; "
-      "ALTER TABLE series DROP COLUMN stop_reason; PRAGMA user_version = 2;'";
+      "ALTER TABLE series DROP COLUMN stop_reason; ALTER TABLE jobs DROP COLUMN build_attempts; "
+      "PRAGMA user_version = 2;'";
   ASSERT_EQ(std::system(downgrade.c_str()), 0);
   ASSERT_EQ(header_field(path_, 60), 2u);
   auto store = open_store();
@@ -599,6 +600,24 @@ TEST_F(StoreTest, AVersionThreeFileIsMigratedAndSeriesRowsCarryTheInertialNumber
   EXPECT_EQ(rows[0].stop_reason, "");
   EXPECT_TRUE(std::isnan(rows[1].inertial_number)) << "NaN is stored as NULL and read as NaN";
   EXPECT_EQ(rows[1].stop_reason, "no_grains");
+}
+
+TEST_F(StoreTest, BuildAttemptsCountTheBuildsThatNeverReturnedAndSurviveAReopen) {
+  {
+    auto store = open_store();
+    ASSERT_TRUE(store);
+    ASSERT_TRUE(store->create_study(study("s", 1), jobs(2)).ok());
+    EXPECT_EQ(store->begin_build("s", "0").value(), 1);
+    EXPECT_EQ(store->begin_build("s", "0").value(), 2);
+    EXPECT_EQ(store->begin_build("s", "1").value(), 1) << "per job";
+    EXPECT_EQ(store->begin_build("s", "9").error().code, ErrorCode::kNotFound);
+    EXPECT_EQ(store->end_build("s", "9").error().code, ErrorCode::kNotFound);
+  }
+  auto store = open_store();  // the count is in the file: a crash does not reset it
+  ASSERT_TRUE(store);
+  EXPECT_EQ(store->begin_build("s", "0").value(), 3);
+  ASSERT_TRUE(store->end_build("s", "0").ok());
+  EXPECT_EQ(store->begin_build("s", "0").value(), 1) << "a build that returned clears it";
 }
 
 TEST_F(StoreTest, NewerSchemaVersionIsRefusedAndLeftUnchanged) {
