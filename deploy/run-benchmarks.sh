@@ -2,9 +2,14 @@
 # Builds the bench preset and runs every benchmark with JSON output into out/bench/ (compare
 # runs with Google Benchmark's tools/compare.py or by reading the counters). Takes hours on
 # 2 cores: the 500-grain scenarios dominate. `--scenarios` runs only the scene scenarios of
-# docs/benchmarks.md ("Jams and dense beds").
+# docs/benchmarks.md ("Jams and dense beds"). `--fuzz [ARGS]` runs the fuzzers longer instead
+# (deploy/run-fuzz.sh, dev preset; counts in docs/reliability.md).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+if [[ "${1:-}" == "--fuzz" ]]; then
+  shift
+  exec bash deploy/run-fuzz.sh "$@"
+fi
 bash deploy/bootstrap.sh
 cmake --preset bench >/dev/null
 cmake --build --preset bench

@@ -3,10 +3,12 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <future>
+#include <map>
 #include <random>
 #include <spdlog/sinks/ostream_sink.h>
 #include <spdlog/spdlog.h>
@@ -934,10 +936,11 @@ TEST_F(ServiceFixture, ANonLoopbackListenerNeedsTlsAndATokenOrAnExplicitInsecure
 // ends with a status, and the server serves on.
 // A unary call with raw request bytes, whatever they are; 10 s deadline.
 grpc::Status raw_unary_call(grpc::GenericStub& generic, const std::string& method,
-                            const std::string& bytes) {
+                            const std::string& bytes, grpc::ByteBuffer* reply = nullptr) {
   grpc::Slice slice(bytes);
   grpc::ByteBuffer request(&slice, 1);
-  grpc::ByteBuffer response;
+  grpc::ByteBuffer own_reply;
+  grpc::ByteBuffer& response = reply ? *reply : own_reply;
   grpc::ClientContext context;
   context.set_deadline(std::chrono::system_clock::now() + 10s);
   std::promise<grpc::Status> done;
@@ -955,7 +958,13 @@ TEST_F(ServiceFixture, RandomAndMutatedRequestBytesNeverTakeTheServerDown) {
   *valid.mutable_scene() = scene_from(kFastScene);
   valid.set_realizations(2);
   const std::string valid_bytes = valid.SerializeAsString();
-  std::uint64_t state = 11;
+  // The suite's run; deploy/run-benchmarks.sh --fuzz runs longer ones with other seeds.
+  const char* seed_text = std::getenv("CRUSH_FUZZ_SEED");
+  const char* requests_text = std::getenv("CRUSH_FUZZ_REQUESTS");
+  std::uint64_t state = seed_text ? std::strtoull(seed_text, nullptr, 10) : 11;
+  const int requests = requests_text ? std::atoi(requests_text) : 400;
+  ASSERT_GT(requests, 0) << "CRUSH_FUZZ_REQUESTS";
+  const auto start = std::chrono::steady_clock::now();
   const auto next = [&state] {  // splitmix64
     std::uint64_t z = (state += 0x9e3779b97f4a7c15ULL);
     z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
@@ -963,7 +972,8 @@ TEST_F(ServiceFixture, RandomAndMutatedRequestBytesNeverTakeTheServerDown) {
     return z ^ (z >> 31);
   };
   int answered = 0;
-  for (int i = 0; i < 400; ++i) {
+  std::map<grpc::StatusCode, int> codes;
+  for (int i = 0; i < requests; ++i) {
     std::string bytes;
     if (i % 2 == 0) {  // random bytes
       bytes.resize(next() % 200);
@@ -977,12 +987,31 @@ TEST_F(ServiceFixture, RandomAndMutatedRequestBytesNeverTakeTheServerDown) {
         bytes.resize(next() % bytes.size());
     }
     const std::string method = "/crush.v1.CrushService/" + methods[next() % methods.size()];
-    const grpc::Status status = raw_unary_call(generic, method, bytes);
+    grpc::ByteBuffer reply;
+    const grpc::Status status = raw_unary_call(generic, method, bytes, &reply);
     EXPECT_NE(status.error_code(), grpc::StatusCode::DEADLINE_EXCEEDED) << method;
     EXPECT_NE(status.error_code(), grpc::StatusCode::UNAVAILABLE) << method;
+    crush::v1::Study created;
+    if (status.ok() && method.ends_with("/CreateStudy") &&
+        grpc::SerializationTraits<crush::v1::Study>::Deserialize(&reply, &created).ok()) {
+      // Cancelled again, so that a long run (deploy/run-fuzz.sh) does not fill the job queue.
+      crush::v1::CancelStudyRequest cancel;
+      cancel.set_name(created.name());
+      crush::v1::Study cancelled;
+      grpc::ClientContext cancel_context;
+      EXPECT_TRUE(stub_->CancelStudy(&cancel_context, cancel, &cancelled).ok()) << created.name();
+    }
+    ++codes[status.error_code()];
     ++answered;
   }
-  EXPECT_EQ(answered, 400);
+  EXPECT_EQ(answered, requests);
+  std::printf("request fuzz: %d requests, %d OK, %d INVALID_ARGUMENT, %d NOT_FOUND, %d other, "
+              "%.2f s\n",
+              requests, codes[grpc::StatusCode::OK], codes[grpc::StatusCode::INVALID_ARGUMENT],
+              codes[grpc::StatusCode::NOT_FOUND],
+              requests - codes[grpc::StatusCode::OK] - codes[grpc::StatusCode::INVALID_ARGUMENT] -
+                  codes[grpc::StatusCode::NOT_FOUND],
+              std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
   auto health = grpc::health::v1::Health::NewStub(channel_);
   grpc::health::v1::HealthCheckRequest request;
   grpc::health::v1::HealthCheckResponse response;

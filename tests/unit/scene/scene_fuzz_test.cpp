@@ -170,8 +170,13 @@ TEST(SceneFuzz, EveryMutantIsRefusedNamingAFieldOrRunsWithinItsBudgets) {
     ASSERT_TRUE(status.ok()) << file;
     seeds.push_back(root);
   }
-  Random random{20261216};
-  constexpr int kMutants = 3000;
+  // The suite's run; deploy/run-benchmarks.sh --fuzz runs longer ones with other seeds.
+  const char* seed_text = std::getenv("CRUSH_FUZZ_SEED");
+  const char* mutants_text = std::getenv("CRUSH_FUZZ_MUTANTS");
+  const std::uint64_t seed = seed_text ? std::strtoull(seed_text, nullptr, 10) : 20261216;
+  const int kMutants = mutants_text ? std::atoi(mutants_text) : 3000;
+  ASSERT_GT(kMutants, 0) << "CRUSH_FUZZ_MUTANTS";
+  Random random{seed};
   int refused = 0, built = 0, stepped = 0;
   const auto start = std::chrono::steady_clock::now();
   for (int i = 0; i < kMutants; ++i) {
@@ -214,8 +219,8 @@ TEST(SceneFuzz, EveryMutantIsRefusedNamingAFieldOrRunsWithinItsBudgets) {
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   RecordProperty("refused", refused);
   RecordProperty("built", built);
-  std::printf("scene fuzz: %d mutants, %d refused, %d built and stepped, %.2f s\n", kMutants,
-              refused, stepped, seconds);
+  std::printf("scene fuzz: %d mutants, %d refused, %d built and stepped, %.2f s (seed %llu)\n",
+              kMutants, refused, stepped, seconds, static_cast<unsigned long long>(seed));
   EXPECT_GT(refused, kMutants / 4);
   EXPECT_GT(built, 50);
 }
