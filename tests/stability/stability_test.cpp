@@ -1,7 +1,9 @@
-// Hard cases stay numerically stable: fast impacts, sizes two decades apart, a pile of deep
-// fragments, a numerical breakdown reported instead of carried on, and (issue 11, item 8) mass
-// ratios, slivers, a load step and a grain in the wall. The DISABLED cases are failures this
-// suite found and that are not fixed yet; each says what it saw.
+// Hard cases stay numerically stable: fast impacts, sizes two decades apart, a numerical
+// breakdown reported instead of carried on, and (issue 11, item 8) mass ratios, slivers, a load
+// step, a grain in the wall, a grain touching both plates, nearly coincident vertices, the time
+// step at both edges of its range, 12 generations of splits, a heap of 256 eighth-generation
+// fragments and a plate with nothing beneath it. The DISABLED cases are failures this suite
+// found and that are not fixed yet; each says what it saw.
 #include <algorithm>
 #include <cmath>
 #include <string>
@@ -11,6 +13,8 @@
 
 #include "crush/dynamics/world.h"
 #include "crush/geometry/grain_generator.h"
+#include "crush/geometry/mass_properties.h"
+#include "crush/geometry/plane_split.h"
 #include "support/grain_lattice.h"
 
 namespace crush::dynamics {
@@ -115,17 +119,19 @@ double mechanical_energy(const World& world) {
 }
 
 // Steps the world, asserting after every step a finite state and no gain of mechanical energy
-// beyond 1e-9 of `scale` (a weight times one unit of height); keeps the reports if asked. Call
-// it inside ASSERT_NO_FATAL_FAILURE.
+// (or of `energy`) beyond 1e-9 of `scale` (a weight times one unit of height); keeps the reports
+// if asked. Call it inside ASSERT_NO_FATAL_FAILURE.
 void step_finite_without_energy_gain(World& world, int steps, double scale,
-                                     std::vector<StepReport>* reports = nullptr) {
-  double previous = mechanical_energy(world);
+                                     std::vector<StepReport>* reports = nullptr,
+                                     double (*energy)(const World&) = mechanical_energy) {
+  double previous = energy(world);
   for (int step = 0; step < steps; ++step) {
     Result<StepReport> report = world.step();
     ASSERT_TRUE(report.ok()) << report.error().message;
     ASSERT_TRUE(finite_state(world)) << "step " << step;
-    const double now = mechanical_energy(world);
-    ASSERT_LT(now, previous + 1e-9 * scale) << "step " << step;
+    const double now = energy(world);
+    ASSERT_LT(now, previous + 1e-9 * scale)
+        << "step " << step << ": gained " << (now - previous) / scale << " of the scale";
     previous = now;
     if (reports)
       reports->push_back(*report);
@@ -275,6 +281,266 @@ TEST(Stability, AGrainStartedHalfwayIntoTheCylinderWallGainsNoEnergy) {
   const Body& grain = world.bodies()[0];
   EXPECT_LE(std::hypot(grain.position.x(), grain.position.y()), radius - 0.5 + 1e-6);
   EXPECT_GT(lowest_vertex(grain), -0.01);
+}
+
+// The pieces of `shape` after `generations` rounds in which every piece is split through its
+// centroid across its longest direction (the paper's n_I; fracture.h): 2^generations pieces in
+// place, tiling the shape, each given to make_grain where it lies.
+std::vector<geometry::ConvexPolyhedron> split_generations(const geometry::ConvexPolyhedron& shape,
+                                                          int generations) {
+  std::vector<geometry::ConvexPolyhedron> pieces{shape};
+  for (int g = 0; g < generations; ++g) {
+    std::vector<geometry::ConvexPolyhedron> next;
+    for (const geometry::ConvexPolyhedron& piece : pieces) {
+      const geometry::MassProperties mass = geometry::mass_properties(piece);
+      const Vec3 longest = mass.principal_axes.col(0);
+      Result<geometry::SplitResult> halves =
+          geometry::split(piece, geometry::Plane::through(mass.centroid, longest));
+      EXPECT_TRUE(halves.ok()) << "generation " << g << ": " << halves.error().message;
+      if (!halves.ok())
+        return {};
+      next.push_back(halves->behind);
+      next.push_back(halves->front);
+    }
+    pieces = std::move(next);
+  }
+  return pieces;
+}
+
+// The grains' mechanical energy plus the force plate's: its kinetic energy, its weight's
+// potential and the potential F h of its constant force (the work it can still do).
+double energy_with_force_plate(const World& world) {
+  const TopPlate& plate = *world.container().top_plate;
+  const double v = world.top_plate_velocity();
+  return mechanical_energy(world) + 0.5 * plate.mass * v * v +
+         (plate.mass + plate.force_at_start) * world.top_plate_height();
+}
+
+// Issue 11 item 8: a grain created touching both plates (zero gap at the bottom and the top), a
+// force plate at ten times its weight on it. The grain touches each plate at one vertex, so the
+// off-axis load tips it over (rotation from the first step) and the plate follows it down;
+// the plate's work goes into the grain, so the energy checked includes the plate's.
+// DISABLED (found 2026-12-16, issue 11): the tipping is fine, but once the grain has come to
+// rest between the plates the grain and plate gain energy: 4.0e-7 of F l_c in step 1162
+// (30.2384 in all, F = 10 weights), far above round-off; the resting-contact drift of the
+// sliver case above, under a load. Enable with the fix.
+TEST(Stability, DISABLED_AGrainCreatedTouchingBothPlatesStaysBetweenThemGainingNoEnergy) {
+  WorldSettings settings;
+  settings.time_step = kPaperTimeStep;
+  settings.grain_friction = 0.4;
+  World world(settings, Container{});
+  Body grain = placed(paper_grain(1.0, 41), Vec3::Zero());
+  grain.position.z() = -lowest_vertex(grain);  // touching the bottom plate
+  const int index = world.add_body(grain);
+  const double top = world.highest_grain_point();
+  TopPlate plate;
+  plate.mode = TopPlateMode::kForce;
+  plate.mass = 0.1;
+  plate.height = top;  // touching the top of the grain
+  plate.force_at_start = 10.0 * world.bodies()[index].mass;
+  ASSERT_TRUE(world.place_top_plate(plate).ok());
+  const int steps = 2000;
+  std::vector<StepReport> reports;
+  ASSERT_NO_FATAL_FAILURE(step_finite_without_energy_gain(world, steps, plate.force_at_start,
+                                                          &reports, energy_with_force_plate));
+  // Within bounds: the plate stays above the grain and the grain above the bottom plate (a
+  // contact may close within one step of travel), and once it has tipped over the bottom plate
+  // carries the plate's force and both weights.
+  EXPECT_GT(world.top_plate_height(), world.highest_grain_point() - 1e-2);
+  EXPECT_GT(lowest_vertex(world.bodies()[index]), -1e-2);
+  EXPECT_LT(world.top_plate_height(), top);
+  EXPECT_NEAR(bottom_plate_force(world) / (plate.force_at_start + plate.mass +
+                                           world.bodies()[index].mass),
+              1.0, 1e-3);
+  std::int64_t sweeps = 0;
+  for (const StepReport& report : reports)
+    sweeps += report.solver.sweeps;
+  RecordProperty("sweeps_per_step", std::to_string(static_cast<double>(sweeps) / steps));
+}
+
+// Drops `body` from `drop` l_c above the bottom plate (grain friction `friction`), steps it with
+// the checks of step_finite_without_energy_gain, and expects it at rest on the plate (within a
+// contact's one step of travel). Call it inside ASSERT_NO_FATAL_FAILURE.
+void drop_until_at_rest(Body body, double drop, double friction, int steps) {
+  WorldSettings settings;
+  settings.time_step = kPaperTimeStep;
+  settings.grain_friction = friction;
+  World world(settings, Container{});
+  body.position.z() += drop - lowest_vertex(body);
+  world.add_body(body);
+  ASSERT_NO_FATAL_FAILURE(step_finite_without_energy_gain(world, steps, world.bodies()[0].mass));
+  EXPECT_GT(lowest_vertex(world.bodies()[0]), -1e-3);
+  EXPECT_LT(world.bodies()[0].velocity.norm(), 1e-3);
+}
+
+// Issue 11 item 8: explicit vertices closer than the hull's merge tolerance (1e-9 of the size)
+// and just above it (1e-7): the hull merges the first and keeps the second, and both are valid
+// polyhedra with the box's volume.
+geometry::ConvexPolyhedron box_with_twin_vertices(double separation) {
+  std::vector<Vec3> points;
+  for (int x : {-1, 1})
+    for (int y : {-1, 1})
+      for (int z : {-1, 1}) {
+        points.emplace_back(0.5 * x, 0.4 * y, 0.3 * z);
+        points.emplace_back(0.5 * x + separation, 0.4 * y - separation, 0.3 * z + separation);
+      }
+  Result<geometry::ConvexPolyhedron> hull = geometry::ConvexPolyhedron::hull(points);
+  EXPECT_TRUE(hull.ok()) << separation << ": " << hull.error().message;
+  return hull.ok() ? *hull : geometry::ConvexPolyhedron::box(1.0, 0.8, 0.6).value();
+}
+
+TEST(Stability, NearlyCoincidentExplicitVerticesAreMergedOrKeptInAValidHull) {
+  const geometry::ConvexPolyhedron merged = box_with_twin_vertices(1e-12);
+  EXPECT_TRUE(merged.validate().ok());
+  EXPECT_EQ(merged.vertices().size(), 8u);
+  const geometry::ConvexPolyhedron kept = box_with_twin_vertices(1e-7);
+  EXPECT_TRUE(kept.validate().ok());
+  EXPECT_GT(kept.vertices().size(), 8u);
+  for (const auto* hull : {&merged, &kept})
+    EXPECT_NEAR(geometry::mass_properties(*hull).volume, 1.0 * 0.8 * 0.6, 1e-6);
+}
+
+// Both grains dropped tilted onto the plate rest there, finite and without gaining energy.
+// DISABLED (found 2026-12-16, issue 11): both (1e-12 and 1e-7) gain 1.7e-8 of their weight
+// times l_c in step 1072, once resting face-down on the plate (0.144079 in all): the
+// resting-contact drift of the sliver case above, on a plain box. Enable with the fix.
+TEST(Stability, DISABLED_NearlyCoincidentExplicitVerticesMakeAGrainThatRestsOnThePlate) {
+  for (const double separation : {1e-12, 1e-7}) {
+    SCOPED_TRACE("separation " + std::to_string(separation * 1e12) + "e-12");
+    Body grain = make_grain(box_with_twin_vertices(separation), 1.0).value();
+    grain.orientation = Eigen::Quaterniond(Eigen::AngleAxisd(0.4, Vec3(1.0, 2.0, 0.5).normalized()));
+    ASSERT_NO_FATAL_FAILURE(drop_until_at_rest(grain, 0.2, 0.3, 4000));
+  }
+}
+
+// Issue 11 item 8: the time step at both edges of its range, solver.time_step in [1e-8, 1e-2] s
+// (scene_spec.h): a grain dropped onto the plate from 0.1 l_c. At 1e-2 s (0.2 t_c, 200 times
+// the paper's step) the fall takes one or two steps; at 1e-8 s the 3 000 steps cover 3e-5 s,
+// a grain starting to fall.
+TEST(Stability, TheTimeStepAtBothEdgesOfItsRangeStaysFiniteAndGainsNoEnergy) {
+  const double t_c = 0.050508;  // s
+  for (const double seconds : {1e-2, 1e-8}) {
+    WorldSettings settings;
+    settings.time_step = seconds / t_c;
+    settings.grain_friction = 0.4;
+    World world(settings, Container{});
+    Body grain = placed(paper_grain(1.0, 43), Vec3::Zero());
+    grain.position.z() = -lowest_vertex(grain) + 0.1;
+    grain.angular_velocity = Vec3(0.0, 0.0, 1.0);
+    world.add_body(grain);
+    const double start_height = world.bodies()[0].position.z();
+    std::vector<StepReport> reports;
+    ASSERT_NO_FATAL_FAILURE(
+        step_finite_without_energy_gain(world, 3000, world.bodies()[0].mass, &reports))
+        << seconds << " s";
+    // Penetration within one step of travel at the impact speed (theta = 1/2; as the fast
+    // impact above).
+    const double impact_speed = std::sqrt(2.0 * 0.1) + settings.time_step;
+    EXPECT_GT(lowest_vertex(world.bodies()[0]), -impact_speed * settings.time_step)
+        << seconds << " s";
+    EXPECT_LE(world.bodies()[0].position.z(), start_height + 1e-12) << seconds << " s";
+    int capped = 0;
+    for (const StepReport& report : reports)
+      capped += !report.solver.converged;
+    RecordProperty(seconds > 1e-3 ? "capped_steps_at_1e-2_s" : "capped_steps_at_1e-8_s",
+                   std::to_string(capped));
+  }
+}
+
+// Issue 11 item 8: 12 generations of splits. One lineage split 12 times through its centroid
+// (the smaller child kept each time: 1/4096 of the volume or less, aspect ratios the plane rule
+// makes), every generation a valid hull; the last fragment dropped onto the plate rests there.
+TEST(Stability, TwelveGenerationsOfSplitsGiveAFragmentThatRestsOnThePlate) {
+  geometry::ConvexPolyhedron piece = paper_grain(1.0, 47);
+  const double volume = geometry::mass_properties(piece).volume;
+  for (int generation = 1; generation <= 12; ++generation) {
+    const geometry::MassProperties mass = geometry::mass_properties(piece);
+    Result<geometry::SplitResult> halves = geometry::split(
+        piece, geometry::Plane::through(mass.centroid, mass.principal_axes.col(0)));
+    ASSERT_TRUE(halves.ok()) << "generation " << generation << ": " << halves.error().message;
+    const double behind = geometry::mass_properties(halves->behind).volume;
+    const double front = geometry::mass_properties(halves->front).volume;
+    EXPECT_NEAR(behind + front, mass.volume, 1e-9 * mass.volume) << "generation " << generation;
+    piece = behind < front ? halves->behind : halves->front;
+    ASSERT_TRUE(piece.validate().ok()) << "generation " << generation;
+  }
+  const double fraction = geometry::mass_properties(piece).volume / volume;
+  EXPECT_LE(fraction, std::pow(0.5, 12) * (1.0 + 1e-9));
+  RecordProperty("volume_fraction", std::to_string(fraction));
+  ASSERT_NO_FATAL_FAILURE(drop_until_at_rest(make_grain(piece, 1.0).value(), 0.01, 0.4, 3000));
+}
+
+// Issue 11 item 8: a heap of 256 eighth-generation fragments. A grain split 8 times over, every
+// piece each time, gives 256 pieces that tile it with zero gaps; the heap is let fall from
+// 0.001 l_c onto the plate inside a cylinder (it lands after ~45 steps) and starts to collapse.
+// Kept short (100 steps; each step after the landing costs ~25 sweeps over ~6 000 contacts)
+// so that it stays in the suite; its cost is recorded.
+TEST(Stability, AHeapOf256EighthGenerationFragmentsCollapsesFiniteWithoutGainingEnergy) {
+  const std::vector<geometry::ConvexPolyhedron> pieces = split_generations(paper_grain(1.0, 53), 8);
+  ASSERT_EQ(pieces.size(), 256u);
+  WorldSettings settings;
+  settings.time_step = kPaperTimeStep;
+  settings.grain_friction = 0.4;
+  World world(settings, Container{0.0, std::nullopt, collision::CylinderWall{0.0, 0.0, 2.0}});
+  double lowest = INFINITY;
+  for (const geometry::ConvexPolyhedron& piece : pieces) {
+    for (const Vec3& v : piece.vertices())
+      lowest = std::min(lowest, v.z());
+  }
+  double weight = 0.0;
+  for (const geometry::ConvexPolyhedron& piece : pieces) {
+    Body body = make_grain(piece, 1.0).value();
+    body.position.z() += -lowest + 0.001;
+    weight += body.mass;
+    world.add_body(body);
+  }
+  const int steps = 100;
+  std::vector<StepReport> reports;
+  ASSERT_NO_FATAL_FAILURE(step_finite_without_energy_gain(world, steps, weight, &reports));
+  int plate_contacts = 0;
+  for (const ContactRecord& c : world.contacts())
+    plate_contacts += c.body_a == -1 - kBottomPlate;
+  EXPECT_GT(plate_contacts, 0) << "the heap has landed";
+  for (const Body& b : world.bodies())
+    EXPECT_GT(lowest_vertex(b), -0.05) << "a fragment passed into the plate";
+  std::int64_t sweeps = 0, contacts = 0;
+  int capped = 0;
+  for (const StepReport& report : reports) {
+    sweeps += report.solver.sweeps;
+    contacts += report.contact_count;
+    capped += !report.solver.converged;
+  }
+  RecordProperty("sweeps_per_step", std::to_string(static_cast<double>(sweeps) / steps));
+  RecordProperty("contacts_per_step", std::to_string(static_cast<double>(contacts) / steps));
+  RecordProperty("capped_steps", std::to_string(capped));
+}
+
+// Issue 11 item 8: a plate with nothing beneath it. A force plate over an empty oedometer falls
+// under its load; it must stop at the bottom plate, finite, within one step of travel. (With
+// grains that all leave, the run loop ends the run instead: RunLimits.AForcePlateWithNothing
+// LeftBetweenThePlatesEndsTheRun.)
+// DISABLED (found 2026-12-16, issue 11): the top plate has no contact with the bottom plate. It
+// falls freely at 11 l_c/t_c^2, passes z = 0 after about 430 steps and after 2 000 (0.1 s at
+// the paper's step) is at z = -20.56 l_c, falling at 21.8 l_c/t_c: the "plate rests on
+// whatever is beneath it" item of the solver rewrite.
+TEST(Stability, DISABLED_AForcePlateWithNothingBeneathItStopsAtTheBottomPlate) {
+  WorldSettings settings;
+  settings.time_step = kPaperTimeStep;
+  World world(settings, Container{});
+  TopPlate plate;
+  plate.mode = TopPlateMode::kForce;
+  plate.mass = 1.0;
+  plate.height = 1.0;
+  plate.force_at_start = 10.0;
+  ASSERT_TRUE(world.place_top_plate(plate).ok());
+  for (int step = 0; step < 2000; ++step) {
+    Result<StepReport> report = world.step();
+    ASSERT_TRUE(report.ok()) << report.error().message;
+    ASSERT_TRUE(std::isfinite(world.top_plate_height())) << "step " << step;
+  }
+  // Within one step of travel at the impact speed, sqrt(2 * 11 * 1) = 4.7 l_c/t_c.
+  EXPECT_GT(world.top_plate_height(), -4.7 * settings.time_step) << "through the bottom plate";
+  EXPECT_LT(std::abs(world.top_plate_velocity()), 1e-6);
 }
 
 TEST(Stability, ANonFiniteStateEndsTheStepWithAnErrorAndLeavesTheWorldAsItWas) {
