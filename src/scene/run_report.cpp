@@ -89,6 +89,20 @@ void add_coincident(const std::vector<Taken>& taken, std::vector<std::string>& w
   }
 }
 
+// A height snapshot whose target is at or above the initial plate height h + u_z was taken
+// when loading started.
+void add_heights_above_the_plate(const Simulation& simulation, std::vector<std::string>& warnings) {
+  for (const PsdSnapshot& psd : simulation.psd_snapshots()) {
+    const double initial_height = psd.at.plate_height + psd.at.plate_displacement;
+    if (psd.trigger == "height" && psd.target >= initial_height) {
+      warnings.push_back("outputs.psd_heights " + number(psd.target) +
+                         " m: not below the initial plate height " + number(initial_height) +
+                         " m; that snapshot was taken when loading started (h " +
+                         number(psd.at.plate_height) + " m)");
+    }
+  }
+}
+
 }  // namespace
 
 double stop_progress(const SceneSpec& scene, const Progress& p) {
@@ -121,6 +135,7 @@ std::vector<std::string> run_warnings(const SceneSpec& scene, const Simulation& 
     networks.push_back({"network load " + number(network.target_load) + " N", network.at});
   add_coincident(psds, warnings);
   add_coincident(networks, warnings);
+  add_heights_above_the_plate(simulation, warnings);
   return warnings;
 }
 

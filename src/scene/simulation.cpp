@@ -304,8 +304,9 @@ Status Simulation::start_loading() {
     }
   }
   // The documented range that needs the prepared bed (with container.plate_height given,
-  // validate() has checked it already). outputs.psd_heights above the initial plate are taken
-  // at once, as before: the shipped quick scene asks for one.
+  // validate() has checked it already). outputs.psd_heights at or above the initial plate are
+  // taken at once and reported by run_warnings (run_report.h): that height differs between the
+  // realizations of a study, so refusing them would fail some realizations and not others.
   const double initial_height = height * units::kLength;
   if (scene_.loading.stop.height && *scene_.loading.stop.height >= initial_height) {
     return Error::invalid_argument("loading.stop.height: must be below the initial plate height (" +

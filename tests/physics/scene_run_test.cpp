@@ -1,4 +1,5 @@
 // The quick scenes end to end through the run loop, and the run loop's own guarantees.
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <iterator>
@@ -8,6 +9,7 @@
 #include <gtest/gtest.h>
 
 #include "crush/analysis/analysis.h"
+#include "crush/scene/run_report.h"
 #include "crush/scene/scene_file.h"
 #include "crush/scene/simulation.h"
 #include "crush/scene/units.h"
@@ -71,6 +73,37 @@ TEST(QuickScenes, SingleGrainLoadsBreaksProgressivelyAndConservesVolume) {
     const double volume = std::accumulate(psd.volumes.begin(), psd.volumes.end(), 0.0);
     EXPECT_NEAR(volume / initial_volume, 1.0, 1e-9);
   }
+  // Its first snapshot (0.034 m) is the intact grain just after the plate met it, below the
+  // initial plate (0.0342 m): no "taken when loading started" warning.
+  EXPECT_EQ(sim->psd_snapshots()[0].at.fragments, 1);
+  for (const std::string& warning : run_warnings(sim->spec(), *sim))
+    EXPECT_EQ(warning.find("outputs.psd_heights"), std::string::npos) << warning;
+}
+
+TEST(RunWarnings, APsdHeightAboveTheInitialPlateIsTakenWhenLoadingStartsAndSaidSo) {
+  // Issue 11, observed 7: outputs.psd_heights above the initial plate were taken at once and
+  // not said. That height is known only when loading starts and differs between the
+  // realizations of a study, so the snapshot is kept and the Job warns.
+  SceneSpec scene = quick("single_grain");
+  scene.outputs.psd_heights = {0.05, 0.03};
+  scene.loading.stop.strain = 0.15;  // past 0.03 m from 0.0342 m
+  auto sim = make(scene);
+  ASSERT_TRUE(sim);
+  ASSERT_TRUE(sim->run().ok());
+  ASSERT_EQ(sim->psd_snapshots().size(), 2u);
+  const PsdSnapshot& early = sim->psd_snapshots()[0];
+  EXPECT_EQ(early.target, 0.05);
+  EXPECT_LT(early.at.plate_height, 0.05);
+  EXPECT_LT(early.at.plate_displacement, 1e-6) << "taken when loading started";
+  const std::vector<std::string> warnings = run_warnings(sim->spec(), *sim);
+  const auto about = [&](const std::string& part) {
+    return std::count_if(warnings.begin(), warnings.end(), [&](const std::string& w) {
+      return w.find(part) != std::string::npos;
+    });
+  };
+  EXPECT_EQ(about("outputs.psd_heights 0.05 m: not below the initial plate height 0.034"), 1)
+      << (warnings.empty() ? "no warnings" : warnings.front());
+  EXPECT_EQ(about("outputs.psd_heights 0.03 m"), 0);
 }
 
 TEST(QuickScenes, PackedBedSettlesCompactsThenBreaksWithAFinitePowerLaw) {

@@ -13,6 +13,11 @@
 //  - Snapshots that coincide. Targets of outputs.psd_heights / psd_loads / network_loads that
 //    were reached in the same step are one state recorded under several targets (the load
 //    jumped past several of them in one step).
+//  - A PSD height at or above the initial plate. Without container.plate_height the initial
+//    plate height is known only when loading starts, and it differs between realizations (the
+//    grain's shape and pose: 0.034 to 0.044 m for the paper's 5 cm grain over seeds 0 to 9).
+//    Such a snapshot is taken when loading starts, at the actual initial height, and said so;
+//    refusing it would fail some realizations of a study and not others.
 #pragma once
 
 #include <string>
