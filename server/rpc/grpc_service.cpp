@@ -6,8 +6,10 @@
 #include <sstream>
 #include <type_traits>
 
+#include <google/protobuf/stubs/logging.h>
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/health_check_service_interface.h>
+#include <spdlog/spdlog.h>
 
 #include "access/access.h"
 
@@ -15,6 +17,20 @@ namespace crush::rpc {
 namespace {
 
 using crush::v1::CrushService;
+
+// protobuf reports a request that does not parse (a string field with invalid UTF-8) on
+// stderr, one line per request, before the handler answers INVALID_ARGUMENT: any client could
+// fill the server's log that way. Those lines go to the server's log at debug level; protobuf's
+// other messages stay warnings.
+void protobuf_log(google::protobuf::LogLevel level, const char* file, int line,
+                  const std::string& message) {
+  if (level >= google::protobuf::LOGLEVEL_FATAL)
+    spdlog::critical("protobuf {}:{}: {}", file, line, message);
+  else if (message.find("invalid UTF-8") != std::string::npos)
+    spdlog::debug("protobuf: {}", message);
+  else
+    spdlog::warn("protobuf {}:{}: {}", file, line, message);
+}
 
 Result<std::string> read_file(const std::string& path, const char* what) {
   std::ifstream file(path);
@@ -299,6 +315,7 @@ class Server::Impl final : public ServiceBase {
 
 Result<std::unique_ptr<Server>> Server::start(jobs::JobService& service,
                                               const ServerOptions& options) {
+  google::protobuf::SetLogHandler(&protobuf_log);  // once, before any request is parsed
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   std::optional<std::string> token;

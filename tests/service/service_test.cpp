@@ -1036,6 +1036,14 @@ TEST_F(ServiceFixture, AMalformedRequestIsInvalidArgumentNamingTheRequestType) {
               std::string::npos)
         << method << ": " << status.error_message();
   }
+  // A string field with invalid UTF-8 fails to parse too, and leaves no line on stderr (protobuf
+  // wrote one per request: a client could fill the server's log).
+  testing::internal::CaptureStderr();
+  const grpc::Status utf8 =
+      raw_unary_call(generic, "/crush.v1.CrushService/GetStudy", std::string("\x0a\x02\xff\xfe", 4));
+  const std::string printed = testing::internal::GetCapturedStderr();
+  EXPECT_EQ(utf8.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << utf8.error_message();
+  EXPECT_EQ(printed.find("invalid UTF-8"), std::string::npos) << printed;
   // A method that does not exist is still UNIMPLEMENTED.
   EXPECT_EQ(raw_unary_call(generic, "/crush.v1.CrushService/NoSuchMethod", "").error_code(),
             grpc::StatusCode::UNIMPLEMENTED);
