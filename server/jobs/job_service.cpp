@@ -98,6 +98,9 @@ Result<crush::v1::Scene> with_field(const crush::v1::Scene& scene, const std::st
 // A stored scene is sent back whole in every Study: 1 MiB each keeps a Study far below the
 // 4 MiB message limit.
 constexpr std::size_t kMaxSceneBytes = 1024 * 1024;
+// Builds of one job that may start and never return (the process died in them) before the
+// job is FAILED instead of built again (docs/reliability.md).
+constexpr std::int64_t kMaxBuildAttempts = 3;
 
 crush::v1::Phase phase_message(scene::Phase phase) {
   switch (phase) {
@@ -131,6 +134,8 @@ storage::SeriesRow series_row(const scene::SceneSpec& spec, const scene::Progres
   r.steps_per_second = p.steps_per_second;
   r.phase = phase_message(p.phase);
   r.progress = scene::stop_progress(spec, p);
+  r.inertial_number = p.inertial_number;
+  r.stop_reason = p.stop_reason;
   return r;
 }
 
@@ -156,6 +161,9 @@ crush::v1::SeriesSample sample_message(const storage::SeriesRow& r) {
                                                 : crush::v1::PHASE_UNSPECIFIED);
   if (!std::isnan(r.progress))
     s.set_progress(r.progress);
+  if (!std::isnan(r.inertial_number))
+    s.set_inertial_number(r.inertial_number);
+  s.set_stop_reason(r.stop_reason);
   return s;
 }
 
@@ -491,7 +499,7 @@ Result<crush::v1::ListStudiesResponse> JobService::list_studies(
   }
   std::string next_token;
   // No reply may exceed the 4 MiB message limit: a page also ends when it is nearly full.
-  constexpr std::size_t kReplyBudget = 4 * 1024 * 1024 - 64 * 1024;
+  const std::size_t reply_budget = options_.limits.max_reply_bytes;
   bool full = false;
   // Filtering by state happens after reading: keep reading pages until this one is full.
   while (response.studies_size() < page_size && !full) {
@@ -510,7 +518,7 @@ Result<crush::v1::ListStudiesResponse> JobService::list_studies(
       if (request.state_filter() == crush::v1::JOB_STATE_UNSPECIFIED ||
           study->state() == request.state_filter()) {
         if (response.studies_size() > 0 &&
-            response.ByteSizeLong() + study->ByteSizeLong() + 16 > kReplyBudget) {
+            response.ByteSizeLong() + study->ByteSizeLong() + 16 > reply_budget) {
           full = true;
           break;  // this study starts the next page
         }
@@ -895,8 +903,39 @@ void JobService::run_job(const QueuedJob& queued) {
     return running->cancel.load(std::memory_order_relaxed) ||
            running->stop_for_drain.load(std::memory_order_relaxed);
   };
+  // A build that never returned (the process died in it: the OOM killer, a crash) is counted
+  // in the store before building; past kMaxBuildAttempts of them the job is FAILED instead of
+  // taking the server down again on every start.
+  std::int64_t build_attempts = 0;
+  if (!persist(*running, false, [&]() -> Status {
+        Result<std::int64_t> attempts = store_.begin_build(queued.study_id, queued.job_id);
+        if (!attempts)
+          return attempts.error();
+        build_attempts = *attempts;
+        return Status::Ok();
+      })) {
+    stop_now(job);
+    forget();
+    return;
+  }
+  if (build_attempts > kMaxBuildAttempts) {
+    log_->error("job {}: the server died while building it {} times; FAILED, not built again",
+                job_label, build_attempts - 1);
+    finish(job, JobState::kFailed,
+           "build: the server died while building this job " +
+               std::to_string(build_attempts - 1) +
+               " times (out of memory or a crash); it is not built again");
+    forget();
+    return;
+  }
   Result<std::unique_ptr<scene::Simulation>> simulation =
       scene::Simulation::create(*spec, stop_requested);
+  if (!persist(*running, false,
+               [&] { return store_.end_build(queued.study_id, queued.job_id); })) {
+    stop_now(job);
+    forget();
+    return;
+  }
   if (!simulation) {
     if (running->cancel) {
       finish(job, JobState::kCancelled, "");
@@ -1147,10 +1186,17 @@ void JobService::run_job(const QueuedJob& queued) {
 void JobService::drain() {
   if (draining_.exchange(true))
     return;
-  std::lock_guard lock(mutex_);
-  for (auto& [key, running] : running_)
-    running->stop_for_drain = true;
+  {
+    std::lock_guard lock(mutex_);
+    for (auto& [key, running] : running_)
+      running->stop_for_drain = true;
+  }
   work_available_.notify_all();
+  // Every watcher, idle ones too, is told now, so that it ends with "reconnect from sequence
+  // k" before the RPC server's shutdown would cancel it ("Cancelling all calls").
+  std::lock_guard lock(subscribers_mutex_);
+  for (const auto& [id, subscriber] : subscribers_)
+    subscriber.second();
 }
 
 Result<JobService::JobPage> JobService::job_page(const std::string& job_name, int page_size,
@@ -1196,6 +1242,17 @@ Result<storage::VtkSnapshotRow> JobService::vtk_snapshot(const std::string& job_
   return store_.vtk_snapshot(study_id, job_id, index);
 }
 
+// Whether one more item of `item_bytes` keeps a listing reply within max_reply_bytes; adds it
+// to `reply_bytes` if so. The first item always fits (a page has at least one; one item is far
+// below the limit). 16 bytes cover the item's tag and length and the page token.
+bool JobService::fits_reply(std::size_t& reply_bytes, std::size_t item_bytes, int items) const {
+  const std::size_t with_item = reply_bytes + item_bytes + 16;
+  if (items > 0 && with_item > options_.limits.max_reply_bytes)
+    return false;
+  reply_bytes = with_item;
+  return true;
+}
+
 Result<crush::v1::GetSeriesResponse> JobService::get_series(
     const crush::v1::GetSeriesRequest& request) {
   Result<JobPage> page = job_page(request.job(), request.page_size(), request.page_token(), -1);
@@ -1207,8 +1264,15 @@ Result<crush::v1::GetSeriesResponse> JobService::get_series(
   if (!rows)
     return rows.error();
   crush::v1::GetSeriesResponse response;
-  for (const storage::SeriesRow& row : *rows)
-    *response.add_samples() = sample_message(row);
+  std::size_t bytes = 0;
+  for (const storage::SeriesRow& row : *rows) {
+    crush::v1::SeriesSample sample = sample_message(row);
+    if (!fits_reply(bytes, sample.ByteSizeLong(), response.samples_size())) {
+      response.set_next_page_token(std::to_string(response.samples().rbegin()->step()));
+      return response;  // this sample starts the next page
+    }
+    *response.add_samples() = std::move(sample);
+  }
   if (static_cast<int>(rows->size()) == page_size) {
     response.set_next_page_token(std::to_string(rows->back().step));
   }
@@ -1226,8 +1290,10 @@ Result<crush::v1::GetFragmentsResponse> JobService::get_fragments(
   if (!rows)
     return rows.error();
   crush::v1::GetFragmentsResponse response;
+  std::size_t bytes = 0;
   for (const storage::FragmentRow& r : *rows) {
-    auto* f = response.add_fragments();
+    crush::v1::Fragment fragment;
+    crush::v1::Fragment* f = &fragment;
     f->set_id(r.id);
     f->set_parent(r.parent);
     f->set_generation(r.generation);
@@ -1238,6 +1304,11 @@ Result<crush::v1::GetFragmentsResponse> JobService::get_fragments(
     f->set_diameter(r.diameter);
     f->set_death_step(r.death_step);
     f->set_death(r.death);
+    if (!fits_reply(bytes, fragment.ByteSizeLong(), response.fragments_size())) {
+      response.set_next_page_token(std::to_string(response.fragments().rbegin()->id()));
+      return response;  // this fragment starts the next page
+    }
+    *response.add_fragments() = std::move(fragment);
   }
   if (static_cast<int>(rows->size()) == page_size) {
     response.set_next_page_token(std::to_string(rows->back().id));

@@ -938,6 +938,51 @@ Status Store::update_job(const JobRow& job) {
   });
 }
 
+Result<int64_t> Store::begin_build(const std::string& study_id, const std::string& job_id) {
+  int64_t attempts = 0;
+  Status s = impl_->write([&](Connection& c) -> Status {
+    Result<Statement> upd = c.prepare(
+        "UPDATE jobs SET build_attempts = build_attempts + 1 WHERE study_id = ?1 AND id = ?2 "
+        "RETURNING build_attempts");
+    if (!upd.ok()) {
+      return upd.error();
+    }
+    upd->bind_text(1, study_id).bind_text(2, job_id);
+    Result<bool> row = upd->step();
+    if (!row.ok()) {
+      return row.error();
+    }
+    if (!*row) {
+      return not_found(job_name(study_id, job_id) + " not found");
+    }
+    attempts = upd->integer(0);
+    Result<bool> end = upd->step();  // completes the statement
+    return end.ok() ? Status::Ok() : Status(end.error());
+  });
+  if (!s) {
+    return s.error();
+  }
+  return attempts;
+}
+
+Status Store::end_build(const std::string& study_id, const std::string& job_id) {
+  return impl_->write([&](Connection& c) -> Status {
+    Result<Statement> upd =
+        c.prepare("UPDATE jobs SET build_attempts = 0 WHERE study_id = ?1 AND id = ?2");
+    if (!upd.ok()) {
+      return upd.error();
+    }
+    upd->bind_text(1, study_id).bind_text(2, job_id);
+    if (Status r = upd->run(); !r) {
+      return r;
+    }
+    if (upd->changes() == 0) {
+      return not_found(job_name(study_id, job_id) + " not found");
+    }
+    return Status::Ok();
+  });
+}
+
 Result<std::vector<JobRow>> Store::jobs_in_states(const std::vector<JobState>& states) {
   std::string in;
   for (JobState s : states) {
@@ -1102,8 +1147,9 @@ Status Store::append_series(std::vector<SeriesRow> rows) {
     Result<Statement> ins = c.prepare(
         "INSERT OR REPLACE INTO series (study_id, job_id, step, time, plate_displacement, "
         "plate_height, plate_force, plate_force_peak, fracture_area, fragments, kinetic_energy, "
-        "sweeps, residual, steps_per_second, phase, progress) "
-        "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16)");
+        "sweeps, residual, steps_per_second, phase, progress, inertial_number, stop_reason) "
+        "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17, "
+        "?18)");
     if (!ins.ok()) {
       return ins.error();
     }
@@ -1123,7 +1169,9 @@ Status Store::append_series(std::vector<SeriesRow> rows) {
           .bind_real(13, r.residual)
           .bind_real(14, r.steps_per_second)
           .bind_int(15, r.phase)
-          .bind_real(16, r.progress);
+          .bind_real(16, r.progress)
+          .bind_real(17, r.inertial_number)
+          .bind_text(18, r.stop_reason);
       if (Status s = ins->run(); !s) {
         return s;
       }
@@ -1144,7 +1192,8 @@ Result<std::vector<SeriesRow>> Store::series(const std::string& study_id, const 
             c,
             "SELECT study_id, job_id, step, time, plate_displacement, plate_height, plate_force, "
             "plate_force_peak, fracture_area, fragments, kinetic_energy, sweeps, residual, "
-            "steps_per_second, phase, progress FROM series WHERE study_id = ?1 AND job_id = ?2 "
+            "steps_per_second, phase, progress, inertial_number, stop_reason FROM series "
+            "WHERE study_id = ?1 AND job_id = ?2 "
             "AND step > ?3 "
             "ORDER BY step LIMIT ?4",
             [&](Statement& s) {
@@ -1171,6 +1220,8 @@ Result<std::vector<SeriesRow>> Store::series(const std::string& study_id, const 
               r.steps_per_second = s.real(13);
               r.phase = static_cast<int>(s.integer(14));
               r.progress = s.real(15);
+              r.inertial_number = s.real(16);
+              r.stop_reason = s.text(17);
               return r;
             }),
         study_id, job_id);

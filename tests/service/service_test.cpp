@@ -3,10 +3,12 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <future>
+#include <map>
 #include <random>
 #include <spdlog/sinks/ostream_sink.h>
 #include <spdlog/spdlog.h>
@@ -932,6 +934,21 @@ TEST_F(ServiceFixture, ANonLoopbackListenerNeedsTlsAndATokenOrAnExplicitInsecure
 
 // Issue 11, deliver 7: random and mutated request bytes against the real server: every call
 // ends with a status, and the server serves on.
+// A unary call with raw request bytes, whatever they are; 10 s deadline.
+grpc::Status raw_unary_call(grpc::GenericStub& generic, const std::string& method,
+                            const std::string& bytes, grpc::ByteBuffer* reply = nullptr) {
+  grpc::Slice slice(bytes);
+  grpc::ByteBuffer request(&slice, 1);
+  grpc::ByteBuffer own_reply;
+  grpc::ByteBuffer& response = reply ? *reply : own_reply;
+  grpc::ClientContext context;
+  context.set_deadline(std::chrono::system_clock::now() + 10s);
+  std::promise<grpc::Status> done;
+  generic.UnaryCall(&context, method, grpc::StubOptions(), &request, &response,
+                    [&done](grpc::Status status) { done.set_value(status); });
+  return done.get_future().get();
+}
+
 TEST_F(ServiceFixture, RandomAndMutatedRequestBytesNeverTakeTheServerDown) {
   grpc::GenericStub generic(channel_);
   const std::vector<std::string> methods = {"CreateStudy", "GetStudy",        "ListStudies",
@@ -941,7 +958,13 @@ TEST_F(ServiceFixture, RandomAndMutatedRequestBytesNeverTakeTheServerDown) {
   *valid.mutable_scene() = scene_from(kFastScene);
   valid.set_realizations(2);
   const std::string valid_bytes = valid.SerializeAsString();
-  std::uint64_t state = 11;
+  // The suite's run; deploy/run-benchmarks.sh --fuzz runs longer ones with other seeds.
+  const char* seed_text = std::getenv("CRUSH_FUZZ_SEED");
+  const char* requests_text = std::getenv("CRUSH_FUZZ_REQUESTS");
+  std::uint64_t state = seed_text ? std::strtoull(seed_text, nullptr, 10) : 11;
+  const int requests = requests_text ? std::atoi(requests_text) : 400;
+  ASSERT_GT(requests, 0) << "CRUSH_FUZZ_REQUESTS";
+  const auto start = std::chrono::steady_clock::now();
   const auto next = [&state] {  // splitmix64
     std::uint64_t z = (state += 0x9e3779b97f4a7c15ULL);
     z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
@@ -949,7 +972,8 @@ TEST_F(ServiceFixture, RandomAndMutatedRequestBytesNeverTakeTheServerDown) {
     return z ^ (z >> 31);
   };
   int answered = 0;
-  for (int i = 0; i < 400; ++i) {
+  std::map<grpc::StatusCode, int> codes;
+  for (int i = 0; i < requests; ++i) {
     std::string bytes;
     if (i % 2 == 0) {  // random bytes
       bytes.resize(next() % 200);
@@ -963,20 +987,31 @@ TEST_F(ServiceFixture, RandomAndMutatedRequestBytesNeverTakeTheServerDown) {
         bytes.resize(next() % bytes.size());
     }
     const std::string method = "/crush.v1.CrushService/" + methods[next() % methods.size()];
-    grpc::Slice slice(bytes);
-    grpc::ByteBuffer request(&slice, 1);
-    grpc::ByteBuffer response;
-    grpc::ClientContext context;
-    context.set_deadline(std::chrono::system_clock::now() + 10s);
-    std::promise<grpc::Status> done;
-    generic.UnaryCall(&context, method, grpc::StubOptions(), &request, &response,
-                      [&done](grpc::Status status) { done.set_value(status); });
-    const grpc::Status status = done.get_future().get();
+    grpc::ByteBuffer reply;
+    const grpc::Status status = raw_unary_call(generic, method, bytes, &reply);
     EXPECT_NE(status.error_code(), grpc::StatusCode::DEADLINE_EXCEEDED) << method;
     EXPECT_NE(status.error_code(), grpc::StatusCode::UNAVAILABLE) << method;
+    crush::v1::Study created;
+    if (status.ok() && method.ends_with("/CreateStudy") &&
+        grpc::SerializationTraits<crush::v1::Study>::Deserialize(&reply, &created).ok()) {
+      // Cancelled again, so that a long run (deploy/run-fuzz.sh) does not fill the job queue.
+      crush::v1::CancelStudyRequest cancel;
+      cancel.set_name(created.name());
+      crush::v1::Study cancelled;
+      grpc::ClientContext cancel_context;
+      EXPECT_TRUE(stub_->CancelStudy(&cancel_context, cancel, &cancelled).ok()) << created.name();
+    }
+    ++codes[status.error_code()];
     ++answered;
   }
-  EXPECT_EQ(answered, 400);
+  EXPECT_EQ(answered, requests);
+  std::printf("request fuzz: %d requests, %d OK, %d INVALID_ARGUMENT, %d NOT_FOUND, %d other, "
+              "%.2f s\n",
+              requests, codes[grpc::StatusCode::OK], codes[grpc::StatusCode::INVALID_ARGUMENT],
+              codes[grpc::StatusCode::NOT_FOUND],
+              requests - codes[grpc::StatusCode::OK] - codes[grpc::StatusCode::INVALID_ARGUMENT] -
+                  codes[grpc::StatusCode::NOT_FOUND],
+              std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
   auto health = grpc::health::v1::Health::NewStub(channel_);
   grpc::health::v1::HealthCheckRequest request;
   grpc::health::v1::HealthCheckResponse response;
@@ -984,6 +1019,34 @@ TEST_F(ServiceFixture, RandomAndMutatedRequestBytesNeverTakeTheServerDown) {
   ASSERT_TRUE(health->Check(&context, request, &response).ok());
   EXPECT_EQ(response.status(), grpc::health::v1::HealthCheckResponse::SERVING);
   EXPECT_EQ(submit(kFastScene, 1).job_count(), 1);
+}
+
+TEST_F(ServiceFixture, AMalformedRequestIsInvalidArgumentNamingTheRequestType) {
+  // Issue 11, observed 8: gRPC's typed handler answered a request that does not parse with
+  // UNIMPLEMENTED and no message, which reads as "no such method".
+  grpc::GenericStub generic(channel_);
+  const std::string bytes = "\xff\xff\xff";  // a field tag whose varint never ends
+  for (const auto& [method, type] : std::vector<std::pair<std::string, std::string>>{
+           {"CreateStudy", "crush.v1.CreateStudyRequest"},
+           {"GetSeries", "crush.v1.GetSeriesRequest"},
+           {"GetCoordination", "crush.v1.GetNetworkRequest"}}) {
+    const grpc::Status status = raw_unary_call(generic, "/crush.v1.CrushService/" + method, bytes);
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << method;
+    EXPECT_NE(status.error_message().find("3 bytes that do not parse as " + type),
+              std::string::npos)
+        << method << ": " << status.error_message();
+  }
+  // A string field with invalid UTF-8 fails to parse too, and leaves no line on stderr (protobuf
+  // wrote one per request: a client could fill the server's log).
+  testing::internal::CaptureStderr();
+  const grpc::Status utf8 =
+      raw_unary_call(generic, "/crush.v1.CrushService/GetStudy", std::string("\x0a\x02\xff\xfe", 4));
+  const std::string printed = testing::internal::GetCapturedStderr();
+  EXPECT_EQ(utf8.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << utf8.error_message();
+  EXPECT_EQ(printed.find("invalid UTF-8"), std::string::npos) << printed;
+  // A method that does not exist is still UNIMPLEMENTED.
+  EXPECT_EQ(raw_unary_call(generic, "/crush.v1.CrushService/NoSuchMethod", "").error_code(),
+            grpc::StatusCode::UNIMPLEMENTED);
 }
 
 // Runs the crush CLI in process against this server.
