@@ -61,6 +61,11 @@ if(CRUSH_BUILD_SERVICE)
     SOURCES service/storage_test.cpp
     DEPS crush_storage)
 
+  # The store's reader views: names for numbers and PSD arrays as rows, checked with plain SQL.
+  crush_test(reader_views_tests
+    SOURCES service/reader_views_test.cpp
+    DEPS crush_storage crush::proto)
+
   add_subdirectory(service/proto)
 
   crush_test(service_tests

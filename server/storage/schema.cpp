@@ -2,6 +2,8 @@
 
 #include <string>
 
+#include "storage/reader_views.h"
+
 namespace crush::storage {
 namespace {
 
@@ -184,6 +186,9 @@ Status check_known(const sql::Connection& c, int64_t version) {
   return Status::Ok();
 }
 
+// Migrates an older file to kSchemaVersion in one IMMEDIATE transaction.
+Status migrate(sql::Connection& c);
+
 }  // namespace
 
 const char* migration_sql(int to_version) {
@@ -244,9 +249,16 @@ Status prepare_database(sql::Connection& c) {
     return s;
   }
 
-  if (*version == kSchemaVersion) {
-    return Status::Ok();
+  if (*version != kSchemaVersion) {
+    if (Status s = migrate(c); !s) {
+      return s;
+    }
   }
+  return install_reader_views(c);
+}
+
+namespace {
+Status migrate(sql::Connection& c) {
   if (Status s = c.exec("BEGIN IMMEDIATE"); !s) {
     return s;
   }
@@ -260,6 +272,9 @@ Status prepare_database(sql::Connection& c) {
   }
   if (Status known = check_known(c, *current); !known) {
     return fail(known);
+  }
+  if (Status s = drop_reader_views(c); !s) {  // re-created by prepare_database after
+    return fail(s);
   }
   for (const Migration& m : kMigrations) {
     if (m.to_version <= *current) {
@@ -281,6 +296,7 @@ Status prepare_database(sql::Connection& c) {
   }
   return Status::Ok();
 }
+}  // namespace
 
 Status prepare_reader(sql::Connection& reader) {
   return reader.exec("PRAGMA foreign_keys = ON; PRAGMA query_only = ON;");

@@ -18,7 +18,8 @@ inline constexpr int64_t kApplicationId = 0x43525348;
 //    a file that is not a database, belongs to another application or has a newer version;
 // 2. sets the persistent and per-connection pragmas (WAL, synchronous=FULL, foreign keys);
 // 3. migrates an older version to kSchemaVersion in one IMMEDIATE transaction (re-checking the
-//    version inside it, in case another process migrated first).
+//    version inside it, in case another process migrated first), with the reader views dropped;
+// 4. re-creates the reader views and lookup tables (reader_views.h), whatever the version was.
 Status prepare_database(sql::Connection& writer);
 
 // The SQL that migrates version to_version - 1 to to_version (nullptr for an unknown version);
