@@ -19,6 +19,8 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   # ParaView snapshots are read back with VTK's own reader
   python3-vtk9
+  # the live page is tested in a headless Chromium
+  chromium chromium-driver python3-selenium
   # plots
   gnuplot-nox
 )

@@ -28,7 +28,15 @@ target_link_libraries(crush_local_run PUBLIC crush::scene_io crush::analysis cru
                                       PRIVATE nlohmann_json::nlohmann_json)
 crush_target_warnings(crush_local_run)
 
-add_library(crush_http http/http_gateway.cpp http/metrics.cpp)
+# The live page at "/": server/http/web/ embedded into the binary (cmake/EmbedFiles.cmake).
+include(EmbedFiles)
+crush_embed_files(OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/web_files.cpp HEADER http/web_files.h
+                  NAMESPACE crush::http FUNCTION web_files
+                  BASE_DIR ${CMAKE_CURRENT_SOURCE_DIR}/http/web
+                  FILES index.html app.js style.css)
+
+add_library(crush_http http/http_gateway.cpp http/metrics.cpp
+                       ${CMAKE_CURRENT_BINARY_DIR}/web_files.cpp)
 target_link_libraries(crush_http PUBLIC crush_jobs
                                  PRIVATE crush_access PkgConfig::HTTPLIB OpenSSL::SSL
                                          prometheus-cpp::core)

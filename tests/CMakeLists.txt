@@ -96,6 +96,17 @@ if(CRUSH_BUILD_SERVICE)
                    $<TARGET_FILE:crushd> ${CMAKE_CURRENT_BINARY_DIR}/vtk_snapshot_test)
   set_tests_properties(VtkSnapshots.ReadBackWithVtksReader PROPERTIES TIMEOUT 300)
 
+  # The live page in a headless Chromium (Debian's chromium, chromium-driver, python3-selenium);
+  # skipped, with the reason, only when those are not installed. Screenshots stay in the build
+  # tree: tests/live_page_test/live_page_{list,running,final}.png.
+  add_test(NAME LivePage.FollowsAStudyInHeadlessChromium
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/web/live_page_test.py
+                   $<TARGET_FILE:crushd> $<TARGET_FILE:crush>
+                   ${PROJECT_SOURCE_DIR}/scenes/quick/single_grain.json
+                   ${CMAKE_CURRENT_BINARY_DIR}/live_page_test)
+  set_tests_properties(LivePage.FollowsAStudyInHeadlessChromium PROPERTIES
+                       TIMEOUT 150 SKIP_RETURN_CODE 77)
+
   crush_test(restart_tests
     SOURCES service/restart_test.cpp
     DEPS crush::scene_io crush::proto PkgConfig::HTTPLIB OpenSSL::SSL)

@@ -13,6 +13,7 @@
 #include <httplib.h>
 #include <map>
 #include <mutex>
+#include <set>
 #include <utility>
 
 #include <google/protobuf/struct.pb.h>
@@ -20,6 +21,7 @@
 
 #include "access/access.h"
 #include "http/metrics.h"
+#include "http/web_files.h"
 
 namespace crush::http {
 namespace {
@@ -41,6 +43,17 @@ std::pair<int, const char*> http_status(ErrorCode code) {
       return {500, "INTERNAL"};
   }
   return {500, "UNKNOWN"};
+}
+
+// The Content-Type of one of the page's files, by its extension.
+const char* content_type_of(std::string_view path) {
+  if (path.ends_with(".html"))
+    return "text/html; charset=utf-8";
+  if (path.ends_with(".js"))
+    return "text/javascript; charset=utf-8";
+  if (path.ends_with(".css"))
+    return "text/css; charset=utf-8";
+  return "application/octet-stream";
 }
 
 std::string json_of(const google::protobuf::Message& message) {
@@ -138,6 +151,7 @@ class Gateway::Impl {
     server_->set_read_timeout(5, 0);
     server_->set_keep_alive_timeout(2);
     authenticate_every_route();
+    add_web_routes();
     add_routes();
   }
 
@@ -184,11 +198,38 @@ class Gateway::Impl {
     }
   };
 
+  // The live page: "/" is index.html, and every file is also at /web/<file>. Its files hold no
+  // data, only code that asks the /v1/ routes (with the user's token), so they are served
+  // without a token: a browser must load the page before the user can type one in.
+  void add_web_routes() {
+    for (const EmbeddedFile& file : web_files()) {
+      const std::string path = "/web/" + std::string(file.path);
+      std::vector<std::string> paths = {path};
+      if (file.path == "index.html")
+        paths.push_back("/");
+      for (const std::string& route : paths) {
+        public_paths_.insert(route);
+        std::string pattern;  // the path as a regular expression: escape its dots
+        for (const char c : route)
+          pattern += c == '.' ? std::string("\\.") : std::string(1, c);
+        server_->Get(pattern, [file](const httplib::Request&, httplib::Response& response) {
+          response.set_header("Cache-Control", "no-cache");
+          response.set_header("X-Content-Type-Options", "nosniff");
+          response.set_header("Content-Security-Policy",
+                              "default-src 'self'; frame-ancestors 'none'; base-uri 'none'");
+          response.set_content(file.bytes.data(), file.bytes.size(), content_type_of(file.path));
+        });
+      }
+    }
+  }
+
   void authenticate_every_route() {
     if (!options_.bearer_token)
       return;
     server_->set_pre_routing_handler(
         [this](const httplib::Request& request, httplib::Response& response) {
+          if (public_paths_.contains(request.path))
+            return httplib::Server::HandlerResponse::Unhandled;
           const std::string header = request.get_header_value("Authorization");
           const std::optional<std::string> refusal = access::bearer_refusal(
               request.has_header("Authorization") ? std::optional<std::string_view>(header)
@@ -442,6 +483,7 @@ class Gateway::Impl {
   std::mutex streams_mutex_;
   std::uint64_t next_stream_ = 1;
   std::map<std::uint64_t, std::shared_ptr<Stream>> streams_;
+  std::set<std::string> public_paths_;  // the page's files, served without a token
 };
 
 Result<std::unique_ptr<Gateway>> Gateway::start(jobs::JobService& service, storage::Store& store,

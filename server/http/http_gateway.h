@@ -2,6 +2,8 @@
 // routes as JSON in the proto3 JSON mapping, and the event log as Server-Sent Events. Every
 // cpp-httplib include of the project is under http/.
 //
+//   GET /                                         the live page (web/, embedded; no token)
+//   GET /web/app.js, /web/style.css               its script and style sheet
 //   GET /metrics                                  Prometheus text (metrics.h)
 //   GET /v1/studies[?pageSize&pageToken&stateFilter]          ListStudiesResponse
 //   GET /v1/studies/{s}                           Study
@@ -28,7 +30,8 @@
 // (max_event_streams) so that they never take every thread of the server's pool.
 //
 // Access follows the gRPC port's rules (access/access.h): loopback unless TLS and a token are
-// set (or insecure), and with a token every route needs "Authorization: Bearer <token>".
+// set (or insecure), and with a token every route but the page's files needs
+// "Authorization: Bearer <token>" (the page asks the user for it and sends it).
 #pragma once
 
 #include <atomic>

@@ -517,6 +517,33 @@ TEST_F(GatewayFixture, WithATokenEveryRouteNeedsTheBearerToken) {
   EXPECT_EQ(right->status, 200);
 }
 
+TEST_F(GatewayFixture, TheLivePagesFilesAreServedWithoutTheTokenAndNothingElseIs) {
+  http::GatewayOptions options;
+  options.bearer_token = "s3cret-token";
+  start_gateway(options);
+  httplib::Client c = client();
+  const std::pair<const char*, const char*> files[] = {
+      {"/", "text/html; charset=utf-8"},
+      {"/web/index.html", "text/html; charset=utf-8"},
+      {"/web/app.js", "text/javascript; charset=utf-8"},
+      {"/web/style.css", "text/css; charset=utf-8"}};
+  for (const auto& [path, type] : files) {
+    auto page = c.Get(path);
+    ASSERT_TRUE(page);
+    EXPECT_EQ(page->status, 200) << path;
+    EXPECT_EQ(page->get_header_value("Content-Type"), type) << path;
+    EXPECT_EQ(page->get_header_value("Content-Security-Policy").rfind("default-src 'self'", 0), 0u);
+    EXPECT_GT(page->body.size(), 500u) << path;
+  }
+  EXPECT_NE(c.Get("/")->body.find("<script src=\"/web/app.js\">"), std::string::npos);
+  // Only those exact paths: the regular expressions of the routes match nothing else.
+  for (const char* path : {"/web/appXjs", "/web/", "/web/../metrics", "/index.html", "/v1/"}) {
+    auto other = c.Get(path);
+    ASSERT_TRUE(other);
+    EXPECT_EQ(other->status, 401) << path;
+  }
+}
+
 TEST_F(GatewayFixture, OverTlsTheGatewayServesHttpsOnly) {
   const std::string certificate = database_ + ".crt", key = database_ + ".key";
   ASSERT_TRUE(test_scenes::make_self_signed_certificate(certificate, key)) << "openssl failed";
