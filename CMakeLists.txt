@@ -39,6 +39,7 @@ add_subdirectory(src)
 if(CRUSH_BUILD_SERVICE)
   add_subdirectory(server)
   add_subdirectory(client)
+  add_subdirectory(client/python)
 endif()
 
 if(CRUSH_BUILD_TESTS OR CRUSH_BUILD_BENCH)

@@ -21,6 +21,9 @@ packages=(
   python3-vtk9
   # the live page is tested in a headless Chromium
   chromium chromium-driver python3-selenium
+  # the Python client (its stubs are made by protoc with grpc_python_plugin, above); pandas
+  # for its DataFrames
+  python3-grpcio python3-protobuf python3-pandas
   # plots
   gnuplot-nox
 )

@@ -107,6 +107,15 @@ if(CRUSH_BUILD_SERVICE)
   set_tests_properties(LivePage.FollowsAStudyInHeadlessChromium PROPERTIES
                        TIMEOUT 150 SKIP_RETURN_CODE 77)
 
+  # The Python client (client/python) against a real crushd, checked against the CLI.
+  add_test(NAME PythonClient.AgainstARealCrushd
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python/python_client_test.py
+                   $<TARGET_FILE:crushd> $<TARGET_FILE:crush>
+                   ${PROJECT_SOURCE_DIR}/scenes/quick/single_grain.json
+                   ${CMAKE_CURRENT_BINARY_DIR}/python_client_test)
+  set_tests_properties(PythonClient.AgainstARealCrushd PROPERTIES
+                       TIMEOUT 120 ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python")
+
   crush_test(restart_tests
     SOURCES service/restart_test.cpp
     DEPS crush::scene_io crush::proto PkgConfig::HTTPLIB OpenSSL::SSL)

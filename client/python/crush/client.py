@@ -1,0 +1,245 @@
+"""The crushd client: gRPC calls of crush.v1.CrushService with plain Python results.
+
+Every result is made of dicts, lists, numbers and strings (messages.to_python); the methods that
+return tables (studies, jobs, series, fragments, the distribution's grid) return a list of dicts,
+one per row, or a pandas DataFrame with frame=True when pandas is installed. A study or job
+argument is its name ("studies/3bc99cf7ed9c", "studies/3bc99cf7ed9c/jobs/0") or the dict a
+method returned for it. Errors are CrushError, with the gRPC status name and the server's
+message (which names the field at fault).
+"""
+import json
+import os
+
+import grpc
+from google.protobuf import json_format
+
+from crush.messages import to_python
+from crush.v1 import crush_service_pb2 as pb
+from crush.v1 import crush_service_pb2_grpc as pb_grpc
+from crush.v1 import scene_pb2
+
+DEFAULT_ADDRESS = "127.0.0.1:50051"
+
+
+class CrushError(Exception):
+    """A refused or failed call: `code` is the gRPC status name (e.g. "NOT_FOUND")."""
+
+    def __init__(self, code, message):
+        super().__init__(f"{code}: {message}")
+        self.code = code
+        self.message = message
+
+
+def connect(address=None, token=None, tls=False, root_certificates=None, timeout=30.0):
+    """A Client of the crushd at address (host:port; default $CRUSH_SERVER or 127.0.0.1:50051).
+
+    token: the bearer token of a server started with --token-file (default $CRUSH_TOKEN), sent
+    as "authorization: Bearer <token>". tls: use TLS; root_certificates: a PEM file (path or
+    bytes) to trust instead of the system's, e.g. a self-signed server.pem. timeout: seconds
+    for each unary call (watch() has none: it lasts as long as the study runs).
+    """
+    address = address or os.environ.get("CRUSH_SERVER") or DEFAULT_ADDRESS
+    token = token if token is not None else os.environ.get("CRUSH_TOKEN")
+    if tls or root_certificates is not None:
+        if isinstance(root_certificates, str):
+            with open(root_certificates, "rb") as f:
+                root_certificates = f.read()
+        credentials = grpc.ssl_channel_credentials(root_certificates=root_certificates)
+        channel = grpc.secure_channel(address, credentials)
+    else:
+        channel = grpc.insecure_channel(address)
+    return Client(channel, token, timeout)
+
+
+class Client:
+    """Made by connect(). Usable as a context manager, which closes the channel."""
+
+    def __init__(self, channel, token, timeout):
+        self._channel = channel
+        self._stub = pb_grpc.CrushServiceStub(channel)
+        self._metadata = [("authorization", "Bearer " + token)] if token else []
+        self._timeout = timeout
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def close(self):
+        self._channel.close()
+
+    # --- Studies ------------------------------------------------------------------------------
+
+    def submit(self, scene, realizations=1, seeds=None, sweep=None, request_id=None):
+        """Creates a study and returns it (a dict; its "name" names it).
+
+        scene: a scene file's path, its JSON text, or a dict of it (the protobuf JSON form of
+        crush.v1.Scene, as in scenes/). realizations: the number of seeds scene.seed,
+        scene.seed + 1, ... in [1, 1000]; or seeds: an explicit list. sweep: {"field":
+        "material.grainFriction", "values": [0.3, 0.4]}. request_id: repeating it returns the
+        study it created instead of a second one.
+        """
+        request = pb.CreateStudyRequest(realizations=realizations, seeds=seeds or [],
+                                        request_id=request_id or "")
+        request.scene.CopyFrom(_scene(scene))
+        if sweep:
+            request.sweep.field = sweep["field"]
+            request.sweep.values.extend(sweep["values"])
+        return to_python(self._call(self._stub.CreateStudy, request))
+
+    def study(self, study):
+        return to_python(self._call(self._stub.GetStudy, pb.GetStudyRequest(name=_name(study))))
+
+    def studies(self, state=None, frame=False):
+        """Every study, oldest first; state: only those in this state (e.g. "RUNNING")."""
+        request = pb.ListStudiesRequest(page_size=1000, state_filter=state or 0)
+        return _table(self._all_pages(self._stub.ListStudies, request, "studies"), frame)
+
+    def jobs(self, study, frame=False):
+        request = pb.ListJobsRequest(parent=_name(study), page_size=1000)
+        return _table(self._all_pages(self._stub.ListJobs, request, "jobs"), frame)
+
+    def job(self, job):
+        return to_python(self._call(self._stub.GetJob, pb.GetJobRequest(name=_name(job))))
+
+    def cancel(self, study):
+        return to_python(self._call(self._stub.CancelStudy,
+                                    pb.CancelStudyRequest(name=_name(study))))
+
+    def delete(self, study):
+        self._call(self._stub.DeleteStudy, pb.DeleteStudyRequest(name=_name(study)))
+
+    # --- Events -------------------------------------------------------------------------------
+
+    def watch(self, target, after=0):
+        """The events of a study or a job, as an iterator of dicts, from sequence after + 1 on:
+        first the stored ones, then live ones; it ends when the study (or job) is finished.
+
+        Each event has "sequence", "job", "time_unix_ms", "kind" (state, sample, psd,
+        fracture_count or error) and that member, e.g. {"kind": "sample", "sample": {"step":
+        120, "plate_force": 812.5, ...}}. After a dropped connection, watch again with after=
+        the last sequence seen: nothing is missed and nothing comes twice.
+        """
+        name = _name(target)
+        if "/jobs/" in name:
+            stream = self._stub.WatchJob(pb.WatchJobRequest(name=name, after_sequence=after),
+                                         metadata=self._metadata)
+        else:
+            stream = self._stub.WatchStudy(pb.WatchStudyRequest(name=name, after_sequence=after),
+                                           metadata=self._metadata)
+        try:
+            for event in stream:
+                out = to_python(event)
+                out["kind"] = event.WhichOneof("payload")
+                yield out
+        except grpc.RpcError as error:
+            raise CrushError(error.code().name, error.details()) from None
+        finally:
+            stream.cancel()
+
+    def wait(self, study):
+        """Watches the study to its end and returns the finished study."""
+        for _ in self.watch(study):
+            pass
+        return self.study(study)
+
+    # --- Results ------------------------------------------------------------------------------
+
+    def series(self, job, frame=False):
+        """The job's samples in step order: step, time (s), plate_displacement u_z (m),
+        plate_height h (m), plate_force F (N), plate_force_peak (N), fracture_area A (m^2),
+        fragments, kinetic_energy (J), sweeps, residual, steps_per_second, phase, progress.
+        While the bed is prepared there is no top plate: u_z, h and F are None."""
+        request = pb.GetSeriesRequest(job=_name(job), page_size=10000)
+        return _table(self._all_pages(self._stub.GetSeries, request, "samples"), frame)
+
+    def fragments(self, job, frame=False):
+        """The job's fragment table: every grain that ever existed, with its parent, generation,
+        birth and death (docs/api.md)."""
+        request = pb.GetFragmentsRequest(job=_name(job), page_size=10000)
+        return _table(self._all_pages(self._stub.GetFragments, request, "fragments"), frame)
+
+    def distribution(self, target, height=None, load=None, bins=None, sweep_value=None,
+                     frame=False):
+        """The PSD of a job, or aggregated over a study's realizations, at the snapshot at or
+        just below plate height `height` (m) or at or just above plate load `load` (N); the
+        recipe and the fits are those of docs/api.md, "Distributions".
+
+        A dict of the Distribution message: the grid x = d / d_max with
+        cumulative_volume_fraction (mean) and cumulative_volume_fraction_sd, the density bins,
+        the fits and the snapshots used. frame=True: a DataFrame of the grid (x, cvf, cvf_sd)
+        with the rest of the dict in its .attrs.
+        """
+        if (height is None) == (load is None):
+            raise ValueError("distribution: give exactly one of height (m) or load (N)")
+        request = pb.GetDistributionRequest(name=_name(target), bins=bins or 0)
+        if height is not None:
+            request.plate_height = height
+        else:
+            request.plate_load = load
+        if sweep_value is not None:
+            request.sweep_value = sweep_value
+        result = to_python(self._call(self._stub.GetDistribution, request))
+        if not frame:
+            return result
+        grid = {"x": result.pop("x"), "cvf": result.pop("cumulative_volume_fraction"),
+                "cvf_sd": result.pop("cumulative_volume_fraction_sd")}
+        table = _pandas().DataFrame(grid)
+        table.attrs.update(result)
+        return table
+
+    def _all_pages(self, method, request, field):
+        """Every item of a paged list: the request is sent again with each next_page_token."""
+        rows = []
+        while True:
+            answer = self._call(method, request)
+            rows += [to_python(item) for item in getattr(answer, field)]
+            if not answer.next_page_token:
+                return rows
+            request.page_token = answer.next_page_token
+
+    def _call(self, method, request):
+        try:
+            return method(request, timeout=self._timeout, metadata=self._metadata)
+        except grpc.RpcError as error:
+            raise CrushError(error.code().name, error.details()) from None
+
+
+def _name(target):
+    if isinstance(target, dict):
+        return target["name"]
+    if isinstance(target, str):
+        return target
+    raise TypeError(f"expected a study or job name, or its dict; got {type(target).__name__}")
+
+
+def _scene(scene):
+    if isinstance(scene, dict):
+        text = json.dumps(scene)
+    elif isinstance(scene, str) and scene.lstrip().startswith("{"):
+        text = scene
+    elif isinstance(scene, (str, os.PathLike)):
+        with open(scene) as f:
+            text = f.read()
+    else:
+        raise TypeError("scene: expected a path, JSON text or a dict")
+    message = scene_pb2.Scene()
+    try:
+        json_format.Parse(text, message)
+    except json_format.ParseError as error:
+        raise CrushError("INVALID_ARGUMENT", f"scene: {error}") from None
+    return message
+
+
+def _table(rows, frame):
+    return _pandas().DataFrame(rows) if frame else rows
+
+
+def _pandas():
+    try:
+        import pandas
+    except ImportError:
+        raise ImportError("frame=True needs pandas (Debian: python3-pandas); without it the "
+                          "rows come as a list of dicts") from None
+    return pandas
