@@ -250,12 +250,17 @@ function drawPlot(canvas, spec) {
   }
   g.restore();
 
-  // Legend, top left inside the frame.
+  // Legend, top left inside the frame, on a white ground so that no curve runs through it.
   g.textAlign = "left";
   g.textBaseline = "middle";
+  const entries = spec.series.filter((s) => s.label && s.points.length > 0);
+  if (entries.length > 0) {
+    const textWidth = Math.max(...entries.map((s) => g.measureText(s.label).width));
+    g.fillStyle = "rgba(255, 255, 255, 0.85)";
+    g.fillRect(margin.left + 4, margin.top + 3, textWidth + 36, entries.length * 16 + 2);
+  }
   let row = 0;
-  for (const s of spec.series) {
-    if (!s.label || s.points.length === 0) continue;
+  for (const s of entries) {
     const y = margin.top + 12 + row * 16;
     g.fillStyle = s.colour;
     g.fillRect(margin.left + 10, y - 1.5, 16, 3);
@@ -281,9 +286,16 @@ function showStudies() {
   let timer = null;
   const refresh = async () => {
     try {
-      const answer = await getJson("/v1/studies?pageSize=200", controller.signal);
+      const studies = [];
+      let token = "";
+      do {  // every page: the listing is oldest first, the page shows the newest first
+        const query = `pageSize=1000&pageToken=${encodeURIComponent(token)}`;
+        const page = await getJson("/v1/studies?" + query, controller.signal);
+        studies.push(...(page.studies || []));
+        token = page.nextPageToken;
+      } while (token);
       setConnection("ok", "connected");
-      renderStudies(answer.studies || []);
+      renderStudies(studies);
     } catch (error) {
       showError(error);
       if (error instanceof Unauthenticated) return;
@@ -368,6 +380,7 @@ class StudyView {
     for (const job of jobs.jobs || []) {
       const known = this.job(job.name);
       known.state = job.state;
+      known.sweepValue = job.sweepValue;
       for (const warning of job.warnings || []) {
         this.jobWarnings.push(`${jobId(job.name)}: ${warning}`);
       }
@@ -525,6 +538,14 @@ class StudyView {
     $("warnings").replaceChildren(...[...warnings].map((w) => element("li", w)));
   }
 
+  // "0", or "0 (0.3)" with the job's sweep value when the study sweeps several values.
+  jobLabel(name) {
+    const sweep = this.study && this.study.sweep;
+    const value = this.jobs.get(name).sweepValue;
+    const swept = sweep && sweep.values && sweep.values.length > 1 && value !== undefined;
+    return swept ? `${jobId(name)} (${value})` : jobId(name);
+  }
+
   renderJobs() {
     const body = $("jobs").tBodies[0];
     body.replaceChildren();
@@ -534,7 +555,7 @@ class StudyView {
       const swatch = element("span", undefined, "swatch");
       swatch.style.background = job.colour;
       row.insertCell().append(swatch);
-      row.insertCell().textContent = jobId(name);
+      row.insertCell().textContent = this.jobLabel(name);
       const state = element("span", job.state, "state");
       state.dataset.state = job.state;
       row.insertCell().append(state);
@@ -564,7 +585,7 @@ class StudyView {
   renderPlots() {
     const jobs = [...this.jobs.entries()];
     const series = (value) => jobs.map(([name, job]) => ({
-      label: "job " + jobId(name),
+      label: "job " + this.jobLabel(name),
       colour: job.colour,
       points: job.samples.map((s) => [s.plateDisplacement * 1e3, value(s)]),
     }));
@@ -590,8 +611,8 @@ class StudyView {
       const colour = COLOURS[index++ % COLOURS.length];
       if (!d || !d.x) continue;
       curves.push({
-        label: `${targetLabel(entry)}: ${d.realizations} realization` +
-               `${d.realizations === 1 ? "" : "s"}, ${d.fragments} fragments`,
+        label: `${targetLabel(entry)}: ${plural(d.realizations, "realization")}, ` +
+               plural(d.fragments, "fragment"),
         colour,
         points: d.x.map((x, i) => [x, d.cumulativeVolumeFraction[i]]),
       });
@@ -603,6 +624,12 @@ class StudyView {
       const first = curve.points.find(([, cvf]) => cvf > 1e-4);
       if (first) smallest = Math.min(smallest, first[0]);
     }
+    const sweep = this.study.sweep;
+    if (sweep && sweep.values && sweep.values.length > 1) {
+      $("psd-caption").textContent = "Fragment sizes: cumulative volume fraction, mean over the " +
+        `realizations of ${sweep.field} = ${sweep.values[0]} (the first of ` +
+        `${sweep.values.length} sweep values)`;
+    }
     const psd = $("psd-plot");
     drawPlot(psd, {
       x: { label: "d / d_max", log: true,
@@ -613,6 +640,10 @@ class StudyView {
     });
     psd.dataset.curves = curves.length;
   }
+}
+
+function plural(count, noun) {
+  return `${count} ${noun}${count === 1 ? "" : "s"}`;
 }
 
 // The snapshot target of a PSD, as the scene names it (outputs.psdHeights / psdLoads).
