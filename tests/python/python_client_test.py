@@ -95,7 +95,10 @@ class PythonClientTest(unittest.TestCase):
                        if e["kind"] == "sample" and e["job"] == job["name"]]
             self.assertEqual(watched[-1], series[-1])
 
+            # Page by page, the same rows.
+            self.assertEqual(self.client.series(job, page_size=7), series)
             fragments = self.client.fragments(job)
+            self.assertEqual(self.client.fragments(job, page_size=3), fragments)
             cli = json_format.ParseDict(self.cli("fragments", job["name"]),
                                         pb.GetFragmentsResponse())
             self.assertEqual(fragments, [crush.to_python(f) for f in cli.fragments])

@@ -146,18 +146,20 @@ class Client:
 
     # --- Results ------------------------------------------------------------------------------
 
-    def series(self, job, frame=False):
+    def series(self, job, frame=False, page_size=10000):
         """The job's samples in step order: step, time (s), plate_displacement u_z (m),
         plate_height h (m), plate_force F (N), plate_force_peak (N), fracture_area A (m^2),
         fragments, kinetic_energy (J), sweeps, residual, steps_per_second, phase, progress.
-        While the bed is prepared there is no top plate: u_z, h and F are None."""
-        request = pb.GetSeriesRequest(job=_name(job), page_size=10000)
+        While the bed is prepared there is no top plate: u_z, h and F are None. Every page is
+        read (page_size samples a call, at most 10000)."""
+        request = pb.GetSeriesRequest(job=_name(job), page_size=page_size)
         return _table(self._all_pages(self._stub.GetSeries, request, "samples"), frame)
 
-    def fragments(self, job, frame=False):
+    def fragments(self, job, frame=False, page_size=10000):
         """The job's fragment table: every grain that ever existed, with its parent, generation,
-        birth and death (docs/api.md)."""
-        request = pb.GetFragmentsRequest(job=_name(job), page_size=10000)
+        birth and death (docs/api.md). Every page is read (page_size rows a call, at most
+        10000)."""
+        request = pb.GetFragmentsRequest(job=_name(job), page_size=page_size)
         return _table(self._all_pages(self._stub.GetFragments, request, "fragments"), frame)
 
     def distribution(self, target, height=None, load=None, bins=None, sweep_value=None,
