@@ -4,6 +4,7 @@
 #include <cmath>
 #include <initializer_list>
 #include <iterator>
+#include <map>
 #include <string>
 #include <string_view>
 #include <utility>
@@ -140,7 +141,34 @@ std::string array_view(std::string_view view, std::string_view table, std::strin
          std::string(index_name) + decoded + " FROM bit_rows;\n";
 }
 
-std::string views_sql() {
+// Every column of `table` (as the file has them: a newer schema's columns too), in their order,
+// prefixed by `alias`, except those in `replaced`, which give their own expression.
+Result<std::string> every_column(sql::Connection& c, const std::string& table,
+                                 const std::string& alias,
+                                 const std::map<std::string, std::string>& replaced) {
+  Result<sql::Statement> info = c.prepare("SELECT name FROM pragma_table_info(?) ORDER BY cid");
+  if (!info.ok())
+    return info.error();
+  info->bind_text(1, table);
+  std::string list;
+  for (;;) {
+    Result<bool> row = info->step();
+    if (!row.ok())
+      return row.error();
+    if (!*row)
+      break;
+    const std::string column = info->text(0);
+    const auto replacement = replaced.find(column);
+    list += (list.empty() ? "" : ", ") +
+            (replacement == replaced.end() ? alias + "." + column : replacement->second);
+  }
+  if (list.empty())
+    return Error::internal("reader views: the table " + table + " has no columns");
+  return list;
+}
+
+// jobs_columns and series_columns: the select lists of v_jobs and v_series (every_column).
+std::string views_sql(const std::string& jobs_columns, const std::string& series_columns) {
   std::string sql;
   sql += R"sql(
 CREATE VIEW v_studies AS
@@ -159,17 +187,15 @@ FROM studies AS s LEFT JOIN jobs AS j ON j.study_id = s.id
 GROUP BY s.id;
 
 CREATE VIEW v_jobs AS
-SELECT j.study_id, j.id AS job_id, j.ordinal, j.seed, j.sweep_value, k.name AS state, j.error,
-       j.progress, j.step, j.stop_reason, j.warnings,
-       )sql" +
-         iso_time("j.create_time_ms") + " AS create_time, " + iso_time("j.update_time_ms") +
-         R"sql( AS update_time
+SELECT )sql" +
+         jobs_columns + ",\n       " + iso_time("j.create_time_ms") + " AS create_time, " +
+         iso_time("j.update_time_ms") + R"sql( AS update_time
 FROM jobs AS j LEFT JOIN job_states AS k ON k.state = j.state;
 
 CREATE VIEW v_series AS
-SELECT s.study_id, s.job_id, s.step, s.time, s.plate_displacement, s.plate_height,
-       s.plate_force, s.plate_force_peak, s.fracture_area, s.fragments, s.kinetic_energy,
-       s.sweeps, s.residual, s.steps_per_second, p.name AS phase, s.progress
+SELECT )sql" +
+         series_columns +
+         R"sql(
 FROM series AS s LEFT JOIN series_phases AS p ON p.phase = s.phase;
 
 CREATE VIEW v_events AS
@@ -228,7 +254,17 @@ Status install(sql::Connection& c) {
     if (Status s = scale->run(); !s)
       return s;
   }
-  return c.exec(views_sql().c_str());
+  // v_jobs and v_series follow their tables' columns, so a schema version that adds one needs
+  // no change here; the numbers are replaced by their names.
+  Result<std::string> jobs_columns =
+      every_column(c, "jobs", "j", {{"id", "j.id AS job_id"}, {"state", "k.name AS state"}});
+  if (!jobs_columns.ok())
+    return jobs_columns.error();
+  Result<std::string> series_columns =
+      every_column(c, "series", "s", {{"phase", "p.name AS phase"}});
+  if (!series_columns.ok())
+    return series_columns.error();
+  return c.exec(views_sql(*jobs_columns, *series_columns).c_str());
 }
 
 }  // namespace

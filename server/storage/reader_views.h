@@ -8,8 +8,8 @@
 //   job_states, series_phases, event_kinds   lookup tables: number -> name
 //   float64_exponents                        2^(e - 1023) for e in [0, 2046], see below
 //   v_studies        one row per study, with its jobs counted by state
-//   v_jobs           jobs with the state's name and ISO-8601 UTC times
-//   v_series         series samples with the phase's name
+//   v_jobs           every column of jobs, id as job_id, the state's name, ISO-8601 UTC times
+//   v_series         every column of series, the phase's name
 //   v_events         the watch log with the payload's kind by name (the payload stays a BLOB)
 //   v_psd_snapshots  one row per PSD snapshot: its step (NULL: not recorded) and fragment count
 //   v_psd_fragments  one row per fragment of each PSD snapshot: diameter (m), volume (m^3)

@@ -1,5 +1,6 @@
 // The store's reader views (server/storage/reader_views.h) as a sqlite3 or pandas user meets
 // them: a second connection to the file, plain SQL, names instead of numbers, PSD arrays as rows.
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -305,6 +306,34 @@ TEST_F(ReaderViewsTest, ReopeningRecreatesThemOnceAndLeavesTheDataAsItWas) {
   ASSERT_TRUE(writer.ok());
   EXPECT_FALSE((*writer)->exec("DELETE FROM v_jobs").ok());
   EXPECT_FALSE((*writer)->exec("UPDATE v_psd_fragments SET diameter = 1").ok());
+}
+
+TEST_F(ReaderViewsTest, JobsAndSeriesViewsFollowTheirTablesColumnsOnTheNextOpen) {
+  const auto names = [this](const std::string& table) {
+    auto c = user_connection();
+    std::vector<std::string> out;
+    for (const auto& row : rows(*c, "SELECT name FROM pragma_table_info('" + table + "')", 1))
+      out.push_back(row[0]);
+    return out;
+  };
+  { auto store = open_store(); }
+  std::vector<std::string> series = names("series");
+  EXPECT_EQ(names("v_series"), series);  // phase keeps its place, as a name
+  std::vector<std::string> jobs = names("jobs");
+  std::replace(jobs.begin(), jobs.end(), std::string("id"), std::string("job_id"));
+  jobs.push_back("create_time");
+  jobs.push_back("update_time");
+  EXPECT_EQ(names("v_jobs"), jobs);
+
+  // A later schema version adds a column (as a migration would): the next open shows it.
+  {
+    auto c = sql::Connection::open(path_, sql::Connection::Role::kWriter);
+    ASSERT_TRUE(c.ok());
+    ASSERT_TRUE((*c)->exec("ALTER TABLE series ADD COLUMN inertial_number REAL").ok());
+  }
+  { auto store = open_store(); }
+  series.push_back("inertial_number");
+  EXPECT_EQ(names("v_series"), series);
 }
 
 TEST_F(ReaderViewsTest, AMigratedVersionOneFileGetsThemToo) {
