@@ -569,7 +569,7 @@ class StudyView {
       cell.append(bar, ` ${Math.round(progress * 100)}%`);
       const numbers = [
         last.plateDisplacement !== undefined ? fixed(last.plateDisplacement * 1e3, 2) : "",
-        last.plateForce !== undefined ? fixed(last.plateForce / 1e3, 3) : "",
+        last.plateDisplacement !== undefined ? fixed(last.plateForcePeak / 1e3, 3) : "",
         fixed(last.fractureArea !== undefined ? last.fractureArea * 1e4 : undefined, 2),
         last.fragments !== undefined ? String(last.fragments) : "",
         fixed(last.stepsPerSecond, 0),
@@ -592,8 +592,10 @@ class StudyView {
     const force = $("force-plot");
     force.dataset.points = drawPlot(force, {
       x: { label: "plate displacement u_z (mm)", zero: true },
-      y: { label: "plate force F (kN)", zero: true },
-      series: series((s) => s.plateForce / 1e3),
+      y: { label: "peak plate force F (kN)", zero: true },
+      // The peak since the previous sample, not the force at the sample: a grain's force can
+      // rise and fall between two samples, and the peak is the force it broke at.
+      series: series((s) => s.plateForcePeak / 1e3),
       empty: "waiting for the loading to start",
     });
     const area = $("area-plot");
