@@ -140,6 +140,19 @@ class PythonClientTest(unittest.TestCase):
             self.client.study("studies/nosuchstudy")
         self.assertEqual(missing.exception.code, "NOT_FOUND")
 
+    def test_cancel_wait_and_delete(self):
+        study = self.client.submit(self.scene, realizations=1, request_id="cancel-me")
+        self.assertEqual(self.client.submit(self.scene, request_id="cancel-me")["name"],
+                         study["name"])  # the same request is the same study
+        self.client.cancel(study)
+        finished = self.client.wait(study)
+        self.assertIn(finished["state"], ("CANCELLED", "SUCCEEDED"))  # it may have been quick
+        self.client.delete(study)
+        with self.assertRaises(crush.CrushError) as gone:
+            self.client.study(study)
+        self.assertEqual(gone.exception.code, "NOT_FOUND")
+        self.assertEqual([s["name"] for s in self.client.studies()], [self.study["name"]])
+
     def test_frames_when_pandas_is_installed(self):
         try:
             import pandas  # noqa: F401
@@ -152,7 +165,7 @@ class PythonClientTest(unittest.TestCase):
         grid = self.client.distribution(self.study, height=0.025, frame=True)
         self.assertEqual(list(grid.columns), ["x", "cvf", "cvf_sd"])
         self.assertEqual(grid.attrs["realizations"], REALIZATIONS)
-        self.assertEqual(len(self.client.studies(frame=True)), 1)
+        self.assertEqual(list(self.client.studies(frame=True)["name"]), [self.study["name"]])
 
     def test_the_example_writes_the_single_grain_figures_tables(self):
         example = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..",
