@@ -4,7 +4,7 @@ python3-selenium).
 
 Starts `crushd serve --http-listen 127.0.0.1:0` on a fresh SQLite file, opens `/`, submits the
 quick single-grain study with the crush CLI and checks, as a person would see it:
-- the page loads and lists the new study;
+- the page loads (the empty list), and at the end the list shows the study finished;
 - the study page's force plot gains points while the study runs;
 - at the end it shows the final state: SUCCEEDED, every loading sample the API has, and one
   PSD curve per snapshot target;
@@ -34,8 +34,8 @@ CHROMIUM = "/usr/bin/chromium"
 CHROMEDRIVER = "/usr/bin/chromedriver"
 SKIP = 77  # ctest's SKIP_RETURN_CODE for this test
 REALIZATIONS = 2
-# The quick single grain at half its plate speed: each job runs about five seconds, long
-# enough to see the plot grow between two looks.
+# The quick single grain at half its plate speed: each job runs about 3 s (idle machine) to 9 s
+# (loaded), long enough to see the plot grow between two looks.
 SLOWER = ["--set", "loading.displacementRate=0.005"]
 TEST_DEADLINE_S = 100  # the whole test, whatever hangs (ctest's TIMEOUT is 150 s)
 
@@ -130,11 +130,9 @@ class LivePageTest(unittest.TestCase):
 
             study = self.submit(server)
             self.assertRegex(study, r"^studies/[0-9a-f]+$")
-            link = wait_for("the study in the list (it refreshes every 3 s)",
-                            lambda: driver.find_elements("link text", study.split("/")[1]),
-                            timeout=10)
-            driver.save_screenshot(os.path.join(self.work, "live_page_list.png"))
-            link[0].click()
+            # Straight to the study (the list is checked at the end): on an idle machine the
+            # study runs only a few seconds, and the list refreshes every 3 s.
+            driver.get(server.http_url + "/#/" + study)
             wait_for("the study page", lambda: self.text("study-title") == study)
 
             # Live: the plot grows while the study is still running.
@@ -178,6 +176,15 @@ class LivePageTest(unittest.TestCase):
             driver.save_screenshot(os.path.join(self.work, "live_page_final.png"))
             print(f"final: {expected_points} points, {len(targets)} PSD curves, "
                   f"{time.monotonic() - started:.1f} s after the page opened")
+
+            # Back to the list, which shows the study finished.
+            driver.find_element("link text", "← all studies").click()
+            row = wait_for("the study in the list",
+                           lambda: driver.find_elements("css selector", "#studies tbody tr"))
+            cells = [cell.text for cell in row[0].find_elements("tag name", "td")]
+            self.assertEqual(cells[0], study.split("/")[1])
+            self.assertEqual(cells[2:4], ["SUCCEEDED", f"{REALIZATIONS} / {REALIZATIONS}"])
+            driver.save_screenshot(os.path.join(self.work, "live_page_list.png"))
 
     def test_with_a_token_the_page_asks_for_it_and_uses_it(self):
         token = "page-test-token-1234"
