@@ -61,6 +61,11 @@ if(CRUSH_BUILD_SERVICE)
     SOURCES service/storage_test.cpp
     DEPS crush_storage)
 
+  # The store's reader views: names for numbers and PSD arrays as rows, checked with plain SQL.
+  crush_test(reader_views_tests
+    SOURCES service/reader_views_test.cpp
+    DEPS crush_storage crush::proto)
+
   add_subdirectory(service/proto)
 
   crush_test(service_tests
@@ -90,6 +95,26 @@ if(CRUSH_BUILD_SERVICE)
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/output/vtk_snapshot_test.py
                    $<TARGET_FILE:crushd> ${CMAKE_CURRENT_BINARY_DIR}/vtk_snapshot_test)
   set_tests_properties(VtkSnapshots.ReadBackWithVtksReader PROPERTIES TIMEOUT 300)
+
+  # The live page in a headless Chromium (Debian's chromium, chromium-driver, python3-selenium);
+  # skipped, with the reason, only when those are not installed. Screenshots stay in the build
+  # tree: tests/live_page_test/live_page_{list,running,final}.png.
+  add_test(NAME LivePage.FollowsAStudyInHeadlessChromium
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/web/live_page_test.py
+                   $<TARGET_FILE:crushd> $<TARGET_FILE:crush>
+                   ${PROJECT_SOURCE_DIR}/scenes/quick/single_grain.json
+                   ${CMAKE_CURRENT_BINARY_DIR}/live_page_test)
+  set_tests_properties(LivePage.FollowsAStudyInHeadlessChromium PROPERTIES
+                       TIMEOUT 150 SKIP_RETURN_CODE 77)
+
+  # The Python client (client/python) against a real crushd, checked against the CLI.
+  add_test(NAME PythonClient.AgainstARealCrushd
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python/python_client_test.py
+                   $<TARGET_FILE:crushd> $<TARGET_FILE:crush>
+                   ${PROJECT_SOURCE_DIR}/scenes/quick/single_grain.json
+                   ${CMAKE_CURRENT_BINARY_DIR}/python_client_test)
+  set_tests_properties(PythonClient.AgainstARealCrushd PROPERTIES
+                       TIMEOUT 120 ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python")
 
   crush_test(restart_tests
     SOURCES service/restart_test.cpp
