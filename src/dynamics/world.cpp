@@ -301,6 +301,31 @@ void World::find_wall_contacts() {
         add_manifold(wall_body(kSideWall), i, m);
     }
   }
+  find_plate_on_bottom();
+}
+
+// A top plate that moves under a force or a spring rests on the bottom plate when nothing is
+// left between them, instead of falling through it: one frictionless contact between the two
+// plates, on the axis, found once the plate is within two steps of travel of the bottom plate
+// (as grains are, by the alert distance, before they touch). It is a contact of the problem
+// but not a record: records are contacts on grains.
+void World::find_plate_on_bottom() {
+  if (!container_.top_plate || container_.top_plate->mode == TopPlateMode::kKinematic)
+    return;
+  const TopPlate& plate = *container_.top_plate;
+  const double h = settings_.time_step;
+  const double push = plate.mode == TopPlateMode::kForce
+                          ? std::abs(top_plate_force(time_ + h)) / std::max(plate.mass, 1e-300)
+                          : 0.0;
+  const double travel = 2.0 * h * (std::abs(top_velocity_) + h * (push + settings_.gravity.norm()));
+  const double gap = top_height_ - container_.bottom_height;
+  if (!(gap < travel))
+    return;
+  collision::ContactPoint point;
+  point.point = Vec3(0.0, 0.0, container_.bottom_height + 0.5 * gap);
+  point.gap = gap;
+  detected_.push_back({wall_body(kBottomPlate), wall_body(kTopPlate), Vec3::UnitZ(), point});
+  keys_.push_back({id_of(wall_body(kBottomPlate)), id_of(wall_body(kTopPlate)), 0});
 }
 
 void World::find_pairs() {
@@ -422,8 +447,11 @@ int World::assemble_problem() {
     contact.frame.row(2) = d.normal.cross(t1);
     contact.lever_a =
         d.a < grain_count ? Vec3(d.point.point - bodies_[d.a].position) : Vec3::Zero();
-    contact.lever_b = d.point.point - bodies_[d.b].position;
-    contact.friction = d.a < grain_count ? settings_.grain_friction : settings_.wall_friction;
+    contact.lever_b =
+        d.b < grain_count ? Vec3(d.point.point - bodies_[d.b].position) : Vec3::Zero();
+    contact.friction = d.b >= grain_count  ? 0.0  // plate on plate
+                       : d.a < grain_count ? settings_.grain_friction
+                                           : settings_.wall_friction;
     const double start_normal_velocity =
         d.normal.dot(start_velocity(d.b, contact.lever_b) - start_velocity(d.a, contact.lever_a));
     const double anticipated_gap = d.point.gap + (1.0 - theta) * h * start_normal_velocity;
@@ -484,20 +512,22 @@ void World::integrate_positions() {
     top_velocity_ = next_velocity;
   }
   // Records and warm start for the next step.
-  records_.resize(problem_.contacts.size());
+  records_.clear();
   std::unordered_map<ContactKey, Vec3, ContactKeyHash> warm;
   warm.reserve(problem_.contacts.size());
   for (std::size_t c = 0; c < problem_.contacts.size(); ++c) {
     const SolverContact& contact = problem_.contacts[c];
     const DetectedContact& d = detected_[c];
     const Vec3 world_impulse = contact.frame.transpose() * contact.impulse;
-    records_[c] = {d.a < grain_count ? d.a : -1 - (d.a - grain_count),
-                   d.b,
-                   d.point.point,
-                   d.normal,
-                   d.point.gap,
-                   world_impulse};
     warm.emplace(keys_[c], world_impulse);
+    if (d.b >= grain_count)
+      continue;  // the plate on the bottom plate: not a contact on a grain
+    records_.push_back({d.a < grain_count ? d.a : -1 - (d.a - grain_count),
+                        d.b,
+                        d.point.point,
+                        d.normal,
+                        d.point.gap,
+                        world_impulse});
   }
   warm_start_ = std::move(warm);
   time_ += h;

@@ -329,10 +329,10 @@ TEST_F(ReaderViewsTest, JobsAndSeriesViewsFollowTheirTablesColumnsOnTheNextOpen)
   {
     auto c = sql::Connection::open(path_, sql::Connection::Role::kWriter);
     ASSERT_TRUE(c.ok());
-    ASSERT_TRUE((*c)->exec("ALTER TABLE series ADD COLUMN inertial_number REAL").ok());
+    ASSERT_TRUE((*c)->exec("ALTER TABLE series ADD COLUMN a_later_column REAL").ok());
   }
   { auto store = open_store(); }
-  series.push_back("inertial_number");
+  series.push_back("a_later_column");
   EXPECT_EQ(names("v_series"), series);
 }
 

@@ -526,11 +526,13 @@ TEST_F(StoreTest, ParaViewSnapshotsRoundTripAndAVersionTwoFileIsMigratedKeepingI
     ASSERT_TRUE(store);
     ASSERT_TRUE(store->create_study(study("s", 1), jobs(2)).ok());
   }
-  // A version-2 file: the same tables without vtk_snapshots and version 4's columns (made with
-  // Debian's sqlite3).
+  // A version-2 file: the same tables without vtk_snapshots and version 4's columns, and
+  // without the reader views, which name those columns and which the old code never made
+  // (made with Debian's sqlite3).
   const std::string downgrade =
       "sqlite3 " + path_ +
-      " 'DROP TABLE vtk_snapshots; ALTER TABLE series DROP COLUMN inertial_number; "
+      " 'DROP VIEW v_series; DROP VIEW v_jobs; "
+      "DROP TABLE vtk_snapshots; ALTER TABLE series DROP COLUMN inertial_number; "
       "ALTER TABLE series DROP COLUMN stop_reason; ALTER TABLE jobs DROP COLUMN build_attempts; "
       "PRAGMA user_version = 2;'";
   ASSERT_EQ(std::system(downgrade.c_str()), 0);

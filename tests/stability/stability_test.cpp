@@ -532,11 +532,9 @@ TEST(Stability, AHeapOf256EighthGenerationFragmentsCollapsesFiniteWithoutGaining
 // under its load; it must stop at the bottom plate, finite, within one step of travel. (With
 // grains that all leave, the run loop ends the run instead: RunLimits.AForcePlateWithNothing
 // LeftBetweenThePlatesEndsTheRun.)
-// DISABLED (found 2026-12-16, issue 11): the top plate has no contact with the bottom plate. It
-// falls freely at 11 l_c/t_c^2, passes z = 0 after about 430 steps and after 2 000 (0.1 s at
-// the paper's step) is at z = -20.56 l_c, falling at 21.8 l_c/t_c: the "plate rests on
-// whatever is beneath it" item of the solver rewrite.
-TEST(Stability, DISABLED_AForcePlateWithNothingBeneathItStopsAtTheBottomPlate) {
+// (Found 2026-12-16: with no contact between the plates it fell through the bottom plate, to
+// z = -20.56 l_c after 2 000 steps. The world now has one: World::find_plate_on_bottom.)
+TEST(Stability, AForcePlateWithNothingBeneathItStopsAtTheBottomPlate) {
   WorldSettings settings;
   settings.time_step = kPaperTimeStep;
   World world(settings, Container{});

@@ -3,7 +3,8 @@
 //
 // One step (World::step) reads as a table of contents:
 //   pose_shapes          world vertices and face planes of every grain, from its pose
-//   find_wall_contacts   plate and cylinder contacts, grain by grain
+//   find_wall_contacts   plate and cylinder contacts, grain by grain; the top plate on the
+//                        bottom plate when nothing is left between them
 //   find_pairs           broad phase: grain pairs whose boxes (with margins) overlap
 //   find_pair_contacts   narrow phase: the common plane and contact points of each pair
 //   free_velocities      v_free = v + h M^-1 F_ext; gyroscopic term by the implicit midpoint rule
@@ -215,6 +216,7 @@ class World {
 
   void pose_shapes();
   void find_wall_contacts();  // starts the step's contact list
+  void find_plate_on_bottom();
   void find_pairs();
   void find_pair_contacts();
   void add_manifold(int a, int b, const collision::ContactManifold& manifold);
