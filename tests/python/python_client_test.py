@@ -75,7 +75,7 @@ class PythonClientTest(unittest.TestCase):
     def test_series_and_fragments_equal_the_clis(self):
         for job in self.client.jobs(self.study):
             self.assertEqual(job["state"], "SUCCEEDED")
-            series = self.client.series(job)
+            series = self.client.series(job, frame=False)
             raw = self.cli("series", job["name"])
             cli = json_format.ParseDict(raw, pb.GetSeriesResponse())
             self.assertEqual(series, [crush.to_python(s) for s in cli.samples])
@@ -96,9 +96,9 @@ class PythonClientTest(unittest.TestCase):
             self.assertEqual(watched[-1], series[-1])
 
             # Page by page, the same rows.
-            self.assertEqual(self.client.series(job, page_size=7), series)
-            fragments = self.client.fragments(job)
-            self.assertEqual(self.client.fragments(job, page_size=3), fragments)
+            self.assertEqual(self.client.series(job, frame=False, page_size=7), series)
+            fragments = self.client.fragments(job, frame=False)
+            self.assertEqual(self.client.fragments(job, frame=False, page_size=3), fragments)
             cli = json_format.ParseDict(self.cli("fragments", job["name"]),
                                         pb.GetFragmentsResponse())
             self.assertEqual(fragments, [crush.to_python(f) for f in cli.fragments])
@@ -107,7 +107,7 @@ class PythonClientTest(unittest.TestCase):
     def test_distribution_equals_the_clis(self):
         targets = load_json(self.scene)["outputs"]["psdHeights"]
         height = min(targets)
-        psd = self.client.distribution(self.study, height=height)
+        psd = self.client.distribution(self.study, height=height, frame=False)
         cli = json_format.ParseDict(self.cli("psd", self.study["name"], "--height", str(height)),
                                     pb.Distribution())
         self.assertEqual(psd, crush.to_python(cli))
@@ -116,7 +116,8 @@ class PythonClientTest(unittest.TestCase):
         self.assertAlmostEqual(psd["cumulative_volume_fraction"][-1], 1.0, places=12)
         self.assertEqual([s["job"] for s in psd["snapshots"]],
                          [j["name"] for j in self.client.jobs(self.study)])
-        job_psd = self.client.distribution(self.study["name"] + "/jobs/0", height=height)
+        job_psd = self.client.distribution(self.study["name"] + "/jobs/0", height=height,
+                                           frame=False)
         self.assertEqual(job_psd["realizations"], 1)
 
     def test_errors_name_the_field(self):
@@ -159,10 +160,11 @@ class PythonClientTest(unittest.TestCase):
         except ImportError:
             self.skipTest("pandas is not installed (python3-pandas)")
         job = self.study["name"] + "/jobs/0"
-        frame = self.client.series(job, frame=True)
-        self.assertEqual(len(frame), len(self.client.series(job)))
+        frame = self.client.series(job)  # a DataFrame by default, as the issue asks
+        self.assertEqual(len(frame), len(self.client.series(job, frame=False)))
         self.assertIn("plate_force", frame.columns)
-        grid = self.client.distribution(self.study, height=0.025, frame=True)
+        grid = self.client.distribution(self.study, height=0.025)
+        self.assertEqual(len(self.client.fragments(job)), len(self.client.fragments(job, frame=False)))
         self.assertEqual(list(grid.columns), ["x", "cvf", "cvf_sd"])
         self.assertEqual(grid.attrs["realizations"], REALIZATIONS)
         self.assertEqual(list(self.client.studies(frame=True)["name"]), [self.study["name"]])
@@ -178,7 +180,7 @@ class PythonClientTest(unittest.TestCase):
         self.assertEqual(summary["realizations"], REALIZATIONS)
         with open(os.path.join(out, "force_displacement.csv")) as f:
             rows = list(csv.DictReader(f))
-        loading = sum(1 for job in self.client.jobs(self.study) for s in self.client.series(job)
+        loading = sum(1 for job in self.client.jobs(self.study) for s in self.client.series(job, frame=False)
                       if s["plate_displacement"] is not None)
         self.assertEqual(len(rows), loading)
         with open(os.path.join(out, "psd_fits.csv")) as f:

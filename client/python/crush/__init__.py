@@ -5,8 +5,8 @@
     study = client.submit("scenes/quick/single_grain.json", realizations=3)
     for event in client.watch(study):                   # until the study is finished
         print(event["sequence"], event["kind"])
-    psd = client.distribution(study, height=0.025)      # aggregated, with fits
-    series = client.series(study["name"] + "/jobs/0", frame=True)   # pandas, if installed
+    psd = client.distribution(study, height=0.025)      # aggregated: a DataFrame, fits in .attrs
+    series = client.series(study["name"] + "/jobs/0")   # a DataFrame (frame=False: dicts)
 
 The generated modules crush.v1.*_pb2 are made at build time (client/python/CMakeLists.txt).
 """

@@ -1,8 +1,9 @@
 """The crushd client: gRPC calls of crush.v1.CrushService with plain Python results.
 
-Every result is made of dicts, lists, numbers and strings (messages.to_python); the methods that
-return tables (studies, jobs, series, fragments, the distribution's grid) return a list of dicts,
-one per row, or a pandas DataFrame with frame=True when pandas is installed. A study or job
+Every result is made of dicts, lists, numbers and strings (messages.to_python), except the
+results users analyse: series, fragments and the distribution's grid are pandas DataFrames
+(python3-pandas), or a list of dicts, one per row, with frame=False. studies and jobs are lists
+of dicts, or DataFrames with frame=True. A study or job
 argument is its name ("studies/3bc99cf7ed9c", "studies/3bc99cf7ed9c/jobs/0") or the dict a
 method returned for it. Errors are CrushError, with the gRPC status name and the server's
 message (which names the field at fault).
@@ -146,7 +147,7 @@ class Client:
 
     # --- Results ------------------------------------------------------------------------------
 
-    def series(self, job, frame=False, page_size=10000):
+    def series(self, job, frame=True, page_size=10000):
         """The job's samples in step order: step, time (s), plate_displacement u_z (m),
         plate_height h (m), plate_force F (N), plate_force_peak (N), fracture_area A (m^2),
         fragments, kinetic_energy (J), sweeps, residual, steps_per_second, phase, progress.
@@ -155,7 +156,7 @@ class Client:
         request = pb.GetSeriesRequest(job=_name(job), page_size=page_size)
         return _table(self._all_pages(self._stub.GetSeries, request, "samples"), frame)
 
-    def fragments(self, job, frame=False, page_size=10000):
+    def fragments(self, job, frame=True, page_size=10000):
         """The job's fragment table: every grain that ever existed, with its parent, generation,
         birth and death (docs/api.md). Every page is read (page_size rows a call, at most
         10000)."""
@@ -163,15 +164,15 @@ class Client:
         return _table(self._all_pages(self._stub.GetFragments, request, "fragments"), frame)
 
     def distribution(self, target, height=None, load=None, bins=None, sweep_value=None,
-                     frame=False):
+                     frame=True):
         """The PSD of a job, or aggregated over a study's realizations, at the snapshot at or
         just below plate height `height` (m) or at or just above plate load `load` (N); the
         recipe and the fits are those of docs/api.md, "Distributions".
 
-        A dict of the Distribution message: the grid x = d / d_max with
-        cumulative_volume_fraction (mean) and cumulative_volume_fraction_sd, the density bins,
-        the fits and the snapshots used. frame=True: a DataFrame of the grid (x, cvf, cvf_sd)
-        with the rest of the dict in its .attrs.
+        A DataFrame of the grid (x = d / d_max, cvf the mean cumulative volume fraction,
+        cvf_sd its standard deviation) with the rest of the Distribution message (the density
+        bins, the fits, the snapshots used) in its .attrs. frame=False: the whole message as a
+        dict, with the grid as x, cumulative_volume_fraction and cumulative_volume_fraction_sd.
         """
         if (height is None) == (load is None):
             raise ValueError("distribution: give exactly one of height (m) or load (N)")
@@ -242,6 +243,6 @@ def _pandas():
     try:
         import pandas
     except ImportError:
-        raise ImportError("frame=True needs pandas (Debian: python3-pandas); without it the "
-                          "rows come as a list of dicts") from None
+        raise ImportError("a DataFrame needs pandas (Debian: python3-pandas); with frame=False "
+                          "the rows come as a list of dicts") from None
     return pandas

@@ -32,10 +32,10 @@ def main():
         study = client.study(arguments.study)
         curves = {}
         for job in client.jobs(study):
-            loading = [s for s in client.series(job) if s["plate_displacement"] is not None]
+            loading = [s for s in client.series(job, frame=False) if s["plate_displacement"] is not None]
             curves[job["name"]] = loading
         heights = sorted(study["scene"]["outputs"]["psd_heights"], reverse=True)
-        psds = {h: client.distribution(study, height=h) for h in heights}
+        psds = {h: client.distribution(study, height=h, frame=False) for h in heights}
 
     write_rows(os.path.join(arguments.out_dir, "force_displacement.csv"),
                ["job", "plate_displacement_m", "plate_force_n"],
