@@ -329,13 +329,15 @@ Table jobs_table(const v1::ListJobsResponse& jobs) {
   table.columns = {{"name", "JOB", false},        {"seed", "SEED"},
                    {"sweep_value", "SWEEP"},      {"state", "STATE", false},
                    {"progress", "PROGRESS"},      {"step", "STEP"},
-                   {"updated", "UPDATED", false}, {"detail", "DETAIL", false}};
+                   {"sweep_cap_steps", "CAPPED"}, {"updated", "UPDATED", false},
+                   {"detail", "DETAIL", false}};
   for (const v1::Job& j : jobs.jobs()) {
     const std::string detail = j.state() == v1::FAILED ? j.error() : j.stop_reason();
     table.rows.push_back({j.name(), unsigned_integer(j.seed()),
                           format_number(j.sweep_value(), false), job_state_name(j.state()),
                           format_number(100.0 * j.progress(), false) + "%", integer(j.step()),
-                          format_unix_ms(j.update_time_unix_ms()), detail});
+                          integer(j.sweep_cap_steps()), format_unix_ms(j.update_time_unix_ms()),
+                          detail});
   }
   return table;
 }
@@ -644,6 +646,7 @@ void write_job(const v1::Job& job, OutputFormat format, std::ostream& out) {
                     {"sweep value", format_number(job.sweep_value(), false)},
                     {"progress", format_number(100.0 * job.progress(), false) + "%"},
                     {"step", integer(job.step())},
+                    {"steps at the sweep cap", integer(job.sweep_cap_steps())},
                     {"stop reason", job.stop_reason()},
                     {"error", job.error()},
                     {"created", format_unix_ms(job.create_time_unix_ms())},

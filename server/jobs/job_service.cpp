@@ -37,6 +37,12 @@ double wall_seconds() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
 
+// What the job's row says of the run so far: its step and the steps that ended at the sweep cap.
+void record_run(storage::JobRow& job, const scene::Simulation& sim) {
+  job.step = sim.current().step;
+  job.sweep_cap_steps = sim.sweep_cap_steps();
+}
+
 std::string new_study_id() {
   static std::mutex mutex;
   static std::mt19937_64 generator{std::random_device{}()};
@@ -458,6 +464,7 @@ crush::v1::Job JobService::job_message(const storage::JobRow& row) {
   job.set_error(row.error);
   job.set_progress(row.progress);
   job.set_step(row.step);
+  job.set_sweep_cap_steps(row.sweep_cap_steps);
   job.set_stop_reason(row.stop_reason);
   job.set_create_time_unix_ms(row.create_time_ms);
   job.set_update_time_unix_ms(row.update_time_ms);
@@ -1011,7 +1018,7 @@ void JobService::run_job(const QueuedJob& queued) {
       return;  // stays RUNNING in the store; resumed on the next start
     }
     if (wall_seconds() - started > options_.job_wall_limit) {
-      job.step = sim.current().step;
+      record_run(job, sim);
       job.stop_reason = "wall_time_limit";
       finish(job, JobState::kFailed,
              "wall-clock limit: the job ran longer than the server's --job-wall-limit of " +
@@ -1026,7 +1033,7 @@ void JobService::run_job(const QueuedJob& queued) {
       phase = Error{ErrorCode::kResourceExhausted, "out of memory while stepping"};
     }
     if (!phase) {
-      job.step = sim.current().step;
+      record_run(job, sim);
       finish(job, JobState::kFailed, phase.error().message);
       forget();
       return;
@@ -1084,7 +1091,7 @@ void JobService::run_job(const QueuedJob& queued) {
         running->progress = scene::stop_progress(*spec, sim.current());
       }
       if (!running->cancel) {  // a cancel has already written CANCELLING; do not undo it
-        job.step = sim.current().step;
+        record_run(job, sim);
         job.progress = scene::stop_progress(*spec, sim.current());
         job.update_time_ms = now_ms();
         if (!persist(*running, false, [&] { return store_.update_job(job); })) {
@@ -1176,7 +1183,7 @@ void JobService::run_job(const QueuedJob& queued) {
     forget();
     return;
   }
-  job.step = sim.current().step;
+  record_run(job, sim);
   job.stop_reason = sim.stop_reason();
   job.warnings = scene::run_warnings(*spec, sim);
   finish(job, JobState::kSucceeded, "");

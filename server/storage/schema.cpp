@@ -164,6 +164,13 @@ ALTER TABLE series ADD COLUMN stop_reason TEXT NOT NULL DEFAULT '';
 ALTER TABLE jobs ADD COLUMN build_attempts INTEGER NOT NULL DEFAULT 0;
 )sql";
 
+// Version 5: each job's steps that ended at the solver's sweep cap (solver.max_sweeps) without
+// reaching its tolerance, as summary.json of a local run reports them (0 for jobs stored by
+// version 4).
+constexpr const char* kSchemaV5 = R"sql(
+ALTER TABLE jobs ADD COLUMN sweep_cap_steps INTEGER NOT NULL DEFAULT 0;
+)sql";
+
 struct Migration {
   int to_version;
   const char* sql;
@@ -175,6 +182,7 @@ constexpr Migration kMigrations[] = {
     {2, kSchemaV2},
     {3, kSchemaV3},
     {4, kSchemaV4},
+    {5, kSchemaV5},
 };
 static_assert(sizeof(kMigrations) / sizeof(kMigrations[0]) == kSchemaVersion);
 

@@ -118,7 +118,7 @@ Result<StudyRow> read_study(const Statement& s) {
 
 constexpr const char* kJobColumns =
     "study_id, id, seed, sweep_value, state, error, progress, step, stop_reason, create_time_ms, "
-    "update_time_ms, warnings";
+    "update_time_ms, warnings, sweep_cap_steps";
 
 // A job's warnings are one TEXT cell: the sentences joined by newlines (they hold none).
 std::string join_lines(const std::vector<std::string>& lines) {
@@ -152,6 +152,7 @@ JobRow read_job(const Statement& s) {
   row.create_time_ms = s.integer(9);
   row.update_time_ms = s.integer(10);
   row.warnings = split_lines(s.text(11));
+  row.sweep_cap_steps = s.integer(12);
   return row;
 }
 
@@ -909,7 +910,7 @@ Status Store::update_job(const JobRow& job) {
   return impl_->write([&](Connection& c) -> Status {
     Result<Statement> upd = c.prepare(
         "UPDATE jobs SET state = ?3, error = ?4, progress = ?5, step = ?6, stop_reason = ?7, "
-        "update_time_ms = ?8, warnings = ?9 WHERE study_id = ?1 AND id = ?2");
+        "update_time_ms = ?8, warnings = ?9, sweep_cap_steps = ?10 WHERE study_id = ?1 AND id = ?2");
     if (!upd.ok()) {
       return upd.error();
     }
@@ -921,7 +922,8 @@ Status Store::update_job(const JobRow& job) {
         .bind_int(6, job.step)
         .bind_text(7, job.stop_reason)
         .bind_int(8, update_time)
-        .bind_text(9, join_lines(job.warnings));
+        .bind_text(9, join_lines(job.warnings))
+        .bind_int(10, job.sweep_cap_steps);
     if (Status r = upd->run(); !r) {
       return r;
     }

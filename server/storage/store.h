@@ -89,6 +89,7 @@ struct JobRow {
   int64_t create_time_ms = 0;
   int64_t update_time_ms = 0;
   std::vector<std::string> warnings;  // one sentence each, without newlines
+  int64_t sweep_cap_steps = 0;        // steps that ended at solver.max_sweeps
 };
 
 struct JobCounts {

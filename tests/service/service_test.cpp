@@ -487,6 +487,32 @@ TEST_F(ServiceFixture, AJobPastTheWallClockLimitFailsWithItsOwnStopReason) {
   EXPECT_NE(job.error().find("--job-wall-limit"), std::string::npos) << job.error();
 }
 
+// The Job reports the steps that ended at the sweep cap, as many as the same run counts alone
+// (a cap of 5 sweeps makes the jammed grain's steps end there).
+TEST_F(ServiceFixture, AJobReportsItsStepsAtTheSweepCapAsTheRunItselfCountsThem) {
+  std::string scene = kFastScene;
+  scene.insert(1, R"("solver": {"maxSweeps": 5},)");
+  const crush::v1::Study study = submit(scene.c_str(), 1);
+  auto [events, status] = watch(study.name());
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  crush::v1::GetJobRequest request;
+  request.set_name(study.name() + "/jobs/0");
+  crush::v1::Job job;
+  grpc::ClientContext context;
+  ASSERT_TRUE(stub_->GetJob(&context, request, &job).ok());
+  ASSERT_EQ(job.state(), crush::v1::SUCCEEDED) << job.error();
+
+  Result<scene::SceneSpec> spec = scene::parse_scene_json(scene);
+  ASSERT_TRUE(spec.ok()) << spec.error().message;
+  spec->seed = job.seed();
+  auto sim = scene::Simulation::create(*spec);
+  ASSERT_TRUE(sim.ok()) << sim.error().message;
+  ASSERT_TRUE((*sim)->run().ok());
+  EXPECT_GT((*sim)->sweep_cap_steps(), 0);
+  EXPECT_EQ(job.sweep_cap_steps(), (*sim)->sweep_cap_steps());
+  EXPECT_EQ(job.step(), (*sim)->current().step);
+}
+
 TEST_F(ServiceFixture, FiftyWatchersOfEightStudiesAllFinishAndAStalledOneBlocksNobody) {
   std::vector<crush::v1::Study> studies;
   for (int s = 0; s < 8; ++s)

@@ -534,6 +534,7 @@ TEST_F(StoreTest, ParaViewSnapshotsRoundTripAndAVersionTwoFileIsMigratedKeepingI
       " 'DROP VIEW v_series; DROP VIEW v_jobs; "
       "DROP TABLE vtk_snapshots; ALTER TABLE series DROP COLUMN inertial_number; "
       "ALTER TABLE series DROP COLUMN stop_reason; ALTER TABLE jobs DROP COLUMN build_attempts; "
+      "ALTER TABLE jobs DROP COLUMN sweep_cap_steps; "
       "PRAGMA user_version = 2;'";
   ASSERT_EQ(std::system(downgrade.c_str()), 0);
   ASSERT_EQ(header_field(path_, 60), 2u);
@@ -602,6 +603,29 @@ TEST_F(StoreTest, AVersionThreeFileIsMigratedAndSeriesRowsCarryTheInertialNumber
   EXPECT_EQ(rows[0].stop_reason, "");
   EXPECT_TRUE(std::isnan(rows[1].inertial_number)) << "NaN is stored as NULL and read as NaN";
   EXPECT_EQ(rows[1].stop_reason, "no_grains");
+}
+
+TEST_F(StoreTest, AVersionFourFileIsMigratedAndJobsCarryTheirStepsAtTheSweepCap) {
+  {  // A file as crushd with schema version 4 left it: one finished job.
+    auto c = sql::Connection::open(path_, sql::Connection::Role::kWriter);
+    ASSERT_TRUE(c.ok()) << c.error().message;
+    for (int version = 1; version <= 4; ++version)
+      ASSERT_TRUE((*c)->exec(migration_sql(version)).ok()) << version;
+    ASSERT_TRUE((*c)->exec("PRAGMA application_id = 1129468744; PRAGMA user_version = 4;").ok());
+    ASSERT_TRUE((*c)->exec("INSERT INTO studies VALUES ('a', '{}', NULL, '', x'', 0, 1, 2);"
+                           "INSERT INTO jobs VALUES ('a', '0', 0, 7, 0.0, 3, '', 1.0, 900, 'load',"
+                           " 1, 2, '', 0);")
+                    .ok());
+  }
+  auto store = open_store();
+  ASSERT_TRUE(store);
+  EXPECT_EQ(store->schema_version().value(), kSchemaVersion);
+  JobRow job = store->get_job("a", "0").value();
+  EXPECT_EQ(job.step, 900) << "the migration keeps the stored job";
+  EXPECT_EQ(job.sweep_cap_steps, 0) << "not recorded by version 4";
+  job.sweep_cap_steps = 17;
+  ASSERT_TRUE(store->update_job(job).ok());
+  EXPECT_EQ(store->get_job("a", "0").value().sweep_cap_steps, 17);
 }
 
 TEST_F(StoreTest, BuildAttemptsCountTheBuildsThatNeverReturnedAndSurviveAReopen) {
