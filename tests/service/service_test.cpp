@@ -123,6 +123,17 @@ class ServiceFixture : public ::testing::Test {
     return study;
   }
 
+  // The job `name` (studies/S/jobs/J); a failed call fails the test.
+  crush::v1::Job get_job(const std::string& name) {
+    crush::v1::GetJobRequest request;
+    request.set_name(name);
+    crush::v1::Job job;
+    grpc::ClientContext context;
+    const grpc::Status status = stub_->GetJob(&context, request, &job);
+    EXPECT_TRUE(status.ok()) << status.error_message();
+    return job;
+  }
+
   // Reads a watch to its end; returns its events and the final status.
   std::pair<std::vector<crush::v1::Event>, grpc::Status> watch(const std::string& study,
                                                                std::int64_t after = 0) {
@@ -477,11 +488,7 @@ TEST_F(ServiceFixture, AJobPastTheWallClockLimitFailsWithItsOwnStopReason) {
   const crush::v1::Study study = submit(kSlowScene, 1);
   auto [events, status] = watch(study.name());
   ASSERT_TRUE(status.ok()) << status.error_message();
-  crush::v1::GetJobRequest request;
-  request.set_name(study.name() + "/jobs/0");
-  crush::v1::Job job;
-  grpc::ClientContext context;
-  ASSERT_TRUE(stub_->GetJob(&context, request, &job).ok());
+  const crush::v1::Job job = get_job(study.name() + "/jobs/0");
   EXPECT_EQ(job.state(), crush::v1::FAILED);
   EXPECT_EQ(job.stop_reason(), "wall_time_limit");
   EXPECT_NE(job.error().find("--job-wall-limit"), std::string::npos) << job.error();
@@ -495,11 +502,7 @@ TEST_F(ServiceFixture, AJobReportsItsStepsAtTheSweepCapAsTheRunItselfCountsThem)
   const crush::v1::Study study = submit(scene.c_str(), 1);
   auto [events, status] = watch(study.name());
   ASSERT_TRUE(status.ok()) << status.error_message();
-  crush::v1::GetJobRequest request;
-  request.set_name(study.name() + "/jobs/0");
-  crush::v1::Job job;
-  grpc::ClientContext context;
-  ASSERT_TRUE(stub_->GetJob(&context, request, &job).ok());
+  const crush::v1::Job job = get_job(study.name() + "/jobs/0");
   ASSERT_EQ(job.state(), crush::v1::SUCCEEDED) << job.error();
 
   Result<scene::SceneSpec> spec = scene::parse_scene_json(scene);
@@ -847,14 +850,7 @@ TEST_F(ServiceFixture, AFullDiskPausesJobsReportsNotServingAndTheyResumeWhenSpac
     EXPECT_TRUE(health->Check(&context, request, &response).ok());
     return response.status();
   };
-  const auto job_step = [&](const std::string& study) {
-    crush::v1::GetJobRequest request;
-    request.set_name(study + "/jobs/0");
-    crush::v1::Job job;
-    grpc::ClientContext context;
-    EXPECT_TRUE(stub_->GetJob(&context, request, &job).ok());
-    return job;
-  };
+  const auto job_step = [&](const std::string& study) { return get_job(study + "/jobs/0"); };
   const crush::v1::Study study = submit(kSlowScene, 1);
   for (int i = 0; i < 500 && job_step(study.name()).step() == 0; ++i)
     std::this_thread::sleep_for(10ms);
