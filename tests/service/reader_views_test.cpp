@@ -15,31 +15,15 @@
 #include "storage/schema.h"
 #include "storage/sqlite_db.h"
 #include "storage/store.h"
+#include "store_file_test.h"
 
 namespace crush::storage {
 namespace {
 
 namespace fs = std::filesystem;
 
-class ReaderViewsTest : public ::testing::Test {
+class ReaderViewsTest : public StoreFileTest {
  protected:
-  void SetUp() override {
-    std::string templ = (fs::temp_directory_path() / "crush-views-test-XXXXXX").string();
-    ASSERT_NE(mkdtemp(templ.data()), nullptr);
-    dir_ = templ;
-    path_ = (dir_ / "crush.db").string();
-  }
-  void TearDown() override {
-    std::error_code ec;
-    fs::remove_all(dir_, ec);
-  }
-
-  std::unique_ptr<Store> open_store() {
-    Result<std::unique_ptr<Store>> store = Store::open(path_);
-    EXPECT_TRUE(store.ok()) << (store.ok() ? "" : store.error().message);
-    return store.ok() ? std::move(store).value() : nullptr;
-  }
-
   // A connection as a user's sqlite3 would open it: read-only, nothing of crushd's.
   std::unique_ptr<sql::Connection> user_connection() {
     auto c = sql::Connection::open(path_, sql::Connection::Role::kReader);
@@ -136,8 +120,6 @@ class ReaderViewsTest : public ::testing::Test {
   inline static const std::vector<double> kVolumes = {6.5e-5, 1e-300, 2.0, 3.0, 4.0, 5.0,
                                                       6.0,    7.0,    8.0, 9.0, 10.0};
 
-  fs::path dir_;
-  std::string path_;
 };
 
 TEST_F(ReaderViewsTest, LookupTablesHoldTheProtoEnumsNames) {

@@ -22,6 +22,7 @@
 #include "storage/schema.h"
 #include "storage/sqlite_db.h"
 #include "storage/store.h"
+#include "store_file_test.h"
 
 namespace crush::storage {
 namespace {
@@ -63,25 +64,8 @@ uint32_t header_field(const fs::path& p, size_t offset) {
   return v;
 }
 
-class StoreTest : public ::testing::Test {
+class StoreTest : public StoreFileTest {
  protected:
-  void SetUp() override {
-    std::string templ = (fs::temp_directory_path() / "crush-storage-test-XXXXXX").string();
-    ASSERT_NE(mkdtemp(templ.data()), nullptr);
-    dir_ = templ;
-    path_ = (dir_ / "crush.db").string();
-  }
-  void TearDown() override {
-    std::error_code ec;
-    fs::remove_all(dir_, ec);
-  }
-
-  std::unique_ptr<Store> open_store() {
-    Result<std::unique_ptr<Store>> store = Store::open(path_);
-    EXPECT_TRUE(store.ok()) << (store.ok() ? "" : store.error().message);
-    return store.ok() ? std::move(store).value() : nullptr;
-  }
-
   static StudyRow study(const std::string& id, int64_t create_ms, const std::string& request = "") {
     StudyRow s;
     s.id = id;
@@ -106,8 +90,6 @@ class StoreTest : public ::testing::Test {
     return out;
   }
 
-  fs::path dir_;
-  std::string path_;
 };
 
 TEST_F(StoreTest, CreateGetListPageAndDeleteCascades) {
