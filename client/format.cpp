@@ -624,6 +624,12 @@ void write_study(const v1::Study& study, const v1::ListJobsResponse& jobs, Outpu
     }
     lines.push_back({"sweep", study.sweep().field() + " = " + values});
   }
+  std::string stages;
+  for (const std::string& entry : study.stages())
+    stages += (stages.empty() ? "" : ", ") + entry;
+  lines.push_back({"stages", stages});
+  for (const std::string& entry : study.stages_by_sweep())
+    lines.push_back({"stages at", entry});
   write_key_values(lines, out);
   out << '\n';
   write_aligned(jobs_table(jobs), out);

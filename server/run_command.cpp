@@ -119,6 +119,7 @@ int run_scene(const RunOptions& options, std::ostream& out, std::ostream& err) {
   }
   out << "crushd run: " << (spec->name.empty() ? options.scene_path : spec->name) << '\n';
   auto& sim = **simulation;
+  out << "stages: " << scene::describe_line(sim.stage_plan()) << '\n';
   const bool draw_bar = options.progress_bar && isatty(STDERR_FILENO) != 0;
   SnapshotFiles snapshots(std::filesystem::path(options.out_dir) / "snapshots",
                           spec->outputs.snapshot_interval);

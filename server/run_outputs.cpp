@@ -141,6 +141,7 @@ Status write_summary(const scene::Simulation& sim, const scene::SceneSpec& spec,
   summary["fragments"] = p.fragments;
   summary["fragments_ever"] = p.fragments_ever;
   summary["sweep_cap_steps"] = sim.sweep_cap_steps();
+  summary["stages"] = scene::describe(sim.stage_plan());
   summary["warnings"] = warnings;
   summary["psd_snapshots"] = Json::array();
   for (const scene::PsdSnapshot& psd : sim.psd_snapshots()) {
@@ -523,7 +524,7 @@ Status write_run_outputs(const scene::Simulation& sim, const scene::SceneSpec& s
     return s;
   if (Status s = write_psd(sim, path_in(dir, "psd.csv")); !s)
     return s;
-  if (spec.outputs.fragment_table) {
+  if (sim.stage_plan().fragment_table) {
     if (Status s = write_fragments(sim, path_in(dir, "fragments.csv")); !s)
       return s;
   }

@@ -47,6 +47,7 @@ crush_test(analysis_tests
 crush_test(scene_tests
   SOURCES unit/scene/scene_file_test.cpp unit/scene/scene_limits_test.cpp
           unit/scene/scene_fuzz_test.cpp physics/scene_run_test.cpp
+          physics/stage_plan_test.cpp
   DEPS crush::scene_io crush::analysis)
 target_compile_definitions(scene_tests PRIVATE CRUSH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 

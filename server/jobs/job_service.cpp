@@ -101,6 +101,27 @@ Result<crush::v1::Scene> with_field(const crush::v1::Scene& scene, const std::st
   return result;
 }
 
+// The stage plan (stage_plan.h) of the study's scene, and of each sweep value that changes it.
+void add_stages(crush::v1::Study& study) {
+  Result<scene::SceneSpec> spec = scene::from_proto(study.scene());
+  if (!spec)
+    return;  // a stored scene was validated when its study was created
+  const scene::StagePlan base = scene::plan(*spec);
+  for (std::string& entry : scene::describe(base))
+    study.add_stages(std::move(entry));
+  for (double value : study.sweep().values()) {
+    Result<crush::v1::Scene> swept = with_field(study.scene(), study.sweep().field(), value);
+    Result<scene::SceneSpec> swept_spec =
+        swept ? scene::from_proto(*swept) : Result<scene::SceneSpec>(swept.error());
+    if (!swept_spec || scene::plan(*swept_spec) == base)
+      continue;
+    std::ostringstream line;
+    line << study.sweep().field() << " = " << value << ": "
+         << scene::describe_line(scene::plan(*swept_spec));
+    study.add_stages_by_sweep(line.str());
+  }
+}
+
 // A stored scene is sent back whole in every Study: 1 MiB each keeps a Study far below the
 // 4 MiB message limit.
 constexpr std::size_t kMaxSceneBytes = 1024 * 1024;
@@ -405,6 +426,7 @@ Result<crush::v1::Study> JobService::study_message(const storage::StudyRow& row)
   study.mutable_sweep()->set_field(row.sweep_field);
   for (double v : row.sweep_values)
     study.mutable_sweep()->add_values(v);
+  add_stages(study);
   study.set_create_time_unix_ms(row.create_time_ms);
   Result<std::vector<storage::JobRow>> jobs = store_.list_jobs(row.id);
   if (!jobs)
@@ -1171,9 +1193,12 @@ void JobService::run_job(const QueuedJob& queued) {
       last_checkpoint = wall_seconds();
     }
   }
-  // Finished: the fragment table, then the final state.
+  // Finished: the fragment table (if the stage plan keeps one), then the final state.
   std::vector<storage::FragmentRow> fragments;
-  for (const fracture::FragmentRecord& r : sim.fragment_table()) {
+  const std::vector<fracture::FragmentRecord> table =
+      sim.stage_plan().fragment_table ? sim.fragment_table()
+                                      : std::vector<fracture::FragmentRecord>{};
+  for (const fracture::FragmentRecord& r : table) {
     fragments.push_back({r.id, r.parent, r.generation, r.birth.step, r.birth.plate_displacement,
                          r.birth.plate_load, r.volume, r.diameter, r.death_step,
                          fracture::to_string(r.death)});

@@ -262,6 +262,8 @@ void World::fill_report(StepReport& report) const {
     force /= settings_.time_step;
   report.top_plate_height = top_height_;
   report.top_plate_velocity = top_velocity_;
+  report.side_wall_tests = side_wall_tests_;
+  report.gravity_bodies = gravity_bodies_;
 }
 
 void World::pose_shapes() {
@@ -279,6 +281,7 @@ void World::add_manifold(int a, int b, const collision::ContactManifold& manifol
 }
 
 void World::find_wall_contacts() {
+  side_wall_tests_ = 0;
   detected_.clear();
   keys_.clear();
   const geometry::Plane bottom{Vec3::UnitZ(), container_.bottom_height};
@@ -295,6 +298,7 @@ void World::find_wall_contacts() {
       }
     }
     if (container_.side_wall) {
+      ++side_wall_tests_;
       cylinder_manifolds_.clear();
       collision::collide_with_cylinder(*container_.side_wall, grain, alert, cylinder_manifolds_);
       for (const auto& m : cylinder_manifolds_)
@@ -355,6 +359,7 @@ void World::find_pair_contacts() {
 }
 
 void World::free_velocities() {
+  gravity_bodies_ = 0;
   const double h = settings_.time_step;
   const int grain_count = static_cast<int>(bodies_.size());
   problem_.bodies.resize(grain_count + 3);
@@ -369,8 +374,10 @@ void World::free_velocities() {
       solver_body.inverse_inertia.setZero();
       continue;
     }
-    if (has_gravity_)
+    if (has_gravity_) {
       solver_body.velocity += h * settings_.gravity;
+      ++gravity_bodies_;
+    }
     if (body.applied_force != Vec3::Zero())
       solver_body.velocity += h / body.mass * body.applied_force;
     if (body.angular_velocity != Vec3::Zero()) {

@@ -13,6 +13,8 @@ Result<SceneSpec> from_proto(const crush::v1::Scene& p) {
   SceneSpec s;
   s.name = p.name();
   s.seed = p.seed();
+  if (p.has_gravity())
+    s.gravity = p.gravity();
   const auto& g = p.grains();
   if (g.has_count())
     s.grains.count = static_cast<int>(std::min<std::uint32_t>(g.count(), 1u << 30));

@@ -134,6 +134,7 @@ Status validate(const SceneSpec& s) {
                        format(smallest) + " m, got " + format(g.radius));
     }
   }
+  CRUSH_CHECK(check_range("gravity", s.gravity, 0.0, 100.0, false));
   CRUSH_CHECK(check_range("material.density", s.material.density, 0.0, 1e5, true));
   CRUSH_CHECK(check_range("material.grain_friction", s.material.grain_friction, 0.0, 2.0, false));
   CRUSH_CHECK(check_range("material.wall_friction", s.material.wall_friction, 0.0, 2.0, false));

@@ -16,7 +16,6 @@ namespace {
 
 using Vec3 = Eigen::Vector3d;
 
-constexpr double kGravity = 9.81;  // m/s^2
 // 2: sweep-cap step count; 3: a Progress is written field by field, with its inertial number
 // and stop reason. Version 2 checkpoints are still restored (a job interrupted by an older
 // crushd resumes).
@@ -149,7 +148,7 @@ const char* to_string(Phase phase) {
   return "unknown";
 }
 
-Simulation::Simulation(SceneSpec scene) : scene_(std::move(scene)) {}
+Simulation::Simulation(SceneSpec scene) : scene_(std::move(scene)), plan_(plan(scene_)) {}
 
 Result<std::unique_ptr<Simulation>> Simulation::create(const SceneSpec& scene,
                                                        const StopRequested& stop_requested) {
@@ -171,7 +170,7 @@ Status Simulation::build(const StopRequested& stop_requested) {
   const auto stopped = [&] { return stop_requested && stop_requested(); };
   const Error cancelled{ErrorCode::kFailedPrecondition, "cancelled while building the scene"};
   dynamics::WorldSettings settings;
-  settings.gravity = Vec3(0.0, 0.0, -kGravity / units::kAcceleration);
+  settings.gravity = Vec3(0.0, 0.0, -plan_.gravity / units::kAcceleration);
   settings.time_step = scene_.solver.time_step / units::kTime;
   settings.theta = scene_.solver.theta;
   settings.grain_friction = scene_.material.grain_friction;
@@ -185,8 +184,8 @@ Status Simulation::build(const StopRequested& stop_requested) {
           ? dynamics::SolverAcceleration::kNone
           : dynamics::SolverAcceleration::kNonsmoothConjugateGradient;
   dynamics::Container container;
-  const double radius = scene_.container.cylinder_radius / units::kLength;
-  if (radius > 0.0)
+  const double radius = plan_.side_wall ? scene_.container.cylinder_radius / units::kLength : 0.0;
+  if (plan_.side_wall)
     container.side_wall = collision::CylinderWall{0.0, 0.0, radius};
   world_ = std::make_unique<dynamics::World>(settings, container);
 
@@ -253,7 +252,7 @@ Status Simulation::build(const StopRequested& stop_requested) {
       if (!body)
         return body.error();
       body->position = sites[i];
-      if (!scene_.preparation.deposit) {  // resting on its lowest vertex instead of falling
+      if (!plan_.deposition) {  // resting on its lowest vertex instead of falling
         double lowest = INFINITY;
         for (const auto& v : body->shape->polyhedron.vertices()) {
           lowest = std::min(lowest, (body->orientation * v).z());
@@ -264,7 +263,7 @@ Status Simulation::build(const StopRequested& stop_requested) {
     }
   }
 
-  if (scene_.fracture) {
+  if (plan_.fracture) {
     const fracture::FractureSettings fs = fracture_settings(scene_);
     fracture_ = std::make_unique<fracture::Fracture>(fs, *world_);
   }
@@ -340,6 +339,8 @@ Result<Phase> Simulation::advance() {
     return report.error();
   last_report_ = *report;
   cone_solves_ += report->solver.cone_solves;
+  gravity_steps_ += report->gravity_bodies > 0;
+  side_wall_tests_ += report->side_wall_tests;
   sweep_cap_steps_ += !report->solver.converged;
   plate_force_ = phase_ == Phase::kLoading ? -report->wall_force[dynamics::kTopPlate].z() : 0.0;
   if (phase_ == Phase::kPreparation) {
@@ -348,7 +349,7 @@ Result<Phase> Simulation::advance() {
     const double kinetic_energy = report->kinetic_energy * units::kEnergy;
     const double threshold = scene_.preparation.kinetic_energy_threshold;
     peak_kinetic_energy_ = std::max(peak_kinetic_energy_, kinetic_energy);
-    const bool moved = !scene_.preparation.deposit || peak_kinetic_energy_ > 10.0 * threshold;
+    const bool moved = !plan_.deposition || peak_kinetic_energy_ > 10.0 * threshold;
     const double elapsed = world_->time() * units::kTime;
     const bool relaxed = report->step >= 10 && moved && kinetic_energy < threshold;
     if (relaxed || elapsed >= scene_.preparation.max_time) {
@@ -378,6 +379,17 @@ Result<Phase> Simulation::advance() {
     return within.error();
   record_outputs(*report);
   return phase_;
+}
+
+StageCounts Simulation::stage_counts() const {
+  StageCounts counts;
+  counts.gravity_steps = gravity_steps_;
+  counts.side_wall_tests = side_wall_tests_;
+  counts.cone_solves = cone_solves_;
+  counts.stress_evaluations = fracture_passes_;
+  counts.psd_evaluations = static_cast<std::int64_t>(psd_snapshots_.size());
+  counts.network_evaluations = static_cast<std::int64_t>(network_snapshots_.size());
+  return counts;
 }
 
 std::optional<std::string> Simulation::policy_limit_reached() const {
@@ -507,6 +519,13 @@ void Simulation::record_outputs(const dynamics::StepReport& report) {
     return;  // no top plate yet
   const double height = world_->top_plate_height() * units::kLength;
   const double load = plate_force_ * units::kForce;
+  if (plan_.psd)
+    record_psd(height, load);
+  if (plan_.network)
+    record_networks(load);
+}
+
+void Simulation::record_psd(double height, double load) {
   for (std::size_t k = 0; k < psd_height_done_.size(); ++k) {
     if (!psd_height_done_[k] && height <= scene_.outputs.psd_heights[k]) {
       psd_height_done_[k] = 1;
@@ -519,6 +538,9 @@ void Simulation::record_outputs(const dynamics::StepReport& report) {
       psd_snapshots_.push_back(psd_now("load", scene_.outputs.psd_loads[k]));
     }
   }
+}
+
+void Simulation::record_networks(double load) {
   for (std::size_t k = 0; k < network_done_.size(); ++k) {
     if (!network_done_[k] && load >= scene_.outputs.network_loads[k]) {
       network_done_[k] = 1;

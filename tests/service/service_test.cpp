@@ -516,6 +516,53 @@ TEST_F(ServiceFixture, AJobReportsItsStepsAtTheSweepCapAsTheRunItselfCountsThem)
   EXPECT_EQ(job.step(), (*sim)->current().step);
 }
 
+// Issue 15: every study shows the stage plan its jobs run, and each sweep value that changes it.
+TEST_F(ServiceFixture, AStudyShowsItsStagePlanAndTheSweepValueThatSwitchesFrictionOff) {
+  crush::v1::CreateStudyRequest request;
+  *request.mutable_scene() = scene_from(kFastScene);
+  request.mutable_sweep()->set_field("material.grainFriction");
+  request.mutable_sweep()->add_values(0.3);
+  request.mutable_sweep()->add_values(0.0);
+  crush::v1::Study created;
+  grpc::ClientContext context;
+  ASSERT_TRUE(stub_->CreateStudy(&context, request, &created).ok());
+  const crush::v1::Study study = get(created.name());
+  const std::vector<std::string> stages(study.stages().begin(), study.stages().end());
+  EXPECT_EQ(stages, (std::vector<std::string>{"gravity 9.8 m/s^2", "side wall",
+                                              "displacement-driven plate", "friction", "fracture",
+                                              "psd", "fragment table",
+                                              "off: deposition, network, snapshots"}));
+  ASSERT_EQ(study.stages_by_sweep_size(), 1);  // 0.3 is the scene's plan
+  EXPECT_EQ(study.stages_by_sweep(0),
+            "material.grainFriction = 0: gravity 9.8 m/s^2, side wall, displacement-driven "
+            "plate, fracture, psd, fragment table, off: deposition, friction, network, snapshots");
+}
+
+// Issue 15: outputs.fragment_table was honoured by the local runner only; crushd kept the table
+// of every job.
+TEST_F(ServiceFixture, AJobWhoseSceneAsksForNoFragmentTableStoresNone) {
+  std::string without = kFastScene;
+  const std::string outputs = R"("outputs": {)";
+  without.insert(without.find(outputs) + outputs.size(), R"("fragmentTable": false, )");
+  const crush::v1::Study with_table = submit(kFastScene, 1);
+  const crush::v1::Study without_table = submit(without.c_str(), 1);
+  for (const crush::v1::Study* study : {&with_table, &without_table}) {
+    auto [events, status] = watch(study->name());
+    ASSERT_TRUE(status.ok()) << status.error_message();
+    ASSERT_EQ(get_job(study->name() + "/jobs/0").state(), crush::v1::SUCCEEDED);
+  }
+  const auto fragments_of = [&](const crush::v1::Study& study) {
+    crush::v1::GetFragmentsRequest request;
+    request.set_job(study.name() + "/jobs/0");
+    crush::v1::GetFragmentsResponse response;
+    grpc::ClientContext context;
+    EXPECT_TRUE(stub_->GetFragments(&context, request, &response).ok());
+    return response.fragments_size();
+  };
+  EXPECT_GT(fragments_of(with_table), 1);
+  EXPECT_EQ(fragments_of(without_table), 0);
+}
+
 TEST_F(ServiceFixture, FiftyWatchersOfEightStudiesAllFinishAndAStalledOneBlocksNobody) {
   std::vector<crush::v1::Study> studies;
   for (int s = 0; s < 8; ++s)

@@ -146,6 +146,10 @@ struct StepReport {
   double top_plate_height = 0.0;
   double top_plate_velocity = 0.0;
   StageTimes times;
+  // Entries into the stages a scene can switch off, this step: grain-cylinder contact tests
+  // (none without a side wall) and bodies given gravity (none without gravity).
+  int side_wall_tests = 0;
+  int gravity_bodies = 0;
 };
 
 class World {
@@ -251,6 +255,8 @@ class World {
   std::vector<double> margins_;
   std::vector<std::pair<int, int>> pairs_;
   std::vector<collision::ContactManifold> cylinder_manifolds_;
+  int side_wall_tests_ = 0;  // this step's, for StepReport
+  int gravity_bodies_ = 0;
   std::vector<DetectedContact> detected_;
   std::vector<ContactKey> keys_;
   ContactProblem problem_;

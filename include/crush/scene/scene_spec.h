@@ -15,6 +15,7 @@
 
 #include "crush/common/result.h"
 #include "crush/fracture/fracture.h"
+#include "crush/scene/units.h"
 
 namespace crush::scene {
 
@@ -108,6 +109,7 @@ struct OutputsSpec {
 struct SceneSpec {
   std::string name;
   std::uint64_t seed = 0;
+  double gravity = units::kAcceleration;  // m/s^2 along -z, [0, 100]; 0: no gravity (the paper's g)
   GrainsSpec grains;
   MaterialSpec material;
   std::optional<FractureSpec> fracture;  // none: no fracture stage

@@ -27,6 +27,7 @@
 #include "crush/dynamics/world.h"
 #include "crush/fracture/fracture.h"
 #include "crush/scene/scene_spec.h"
+#include "crush/scene/stage_plan.h"
 
 namespace crush::scene {
 
@@ -127,6 +128,11 @@ class Simulation {
                          const std::atomic<bool>* cancel = nullptr);
 
   const SceneSpec& spec() const { return scene_; }
+  // The effects this run simulates (stage_plan.h), decided once from the scene.
+  const StagePlan& stage_plan() const { return plan_; }
+  // Entries into the stages the plan can switch off. The gravity steps and the side-wall tests
+  // count since this Simulation was created or restored; the rest are the run's totals.
+  StageCounts stage_counts() const;
   Phase phase() const { return phase_; }
   // The engine's report of the last step (engine units; per-stage wall-clock times).
   const dynamics::StepReport& last_report() const { return last_report_; }
@@ -160,6 +166,8 @@ class Simulation {
   // world, and the series interval in steps of that time step.
   Status apply_stepping(Phase phase);
   void record_outputs(const dynamics::StepReport& report);
+  void record_psd(double height, double load);  // SI
+  void record_networks(double load);            // N
   std::optional<std::string> stop_condition_met() const;
   std::optional<std::string> policy_limit_reached() const;
   double current_inertial_number() const;
@@ -167,6 +175,7 @@ class Simulation {
   NetworkSnapshot network_now(double target_load) const;
 
   SceneSpec scene_;
+  StagePlan plan_;
   std::unique_ptr<dynamics::World> world_;
   std::unique_ptr<fracture::Fracture> fracture_;
   Phase phase_ = Phase::kPreparation;
@@ -180,6 +189,8 @@ class Simulation {
   double peak_force_since_sample_ = 0.0;  // N
   std::int64_t cone_solves_ = 0;
   std::int64_t sweep_cap_steps_ = 0;
+  std::int64_t gravity_steps_ = 0;    // since create or restore
+  std::int64_t side_wall_tests_ = 0;  // since create or restore
   std::vector<std::uint8_t> psd_height_done_, psd_load_done_, network_done_;
   std::vector<Progress> series_;
   std::vector<PsdSnapshot> psd_snapshots_;
