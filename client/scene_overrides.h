@@ -1,13 +1,9 @@
 // The scene of `crush submit`: a scene file (the protobuf JSON of crush.v1.Scene, unknown
 // fields rejected) with `--set FIELD=VALUE` overrides applied by field path in the file's
-// names, e.g. material.grainFriction=0.5 (snake_case names work too). Only the JSON syntax,
-// field names and value types are checked here; crushd checks ranges and names the field.
-//
-// VALUE is read by the field's type: a number, true/false, an enum name, or text for a string.
-// A repeated number field takes 1,2,3 or [1,2,3]; a message field takes a JSON object
-// (fracture={} turns fracture on with its defaults) and a repeated message field a JSON array;
-// null clears a message, repeated or optional field (fracture=null turns fracture off).
-// Setting one member of a oneof (loading.forceRate) clears the other.
+// names, e.g. material.grainFriction=0.5 (snake_case names work too), by the one
+// set_scene_field of crush/scene/scene_field.h (which says how VALUE is read). Only the JSON
+// syntax, field names and value types are checked here; crushd checks ranges and names the
+// field.
 #pragma once
 
 #include <string>
@@ -24,7 +20,7 @@ namespace crush::client {
 grpc::Status parse_scene_json(std::string_view json, const std::string& origin,
                               crush::v1::Scene* scene);
 
-// INVALID_ARGUMENT naming the path for an unknown field or a value of the wrong type.
+// INVALID_ARGUMENT "--set PATH: ..." for an unknown field or a value of the wrong type.
 grpc::Status set_scene_field(std::string_view path, std::string_view value,
                              crush::v1::Scene* scene);
 

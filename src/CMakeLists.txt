@@ -39,7 +39,7 @@ crush_module(output
 # Scene JSON to the proto message, strictly: the one scene-file parser, shared with the crush
 # CLI (which links this and crush::common, never the engine's physics).
 crush_module(scene_json
-  SOURCES scene/scene_json.cpp
+  SOURCES scene/scene_json.cpp scene/scene_field.cpp
   PUBLIC_DEPS crush::common crush::proto)
 
 # Scene files and the proto translation: the only engine-side code that sees protobuf.

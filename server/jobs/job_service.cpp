@@ -4,6 +4,7 @@
 #include <charconv>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <iomanip>
 #include <iostream>
 #include <limits>
@@ -11,12 +12,12 @@
 #include <random>
 #include <sstream>
 
-#include <google/protobuf/struct.pb.h>
 #include <google/protobuf/util/json_util.h>
 
 #include "crush/analysis/analysis.h"
 #include "crush/output/vtk_snapshot.h"
 #include "crush/scene/run_report.h"
+#include "crush/scene/scene_field.h"
 #include "crush/scene/scene_proto.h"
 #include "crush/scene/simulation.h"
 #include "jobs/snapshot_query.h"
@@ -66,38 +67,15 @@ std::string to_json(const google::protobuf::Message& message) {
   return json;
 }
 
-// Sets a number at a dotted JSON path ("material.grainFriction") of a scene.
+// The scene with a number set at a dotted path ("material.grainFriction"), by the one
+// set_scene_field (scene_field.h); the number is written so that it reads back exactly.
 Result<crush::v1::Scene> with_field(const crush::v1::Scene& scene, const std::string& path,
                                     double value) {
-  google::protobuf::Struct root;
-  if (!google::protobuf::util::JsonStringToMessage(to_json(scene), &root).ok()) {
-    return Error::internal("sweep: could not re-read the scene");
-  }
-  google::protobuf::Struct* node = &root;
-  std::size_t start = 0;
-  while (true) {
-    const std::size_t dot = path.find('.', start);
-    const std::string key = path.substr(start, dot == std::string::npos ? path.npos : dot - start);
-    if (key.empty())
-      return Error::invalid_argument("sweep.field: malformed path '" + path + "'");
-    if (dot == std::string::npos) {
-      (*node->mutable_fields())[key].set_number_value(value);
-      break;
-    }
-    google::protobuf::Value& child = (*node->mutable_fields())[key];
-    node = child.mutable_struct_value();
-    start = dot + 1;
-  }
-  std::string json;
-  (void)google::protobuf::util::MessageToJsonString(root, &json);
-  crush::v1::Scene result;
-  google::protobuf::util::JsonParseOptions options;
-  options.ignore_unknown_fields = false;
-  const auto status = google::protobuf::util::JsonStringToMessage(json, &result, options);
-  if (!status.ok()) {
-    return Error::invalid_argument("sweep.field: '" + path + "' is not a scene field (" +
-                                   std::string(status.message()) + ")");
-  }
+  char text[32];
+  std::snprintf(text, sizeof text, "%.17g", value);
+  crush::v1::Scene result = scene;
+  if (Status set = scene::set_scene_field(result, path, text); !set)
+    return Error::invalid_argument("sweep.field: " + set.error().message);
   return result;
 }
 

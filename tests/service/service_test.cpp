@@ -516,6 +516,27 @@ TEST_F(ServiceFixture, AJobReportsItsStepsAtTheSweepCapAsTheRunItselfCountsThem)
   EXPECT_EQ(job.step(), (*sim)->current().step);
 }
 
+// Issue 15: sweeps set their field through the CLI's set_scene_field (scene_field.h), not a
+// JSON Struct round trip: an integer field takes whole numbers and refuses others by name.
+TEST_F(ServiceFixture, ASweepOverAnIntegerFieldTakesWholeNumbersAndNamesTheFieldOtherwise) {
+  const auto create = [&](std::vector<double> values, crush::v1::Study* study) {
+    crush::v1::CreateStudyRequest request;
+    *request.mutable_scene() = scene_from(kFastScene);
+    request.mutable_sweep()->set_field("grains.vertexCount");
+    for (double v : values)
+      request.mutable_sweep()->add_values(v);
+    grpc::ClientContext context;
+    return stub_->CreateStudy(&context, request, study);
+  };
+  crush::v1::Study study;
+  ASSERT_TRUE(create({12, 20}, &study).ok());
+  EXPECT_EQ(study.job_count(), 2);
+  const grpc::Status refused = create({12, 20.5}, &study);
+  EXPECT_EQ(refused.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_EQ(refused.error_message(),
+            "sweep.field: grains.vertexCount: '20.5' is not a non-negative 32-bit integer");
+}
+
 // Issue 15: every study shows the stage plan its jobs run, and each sweep value that changes it.
 TEST_F(ServiceFixture, AStudyShowsItsStagePlanAndTheSweepValueThatSwitchesFrictionOff) {
   crush::v1::CreateStudyRequest request;
