@@ -36,3 +36,8 @@ crush_target_warnings(solver_study)
 add_executable(scene_bench scene_bench.cpp)
 target_link_libraries(scene_bench PRIVATE crush::scene_io)
 crush_target_warnings(scene_bench)
+
+# The cost of each effect of the stage plan, on and off (docs/benchmarks.md).
+add_executable(effect_bench effect_bench.cpp)
+target_link_libraries(effect_bench PRIVATE crush::scene_io)
+crush_target_warnings(effect_bench)

@@ -31,6 +31,8 @@ scenarios() {
   # The paper bed's deposition, to the scene's kinetic-energy threshold.
   ./build/bench/bench/scene_bench scenes/paper/packed_bed.json 1 preparation \
     > out/bench/bed_deposition.json
+  # What each effect of the stage plan costs, on and off, on the quick bed.
+  ./build/bench/bench/effect_bench scenes/quick/packed_bed.json 4000 > out/bench/effects.md
   # The first 10 s of the paper bed's loading, fracture on.
   ./build/bench/bench/scene_bench scenes/paper/packed_bed_first_10s.json 1 \
     > out/bench/bed_loading_10s.json

@@ -28,7 +28,8 @@ crush_module(analysis
   PUBLIC_DEPS crush::fracture)
 
 crush_module(scene
-  SOURCES scene/scene_spec.cpp scene/stage_plan.cpp scene/simulation.cpp scene/run_report.cpp
+  SOURCES scene/scene_spec.cpp scene/stage_plan.cpp scene/simulation.cpp
+          scene/simulation_checkpoint.cpp scene/phases.cpp scene/run_report.cpp
   PUBLIC_DEPS crush::fracture)
 
 # ParaView snapshots of a running scene (VTK XML), read-only on the simulation.

@@ -16,122 +16,8 @@ namespace {
 
 using Vec3 = Eigen::Vector3d;
 
-// 2: sweep-cap step count; 3: a Progress is written field by field, with its inertial number
-// and stop reason. Version 2 checkpoints are still restored (a job interrupted by an older
-// crushd resumes).
-constexpr std::uint32_t kCheckpointVersion = 3;
-
 double wall_seconds() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
-
-// A Progress as checkpoint version 2 stored it: the struct's bytes. Never change this layout.
-struct ProgressV2 {
-  std::int64_t step;
-  Phase phase;
-  double time, plate_displacement, plate_height, plate_force, plate_force_peak, fracture_area;
-  int fragments, fragments_ever;
-  double kinetic_energy;
-  int contacts, sweeps;
-  double residual, steps_per_second;
-};
-
-void put_progress(ByteWriter& out, const Progress& p) {
-  out.put(p.step);
-  out.put(p.phase);
-  for (double value : {p.time, p.plate_displacement, p.plate_height, p.plate_force,
-                       p.plate_force_peak, p.fracture_area, p.kinetic_energy, p.residual,
-                       p.steps_per_second, p.inertial_number})
-    out.put(value);
-  for (int value : {p.fragments, p.fragments_ever, p.contacts, p.sweeps})
-    out.put(value);
-  out.put_string(p.stop_reason);
-}
-
-Progress get_progress(ByteReader& in, std::uint32_t version) {
-  Progress p;
-  if (version == 2) {
-    const auto old = in.get<ProgressV2>();
-    p.step = old.step;
-    p.phase = old.phase;
-    p.time = old.time;
-    p.plate_displacement = old.plate_displacement;
-    p.plate_height = old.plate_height;
-    p.plate_force = old.plate_force;
-    p.plate_force_peak = old.plate_force_peak;
-    p.fracture_area = old.fracture_area;
-    p.fragments = old.fragments;
-    p.fragments_ever = old.fragments_ever;
-    p.kinetic_energy = old.kinetic_energy;
-    p.contacts = old.contacts;
-    p.sweeps = old.sweeps;
-    p.residual = old.residual;
-    p.steps_per_second = old.steps_per_second;
-    return p;  // no inertial number (NaN), no stop reason: version 2 did not record them
-  }
-  p.step = in.get<std::int64_t>();
-  p.phase = in.get<Phase>();
-  for (double* value : {&p.time, &p.plate_displacement, &p.plate_height, &p.plate_force,
-                        &p.plate_force_peak, &p.fracture_area, &p.kinetic_energy, &p.residual,
-                        &p.steps_per_second, &p.inertial_number})
-    *value = in.get<double>();
-  for (int* value : {&p.fragments, &p.fragments_ever, &p.contacts, &p.sweeps})
-    *value = in.get<int>();
-  p.stop_reason = in.get_string();
-  return p;
-}
-
-void put_progress_vector(ByteWriter& out, const std::vector<Progress>& values) {
-  out.put<std::uint64_t>(values.size());
-  for (const Progress& p : values)
-    put_progress(out, p);
-}
-
-std::vector<Progress> get_progress_vector(ByteReader& in, std::uint32_t version) {
-  const auto count = in.get<std::uint64_t>();
-  std::vector<Progress> values;
-  // A corrupt count reads past the end, which stops the loop and fails the restore.
-  for (std::uint64_t i = 0; in.ok() && i < count; ++i)
-    values.push_back(get_progress(in, version));
-  return values;
-}
-
-void put_psd(ByteWriter& out, const PsdSnapshot& psd) {
-  out.put_string(psd.trigger);
-  out.put(psd.target);
-  put_progress(out, psd.at);
-  out.put_vector(psd.diameters);
-  out.put_vector(psd.volumes);
-}
-
-PsdSnapshot get_psd(ByteReader& in, std::uint32_t version) {
-  PsdSnapshot psd;
-  psd.trigger = in.get_string();
-  psd.target = in.get<double>();
-  psd.at = get_progress(in, version);
-  psd.diameters = in.get_vector<double>();
-  psd.volumes = in.get_vector<double>();
-  return psd;
-}
-
-void put_network(ByteWriter& out, const NetworkSnapshot& network) {
-  out.put(network.target_load);
-  put_progress(out, network.at);
-  out.put_vector(network.contacts);
-  out.put_vector(network.diameters);
-  out.put_vector(network.generations);
-  out.put_vector(network.positions);
-}
-
-NetworkSnapshot get_network(ByteReader& in, std::uint32_t version) {
-  NetworkSnapshot network;
-  network.target_load = in.get<double>();
-  network.at = get_progress(in, version);
-  network.contacts = in.get_vector<NetworkSnapshot::Contact>();
-  network.diameters = in.get_vector<double>();
-  network.generations = in.get_vector<int>();
-  network.positions = in.get_vector<double>();
-  return network;
 }
 
 }  // namespace
@@ -291,94 +177,42 @@ Status Simulation::apply_stepping(Phase phase) {
   return world_->set_stepping(time_step / units::kTime, tolerance, max_sweeps);
 }
 
-Status Simulation::start_loading() {
-  const double a_max = scene_.grains.radius * (1.0 + scene_.grains.size_spread) / units::kLength;
-  const double bed_top = world_->highest_grain_point();
-  double height = bed_top + 0.01 * a_max;
-  if (scene_.container.plate_height) {
-    height = *scene_.container.plate_height / units::kLength;
-    if (height < bed_top) {
-      return Error::invalid_argument("container.plate_height: below the top of the prepared bed (" +
-                                     std::to_string(bed_top * units::kLength) + " m)");
-    }
-  }
-  // The documented range that needs the prepared bed (with container.plate_height given,
-  // validate() has checked it already). outputs.psd_heights at or above the initial plate are
-  // taken at once and reported by run_warnings (run_report.h): that height differs between the
-  // realizations of a study, so refusing them would fail some realizations and not others.
-  const double initial_height = height * units::kLength;
-  if (scene_.loading.stop.height && *scene_.loading.stop.height >= initial_height) {
-    return Error::invalid_argument("loading.stop.height: must be below the initial plate height (" +
-                                   std::to_string(initial_height) + " m), got " +
-                                   std::to_string(*scene_.loading.stop.height));
-  }
-  dynamics::TopPlate plate;
-  plate.height = height;
-  plate.mass = scene_.loading.plate_mass / units::kMass;
-  if (scene_.loading.mode == LoadMode::kDisplacement) {
-    plate.mode = dynamics::TopPlateMode::kDriven;
-    plate.velocity = -scene_.loading.rate / units::kVelocity;
-    plate.machine_stiffness = scene_.loading.machine_stiffness / units::kStiffness;
-  } else {
-    plate.mode = dynamics::TopPlateMode::kForce;
-    plate.force_rate = scene_.loading.rate / units::kForceRate;
-  }
-  if (Status placed = world_->place_top_plate(plate); !placed)
-    return placed;
-  initial_plate_height_ = height;
-  loading_start_time_ = world_->time();
-  phase_ = Phase::kLoading;
-  return apply_stepping(phase_);
-}
-
 Result<Phase> Simulation::advance() {
   if (phase_ == Phase::kDone)
     return phase_;
   Result<dynamics::StepReport> report = world_->step();
   if (!report)
     return report.error();
-  last_report_ = *report;
-  cone_solves_ += report->solver.cone_solves;
-  gravity_steps_ += report->gravity_bodies > 0;
-  side_wall_tests_ += report->side_wall_tests;
-  sweep_cap_steps_ += !report->solver.converged;
-  plate_force_ = phase_ == Phase::kLoading ? -report->wall_force[dynamics::kTopPlate].z() : 0.0;
+  count_step(*report);
   if (phase_ == Phase::kPreparation) {
-    // Relaxed once the kinetic energy has fallen below the threshold after the grains got
-    // moving (a deposit starts at rest, so its first steps are not "relaxed").
-    const double kinetic_energy = report->kinetic_energy * units::kEnergy;
-    const double threshold = scene_.preparation.kinetic_energy_threshold;
-    peak_kinetic_energy_ = std::max(peak_kinetic_energy_, kinetic_energy);
-    const bool moved = !plan_.deposition || peak_kinetic_energy_ > 10.0 * threshold;
-    const double elapsed = world_->time() * units::kTime;
-    const bool relaxed = report->step >= 10 && moved && kinetic_energy < threshold;
-    if (relaxed || elapsed >= scene_.preparation.max_time) {
-      preparation_end_ = relaxed ? "relaxed" : "max_time";
-      if (Status started = start_loading(); !started)
-        return started.error();
-    }
+    if (Status ended = end_preparation_when_settled(*report); !ended)
+      return ended.error();
   } else {
-    if (fracture_) {
-      const double displacement = initial_plate_height_ - world_->top_plate_height();
-      fracture_->apply(*world_,
-                       {report->step, displacement * units::kLength, plate_force_ * units::kForce});
-      ++fracture_passes_;
-    }
-    if (auto reason = stop_condition_met()) {
-      stop_reason_ = *reason;
-      phase_ = Phase::kDone;
-    }
+    apply_fracture(report->step);
+    end_run_if(stop_condition_met());
   }
-  if (phase_ != Phase::kDone) {
-    if (auto reason = policy_limit_reached()) {
-      stop_reason_ = *reason;
-      phase_ = Phase::kDone;
-    }
-  }
+  if (phase_ != Phase::kDone)
+    end_run_if(policy_limit_reached());
   if (Status within = check_budgets(*report); !within)
     return within.error();
   record_outputs(*report);
   return phase_;
+}
+
+void Simulation::count_step(const dynamics::StepReport& report) {
+  last_report_ = report;
+  cone_solves_ += report.solver.cone_solves;
+  sweep_cap_steps_ += !report.solver.converged;
+  gravity_steps_ += report.gravity_bodies > 0;
+  side_wall_tests_ += report.side_wall_tests;
+  plate_force_ = phase_ == Phase::kLoading ? -report.wall_force[dynamics::kTopPlate].z() : 0.0;
+}
+
+void Simulation::end_run_if(const std::optional<std::string>& reason) {
+  if (!reason)
+    return;
+  stop_reason_ = *reason;
+  phase_ = Phase::kDone;
 }
 
 StageCounts Simulation::stage_counts() const {
@@ -390,15 +224,6 @@ StageCounts Simulation::stage_counts() const {
   counts.psd_evaluations = static_cast<std::int64_t>(psd_snapshots_.size());
   counts.network_evaluations = static_cast<std::int64_t>(network_snapshots_.size());
   return counts;
-}
-
-std::optional<std::string> Simulation::policy_limit_reached() const {
-  const StopSpec& stop = scene_.loading.stop;
-  if (world_->step_count() >= stop.max_steps)
-    return "max_steps";
-  if (world_->time() * units::kTime >= stop.max_simulated_time)
-    return "max_simulated_time";
-  return std::nullopt;
 }
 
 Status Simulation::check_budgets(const dynamics::StepReport& report) const {
@@ -428,28 +253,6 @@ Status Simulation::check_budgets(const dynamics::StepReport& report) const {
                 "raise outputs.series_interval or lower loading.stop.max_steps");
   }
   return Status::Ok();
-}
-
-std::optional<std::string> Simulation::stop_condition_met() const {
-  const StopSpec& stop = scene_.loading.stop;
-  const double height = world_->top_plate_height() * units::kLength;
-  const double displacement = (initial_plate_height_ - world_->top_plate_height()) * units::kLength;
-  if (stop.height && height <= *stop.height)
-    return "height";
-  if (stop.load && plate_force_ * units::kForce >= *stop.load)
-    return "load";
-  if (stop.strain && displacement / (initial_plate_height_ * units::kLength) >= *stop.strain) {
-    return "strain";
-  }
-  if (stop.time && (world_->time() - loading_start_time_) * units::kTime >= *stop.time)
-    return "time";
-  // The physical ends: nothing left to load, or the plate met the bottom plate (a kinematic
-  // plate passes through grains; a force-driven one falls once every fragment has left).
-  if (world_->bodies().empty())
-    return "no_grains";
-  if (height <= 0.0)
-    return "plate_at_bottom";
-  return std::nullopt;
 }
 
 Progress Simulation::current() const {
@@ -635,111 +438,6 @@ std::uint64_t Simulation::state_hash() const {
     hash ^= fracture_->records().size() * 0x100000001b3ULL;
   }
   return hash;
-}
-
-std::vector<std::uint8_t> Simulation::checkpoint() const {
-  ByteWriter out;
-  out.put(kCheckpointVersion);
-  out.put(phase_);
-  out.put(loading_start_time_);
-  out.put(initial_plate_height_);
-  out.put(plate_force_);
-  out.put(fracture_passes_);
-  out.put(peak_kinetic_energy_);
-  out.put(peak_force_since_sample_);
-  out.put(cone_solves_);
-  out.put(sweep_cap_steps_);
-  out.put_vector(psd_height_done_);
-  out.put_vector(psd_load_done_);
-  out.put_vector(network_done_);
-  out.put_string(stop_reason_);
-  out.put_string(preparation_end_);
-  world_->save(out);
-  out.put<std::uint8_t>(fracture_ != nullptr);
-  if (fracture_)
-    fracture_->save(out);
-  put_progress_vector(out, series_);
-  out.put<std::uint64_t>(psd_snapshots_.size());
-  for (const PsdSnapshot& psd : psd_snapshots_)
-    put_psd(out, psd);
-  out.put<std::uint64_t>(network_snapshots_.size());
-  for (const NetworkSnapshot& network : network_snapshots_)
-    put_network(out, network);
-  return out.take();
-}
-
-Status Simulation::restore(const std::vector<std::uint8_t>& bytes) {
-  ByteReader in(bytes);
-  const auto version = in.get<std::uint32_t>();
-  if (version != kCheckpointVersion && version != 2) {
-    return Error::invalid_argument("checkpoint: unknown version " + std::to_string(version));
-  }
-  const auto phase = in.get<Phase>();
-  const double loading_start = in.get<double>();
-  const double initial_height = in.get<double>();
-  const double plate_force = in.get<double>();
-  const auto passes = in.get<std::int64_t>();
-  const double peak_kinetic_energy = in.get<double>();
-  const double peak_force = in.get<double>();
-  const auto cone_solves = in.get<std::int64_t>();
-  const auto sweep_cap_steps = in.get<std::int64_t>();
-  auto height_done = in.get_vector<std::uint8_t>();
-  auto load_done = in.get_vector<std::uint8_t>();
-  auto network_done = in.get_vector<std::uint8_t>();
-  std::string stop_reason = in.get_string();
-  std::string preparation_end = in.get_string();
-  if (!in.ok() || height_done.size() != psd_height_done_.size() ||
-      load_done.size() != psd_load_done_.size() || network_done.size() != network_done_.size()) {
-    return Error::invalid_argument("checkpoint: does not belong to this scene");
-  }
-  // The phase's stepping before the world's state, so that its warm starts, saved at the
-  // phase's step, are not rescaled.
-  if (Status stepping = apply_stepping(phase); !stepping)
-    return stepping;
-  if (Status world_ok = world_->restore(in); !world_ok)
-    return world_ok;
-  const bool has_fracture = in.get<std::uint8_t>() != 0;
-  if (has_fracture != (fracture_ != nullptr)) {
-    return Error::invalid_argument("checkpoint: fracture stage does not match the scene");
-  }
-  if (fracture_) {
-    if (Status fracture_ok = fracture_->restore(in); !fracture_ok)
-      return fracture_ok;
-  }
-  std::vector<Progress> series = get_progress_vector(in, version);
-  const auto psd_count = in.get<std::uint64_t>();
-  if (!in.ok() || psd_count > 1'000'000)
-    return Error::invalid_argument("checkpoint: truncated");
-  std::vector<PsdSnapshot> psds;
-  for (std::uint64_t i = 0; i < psd_count; ++i)
-    psds.push_back(get_psd(in, version));
-  const auto network_count = in.get<std::uint64_t>();
-  if (!in.ok() || network_count > 1'000'000)
-    return Error::invalid_argument("checkpoint: truncated");
-  std::vector<NetworkSnapshot> networks;
-  for (std::uint64_t i = 0; i < network_count; ++i)
-    networks.push_back(get_network(in, version));
-  if (!in.ok() || !in.at_end())
-    return Error::invalid_argument("checkpoint: truncated or corrupt");
-  phase_ = phase;
-  loading_start_time_ = loading_start;
-  initial_plate_height_ = initial_height;
-  plate_force_ = plate_force;
-  fracture_passes_ = passes;
-  peak_kinetic_energy_ = peak_kinetic_energy;
-  peak_force_since_sample_ = peak_force;
-  cone_solves_ = cone_solves;
-  sweep_cap_steps_ = sweep_cap_steps;
-  psd_height_done_ = std::move(height_done);
-  psd_load_done_ = std::move(load_done);
-  network_done_ = std::move(network_done);
-  stop_reason_ = std::move(stop_reason);
-  preparation_end_ = std::move(preparation_end);
-  series_ = std::move(series);
-  psd_snapshots_ = std::move(psds);
-  network_snapshots_ = std::move(networks);
-  last_progress_step_ = world_->step_count();
-  return Status::Ok();
 }
 
 }  // namespace crush::scene

@@ -161,7 +161,13 @@ class Simulation {
   explicit Simulation(SceneSpec scene);
   Status build(const StopRequested& stop_requested);
   Status check_budgets(const dynamics::StepReport& report) const;
+  // The step's counters, its report and the plate force.
+  void count_step(const dynamics::StepReport& report);
+  // Phase logic (phases.cpp).
+  Status end_preparation_when_settled(const dynamics::StepReport& report);
   Status start_loading();
+  void apply_fracture(std::int64_t step);
+  void end_run_if(const std::optional<std::string>& reason);
   // The time step and stop rule of a phase (preparation protocol or solver), given to the
   // world, and the series interval in steps of that time step.
   Status apply_stepping(Phase phase);
