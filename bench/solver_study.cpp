@@ -4,7 +4,7 @@
 // for the same number of steps, and is compared with a reference solved to tolerance 1e-6.
 //
 //   ./build/bench/bench/solver_study [grains=500] [steps=30] [cache=out/solver_study_bed.bin]
-//   ./build/bench/bench/solver_study 500 30 CACHE convergence [gs|nncg|all] [mu=0.4]
+//   ./build/bench/bench/solver_study 500 30 CACHE convergence [gs|nncg|all] [mu=0.4] [relaxation=1]
 //   ./build/bench/bench/solver_study 500 30 CACHE threads   # GS and NNCG at 1 and 2 threads
 //
 // The second form solves one step of the cached bed at sweep caps from 10 to 3 000 and prints
@@ -151,13 +151,14 @@ Outcome run(const Configuration& configuration, const std::vector<std::uint8_t>&
 // How the residual of one step falls with the sweep cap, and where the error sits at the cap:
 // by contact kind (wall or grain pair), by impulse state and by height.
 void convergence_probe(const std::vector<std::uint8_t>& bed, SolverAcceleration acceleration,
-                       double grain_friction) {
+                       double grain_friction, double relaxation) {
   std::printf("| sweeps | residual | solve time |\n| --- | --- | --- |\n");
   for (int cap : {10, 30, 100, 300, 1000, 3000, 10000}) {
     SolverSettings solver;
     solver.tolerance = 1e-12;
     solver.max_sweeps = cap;
     solver.acceleration = acceleration;
+    solver.relaxation = relaxation;
     World world = make_world(solver, grain_friction);
     ByteReader in(bed);
     if (!world.restore(in).ok())
@@ -230,10 +231,11 @@ int main(int argc, char** argv) {
   if (argc > 4 && std::string(argv[4]) == "convergence") {
     const std::string which = argc > 5 ? argv[5] : "all";
     const double mu = argc > 6 ? std::atof(argv[6]) : kGrainFriction;
+    const double relaxation = argc > 7 ? std::atof(argv[7]) : 1.0;
     if (which == "all" || which == "gs")
-      convergence_probe(bed, SolverAcceleration::kNone, mu);
+      convergence_probe(bed, SolverAcceleration::kNone, mu, relaxation);
     if (which == "all" || which == "nncg")
-      convergence_probe(bed, SolverAcceleration::kNonsmoothConjugateGradient, mu);
+      convergence_probe(bed, SolverAcceleration::kNonsmoothConjugateGradient, mu, relaxation);
 
     return 0;
   }
