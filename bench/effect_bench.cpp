@@ -20,7 +20,7 @@
 #include <string>
 #include <vector>
 
-#include "crush/scene/scene_file.h"
+#include "crush/scene_io/scene_file.h"
 #include "crush/scene/simulation.h"
 #include "crush/scene/stage_plan.h"
 

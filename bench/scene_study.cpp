@@ -12,7 +12,7 @@
 #include <vector>
 
 #include "crush/analysis/analysis.h"
-#include "crush/scene/scene_file.h"
+#include "crush/scene_io/scene_file.h"
 #include "crush/scene/simulation.h"
 
 using namespace crush;

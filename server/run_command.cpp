@@ -13,7 +13,7 @@
 
 #include "crush/output/vtk_snapshot.h"
 #include "crush/scene/run_report.h"
-#include "crush/scene/scene_file.h"
+#include "crush/scene_io/scene_file.h"
 #include "crush/scene/simulation.h"
 #include "run_outputs.h"
 

@@ -18,7 +18,7 @@
 #include "crush/output/vtk_snapshot.h"
 #include "crush/scene/run_report.h"
 #include "crush/scene/scene_field.h"
-#include "crush/scene/scene_proto.h"
+#include "crush/scene_io/scene_proto.h"
 #include "crush/scene/simulation.h"
 #include "jobs/snapshot_query.h"
 

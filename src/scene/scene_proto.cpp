@@ -1,10 +1,10 @@
-#include "crush/scene/scene_proto.h"
+#include "crush/scene_io/scene_proto.h"
 
 #include <algorithm>
 #include <fstream>
 #include <sstream>
 
-#include "crush/scene/scene_file.h"
+#include "crush/scene_io/scene_file.h"
 #include "crush/scene/scene_json.h"
 
 namespace crush::scene {

@@ -10,7 +10,7 @@
 
 #include "crush/analysis/analysis.h"
 #include "crush/scene/run_report.h"
-#include "crush/scene/scene_file.h"
+#include "crush/scene_io/scene_file.h"
 #include "crush/scene/simulation.h"
 #include "crush/scene/units.h"
 

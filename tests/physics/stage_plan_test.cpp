@@ -5,7 +5,7 @@
 
 #include <gtest/gtest.h>
 
-#include "crush/scene/scene_file.h"
+#include "crush/scene_io/scene_file.h"
 #include "crush/scene/simulation.h"
 #include "crush/scene/stage_plan.h"
 #include "crush/scene/units.h"

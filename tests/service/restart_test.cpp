@@ -20,7 +20,7 @@
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
 
-#include "crush/scene/scene_proto.h"
+#include "crush/scene_io/scene_proto.h"
 #include "crush/scene/simulation.h"
 #include "crush/v1/crush_service.grpc.pb.h"
 

@@ -23,7 +23,7 @@
 
 #include "access/access.h"
 #include "client/cli.h"
-#include "crush/scene/scene_file.h"
+#include "crush/scene_io/scene_file.h"
 #include "crush/scene/simulation.h"
 #include "crush/v1/crush_service.grpc.pb.h"
 #include "grpc/health/v1/health.grpc.pb.h"

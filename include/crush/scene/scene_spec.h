@@ -1,7 +1,7 @@
 // Scene module: a whole crushing experiment, from its description to a finished run.
 //
 // SceneSpec is the engine's form of a scene (proto/crush/v1/scene.proto describes the same
-// fields for files and the service; src/scene/proto_translation.cpp is the one place that
+// fields for files and the service; src/scene/scene_proto.cpp is the one place that
 // translates between them). Values are SI with every default resolved. validate() checks
 // every range and names the offending field by its path in the scene file ("grains.radius").
 // The run loop (simulation.h) converts to the paper's non-dimensional units (units.h) and

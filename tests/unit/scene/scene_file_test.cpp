@@ -1,5 +1,5 @@
 // Scene files: every kind of bad input gets its own message naming the field.
-#include "crush/scene/scene_file.h"
+#include "crush/scene_io/scene_file.h"
 
 #include <string>
 

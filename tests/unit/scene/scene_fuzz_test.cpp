@@ -18,7 +18,7 @@
 #include <google/protobuf/util/json_util.h>
 #include <gtest/gtest.h>
 
-#include "crush/scene/scene_file.h"
+#include "crush/scene_io/scene_file.h"
 #include "crush/scene/simulation.h"
 
 namespace crush::scene {

@@ -1,5 +1,6 @@
 // The one translation between crush.v1.Scene (the file and service schema) and the engine's
-// SceneSpec. Only the service, the CLI and scene_file.cpp include this header: it brings in
+// SceneSpec (module scene_io, src/scene/scene_proto.cpp, which also reads scene files:
+// scene_file.h). Only the service, the benchmarks and the tests include it: it brings in
 // protobuf-generated code, which the engine modules never see.
 #pragma once
 
