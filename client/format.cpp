@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <charconv>
+#include <cstdio>
 #include <ctime>
 #include <ostream>
 
@@ -84,6 +85,20 @@ std::string format_number(double value, bool csv_precise) {
                                                   std::chars_format::general, 6);
   return std::string(buffer, result.ptr);
 }
+
+namespace {
+
+// A fraction in [0, 1] as a percentage with one decimal, as a person reads a progress bar:
+// "86.4%", and "100%" only when it is done.
+std::string percent(double fraction) {
+  if (fraction >= 1.0)
+    return "100%";
+  char buffer[16];
+  std::snprintf(buffer, sizeof buffer, "%.1f%%", std::min(100.0 * std::max(fraction, 0.0), 99.9));
+  return buffer;
+}
+
+}  // namespace
 
 std::string format_unix_ms(std::int64_t unix_ms) {
   if (unix_ms == 0)
@@ -335,7 +350,7 @@ Table jobs_table(const v1::ListJobsResponse& jobs) {
     const std::string detail = j.state() == v1::FAILED ? j.error() : j.stop_reason();
     table.rows.push_back({j.name(), unsigned_integer(j.seed()),
                           format_number(j.sweep_value(), false), job_state_name(j.state()),
-                          format_number(100.0 * j.progress(), false) + "%", integer(j.step()),
+                          percent(j.progress()), integer(j.step()),
                           integer(j.sweep_cap_steps()), format_unix_ms(j.update_time_unix_ms()),
                           detail});
   }
@@ -650,7 +665,7 @@ void write_job(const v1::Job& job, OutputFormat format, std::ostream& out) {
                     {"state", job_state_name(job.state())},
                     {"seed", unsigned_integer(job.seed())},
                     {"sweep value", format_number(job.sweep_value(), false)},
-                    {"progress", format_number(100.0 * job.progress(), false) + "%"},
+                    {"progress", percent(job.progress())},
                     {"step", integer(job.step())},
                     {"steps at the sweep cap", integer(job.sweep_cap_steps())},
                     {"stop reason", job.stop_reason()},

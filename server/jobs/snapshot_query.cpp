@@ -81,6 +81,24 @@ struct Choice {
   std::vector<std::string> warnings;
 };
 
+// Why a job of the study has no snapshot at the asked target: how it ended, or that it has not.
+std::string why_missing(const storage::JobRow& job) {
+  switch (job.state) {
+    case storage::JobState::kQueued:
+      return "it has not started";
+    case storage::JobState::kRunning:
+    case storage::JobState::kCancelling:
+      return "it is still running";
+    case storage::JobState::kFailed:
+      return "it failed";
+    case storage::JobState::kCancelled:
+      return "it was cancelled";
+    case storage::JobState::kSucceeded:
+      break;
+  }
+  return "it stopped on '" + job.stop_reason + "' before the target";
+}
+
 struct Ask {
   std::optional<double> sweep_value;
   double wanted = 0.0;
@@ -166,8 +184,7 @@ Result<Choice> choose(const Ask& ask, const StudyJobs& study,
     if (pooled.count(job.id) && !answered.count(job.id)) {
       choice.warnings.push_back(job_name(study.study_id, job.id) + " has no " + ask.kind +
                                 " snapshot at " + ask.trigger + " " + number(*target) + ask.unit +
-                                " (stop reason '" + job.stop_reason +
-                                "'); it is not in the aggregate");
+                                " (" + why_missing(job) + "); it is not in the aggregate");
     }
   }
   return choice;

@@ -261,9 +261,10 @@ TEST_F(DistributionTest, ARealizationWithoutTheSnapshotIsLeftOutAndNamed) {
   ASSERT_EQ(d->snapshots_size(), 1);
   EXPECT_EQ(d->snapshots(0).job(), "studies/s/jobs/0");
   const bool named = std::any_of(d->warnings().begin(), d->warnings().end(), [](const auto& w) {
-    return w.find("studies/s/jobs/1") != std::string::npos;
+    return w.find("studies/s/jobs/1 has no PSD snapshot at height 0.025 m (it stopped on "
+                  "'plate_at_bottom' before the target)") != std::string::npos;
   });
-  EXPECT_TRUE(named);
+  EXPECT_TRUE(named) << (d->warnings_size() > 0 ? d->warnings(0) : "no warning");
 }
 
 // Grains 0-1-2 in a column (normals along z), grain 3 alone; the force scales the pairs.
