@@ -541,6 +541,40 @@ void World::integrate_positions() {
   ++step_count_;
 }
 
+namespace {
+
+template <typename T>
+std::int64_t bytes_of(const std::vector<T>& values) {
+  return static_cast<std::int64_t>(values.capacity() * sizeof(T));
+}
+
+// A hash map's nodes, its bucket array and the allocator's bookkeeping of each node.
+template <typename Map>
+std::int64_t bytes_of_map(const Map& map) {
+  constexpr std::int64_t kNodeOverhead = 32;
+  return static_cast<std::int64_t>(map.size()) *
+             static_cast<std::int64_t>(sizeof(typename Map::value_type) + kNodeOverhead) +
+         static_cast<std::int64_t>(map.bucket_count() * sizeof(void*));
+}
+
+}  // namespace
+
+std::int64_t World::estimated_bytes() const {
+  std::int64_t bytes = bytes_of(bodies_) + bytes_of(posed_);
+  for (const Body& body : bodies_) {
+    const geometry::ConvexPolyhedron& shape = body.shape->polyhedron;
+    bytes += static_cast<std::int64_t>(sizeof(GrainShape)) + bytes_of(shape.vertices());
+    for (const auto& face : shape.faces())
+      bytes += static_cast<std::int64_t>(sizeof(face)) + bytes_of(face);
+  }
+  for (const collision::PosedPolyhedron& posed : posed_)
+    bytes += bytes_of(posed.vertices) + bytes_of(posed.face_planes);
+  bytes += bytes_of(boxes_) + bytes_of(margins_) + bytes_of(pairs_) + bytes_of(detected_) +
+           bytes_of(keys_) + bytes_of(problem_.bodies) + bytes_of(problem_.contacts) +
+           bytes_of(records_) + bytes_of_map(warm_start_) + bytes_of_map(previous_normals_);
+  return bytes;
+}
+
 std::uint64_t World::state_hash() const {
   std::uint64_t hash = 0xcbf29ce484222325ULL;
   for (const Body& body : bodies_) {

@@ -138,6 +138,8 @@ Result<SceneSpec> from_proto(const crush::v1::Scene& p) {
   }
   if (stop.has_max_simulated_time())
     s.loading.stop.max_simulated_time = stop.max_simulated_time();
+  if (stop.has_max_memory())
+    s.loading.stop.max_memory = stop.max_memory();
   const auto& solver = p.solver();
   if (solver.has_time_step())
     s.solver.time_step = solver.time_step();

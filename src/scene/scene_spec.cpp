@@ -216,6 +216,7 @@ Status validate(const SceneSpec& s) {
       check_range("loading.stop.max_steps", static_cast<double>(stop.max_steps), 1.0, 1e9, false));
   CRUSH_CHECK(
       check_range("loading.stop.max_simulated_time", stop.max_simulated_time, 0.0, 1e5, true));
+  CRUSH_CHECK(check_range("loading.stop.max_memory", stop.max_memory, 1e6, 6.4e10, false));
   // The stepping ranges, shared by the loading (solver.*) and the preparation protocol.
   const auto check_stepping = [](const std::string& prefix, std::optional<double> time_step,
                                  std::optional<double> tolerance,

@@ -16,6 +16,9 @@ namespace {
 
 using Vec3 = Eigen::Vector3d;
 
+// Steps between two memory estimates (check_budgets).
+constexpr std::int64_t kMemoryCheckInterval = 64;
+
 double wall_seconds() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
@@ -252,7 +255,41 @@ Status Simulation::check_budgets(const dynamics::StepReport& report) const {
     return over("series samples", samples, budget::kMaxSeriesSamples,
                 "raise outputs.series_interval or lower loading.stop.max_steps");
   }
+  // The memory estimate walks every grain: every kMemoryCheckInterval steps, and at the end.
+  if (report.step % kMemoryCheckInterval == 0 || phase_ == Phase::kDone) {
+    const std::int64_t bytes = estimated_bytes();
+    if (static_cast<double>(bytes) > scene_.loading.stop.max_memory) {
+      return Error{ErrorCode::kResourceExhausted,
+                   "loading.stop.max_memory: the run's structures hold about " +
+                       std::to_string(bytes) + " bytes, over the budget of " +
+                       std::to_string(static_cast<std::int64_t>(scene_.loading.stop.max_memory)) +
+                       " (" + std::to_string(world_->bodies().size()) + " grains, " +
+                       std::to_string(report.contact_count) + " contacts)"};
+    }
+  }
   return Status::Ok();
+}
+
+namespace {
+
+template <typename T>
+std::int64_t bytes_of(const std::vector<T>& values) {
+  return static_cast<std::int64_t>(values.capacity() * sizeof(T));
+}
+
+}  // namespace
+
+std::int64_t Simulation::estimated_bytes() const {
+  std::int64_t bytes = world_->estimated_bytes() + bytes_of(series_);
+  if (fracture_)
+    bytes += bytes_of(fracture_->records());
+  for (const PsdSnapshot& psd : psd_snapshots_)
+    bytes += static_cast<std::int64_t>(sizeof psd) + bytes_of(psd.diameters) + bytes_of(psd.volumes);
+  for (const NetworkSnapshot& n : network_snapshots_) {
+    bytes += static_cast<std::int64_t>(sizeof n) + bytes_of(n.contacts) + bytes_of(n.diameters) +
+             bytes_of(n.generations) + bytes_of(n.positions);
+  }
+  return bytes;
 }
 
 Progress Simulation::current() const {

@@ -201,6 +201,9 @@ class World {
 
   // FNV-1a hash of every body's position, orientation and velocities, the plate state and time.
   std::uint64_t state_hash() const;
+  // The bytes this world's structures hold, estimated from their sizes (shapes and their posed
+  // copies, contacts, warm starts, scratch): what a memory budget compares (simulation.h).
+  std::int64_t estimated_bytes() const;
 
  private:
   // Warm-start keys use body ids, which survive replacing or removing other bodies.

@@ -75,6 +75,7 @@ struct StopSpec {
   // their ranges but never remove them (docs/reliability.md).
   std::int64_t max_steps = 10'000'000;  // steps, preparation included; [1, 1e9]
   double max_simulated_time = 1000.0;   // s since the start, preparation included; (0, 1e5]
+  double max_memory = 4e9;  // bytes the run's structures may hold (estimated); [1e6, 6.4e10]
 };
 
 struct LoadingSpec {

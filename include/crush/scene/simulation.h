@@ -153,6 +153,9 @@ class Simulation {
   // Steps whose contact solve ended at solver.max_sweeps without converging.
   std::int64_t sweep_cap_steps() const { return sweep_cap_steps_; }
   std::uint64_t state_hash() const;
+  // The bytes the run's structures hold, estimated from their sizes (World::estimated_bytes,
+  // the fragment records, the series and the snapshots); loading.stop.max_memory bounds it.
+  std::int64_t estimated_bytes() const;
 
   std::vector<std::uint8_t> checkpoint() const;
   Status restore(const std::vector<std::uint8_t>& bytes);

@@ -346,5 +346,42 @@ TEST(SimulationBuild, PlacementIsUnchangedForTheShippedScenes) {
   EXPECT_TRUE(found);
 }
 
+// Issue 11, deliver 3: resident memory has a budget of its own. The estimate counts at least
+// the grains' vertices, and a run that outgrows loading.stop.max_memory fails naming it
+// (RESOURCE_EXHAUSTED: the job fails, the server goes on) at the first memory check.
+TEST(RunLimits, ARunOverItsMemoryBudgetFailsNamingTheBudget) {
+  SceneSpec scene = quick_single_grain();
+  scene.grains.count = 200;
+  scene.grains.vertex_count = 200;
+  scene.preparation.deposit = true;
+  scene.fracture.reset();
+  const auto run_64_steps = [](const SceneSpec& s) -> Status {
+    Result<std::unique_ptr<Simulation>> sim = Simulation::create(s);
+    if (!sim)
+      return sim.error();
+    std::int64_t vertex_bytes = 0;
+    for (const dynamics::Body& body : (*sim)->world().bodies())
+      vertex_bytes += static_cast<std::int64_t>(body.shape->polyhedron.vertices().size() * 24);
+    EXPECT_GT((*sim)->estimated_bytes(), 2 * vertex_bytes);  // the shapes and their posed copies
+    for (int step = 0; step < 64; ++step) {
+      if (Result<Phase> phase = (*sim)->advance(); !phase)
+        return phase.error();
+    }
+    return Status::Ok();
+  };
+  EXPECT_TRUE(run_64_steps(scene).ok());  // the default budget, 4e9 bytes
+  scene.loading.stop.max_memory = 1e6;
+  Status over = run_64_steps(scene);
+  ASSERT_FALSE(over.ok());
+  EXPECT_EQ(over.error().code, ErrorCode::kResourceExhausted);
+  EXPECT_EQ(over.error().message.rfind("loading.stop.max_memory: the run's structures hold about ", 0),
+            0u)
+      << over.error().message;
+  scene.loading.stop.max_memory = 1e5;  // below its range
+  Status refused = validate(scene);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_EQ(refused.error().message, "loading.stop.max_memory: must be in [1e+06, 6.4e+10], got 100000");
+}
+
 }  // namespace
 }  // namespace crush::scene
