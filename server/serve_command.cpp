@@ -11,6 +11,7 @@
 #include "http/http_gateway.h"
 #include "jobs/job_service.h"
 #include "rpc/grpc_service.h"
+#include "storage/database_lock.h"
 #include "storage/store.h"
 
 namespace crush::server {
@@ -58,6 +59,15 @@ int serve(const ServeOptions& options, std::ostream& out, std::ostream& err) {
     if (!server_options.bearer_token)
       return 2;
   }
+  // One server per database: the lock is taken before the store is opened (and migrated).
+  const std::string holder = storage::DatabaseLock::this_process("crushd serve") + " (--listen " +
+                             options.listen + ")";
+  Result<std::unique_ptr<storage::DatabaseLock>> lock =
+      storage::DatabaseLock::acquire(options.database, holder);
+  if (!lock) {
+    err << "crushd serve: --db: " << lock.error().message << '\n';
+    return 2;
+  }
   Result<std::unique_ptr<storage::Store>> store = storage::Store::open(options.database);
   if (!store) {
     err << "crushd serve: --db: " << store.error().message << '\n';
@@ -69,6 +79,7 @@ int serve(const ServeOptions& options, std::ostream& out, std::ostream& err) {
   service_options.logger->set_pattern("%Y-%m-%dT%H:%M:%S.%e %l crushd: %v");
   service_options.logger->set_level(spdlog::level::from_str(options.log_level));
   service_options.logger->flush_on(spdlog::level::trace);  // a line is on stderr when it is said
+  service_options.lease_holder = holder;
   service_options.checkpoint_interval = options.checkpoint_interval;
   service_options.job_wall_limit = options.job_wall_limit;
   service_options.workers =

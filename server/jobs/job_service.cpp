@@ -43,15 +43,27 @@ void record_run(storage::JobRow& job, const scene::Simulation& sim) {
   job.sweep_cap_steps = sim.sweep_cap_steps();
 }
 
-std::string new_study_id() {
+// `digits` random hex digits, always that many (a leading zero digit made 1 id in 16 shorter).
+std::string random_hex(int digits) {
   static std::mutex mutex;
   static std::mt19937_64 generator{std::random_device{}()};
   std::lock_guard lock(mutex);
   std::ostringstream id;
-  // Always 12 hex digits (a leading zero digit made 1 id in 16 shorter).
-  id << std::hex << std::setw(12) << std::setfill('0') << (generator() & 0xffffffffffffULL);
+  id << std::hex << std::setw(digits) << std::setfill('0')
+     << (generator() & ((std::uint64_t{1} << (4 * digits)) - 1));
   return id.str();
 }
+
+std::string new_study_id() {
+  return random_hex(12);
+}
+
+std::string new_lease_id() {
+  return random_hex(15);
+}
+
+// The deadline of an in-process worker's lease: none (see job_service.h, "Leases").
+constexpr std::int64_t kLocalLeaseExpiry = std::numeric_limits<std::int64_t>::max();
 
 bool is_final(JobState state) {
   return state == JobState::kSucceeded || state == JobState::kFailed ||
@@ -271,6 +283,8 @@ JobService::~JobService() {
 // Queued jobs run again; interrupted ones (running or cancelling when the server stopped)
 // resume from their checkpoints.
 Status JobService::recover() {
+  if (Status released = store_.release_local_leases(); !released)
+    return released.error();
   Result<std::vector<storage::JobRow>> pending =
       store_.jobs_in_states({JobState::kQueued, JobState::kRunning, JobState::kCancelling});
   if (!pending)
@@ -851,7 +865,15 @@ void JobService::run_job(const QueuedJob& queued) {
     if (running->cancel && !running->stop_for_drain)
       finish(current, JobState::kCancelled, "");
   };
+  std::optional<storage::JobLease> lease;
   auto forget = [&] {
+    if (lease) {
+      if (Status released = store_.release_lease(lease->study_id, lease->job_id, lease->lease_id);
+          !released) {
+        log_->warn("job {}: its lease stays until the next start: {}", job_label,
+                   released.error().message);
+      }
+    }
     std::lock_guard lock(mutex_);
     running_.erase(key);
   };
@@ -862,6 +884,26 @@ void JobService::run_job(const QueuedJob& queued) {
     forget();
     return;
   }
+  // The lease first; a store that cannot write is waited out like any write of a running job,
+  // a refusal (leased to a live `crushd work`, finished meanwhile) is final.
+  const storage::JobLease wanted{queued.study_id, queued.job_id, new_lease_id(),
+                                 options_.lease_holder, false, kLocalLeaseExpiry, 0};
+  Result<storage::JobLease> claimed = Error::internal("not claimed");
+  if (!persist(*running, false, [&]() -> Status {
+        claimed = store_.claim_job(wanted, now_ms());
+        const bool refused = !claimed && (claimed.error().code == ErrorCode::kFailedPrecondition ||
+                                          claimed.error().code == ErrorCode::kNotFound);
+        return claimed || refused ? Status::Ok() : Status(claimed.error());
+      })) {
+    forget();
+    return;
+  }
+  if (!claimed) {
+    log_->warn("job {} is not run here: {}", job_label, claimed.error().message);
+    forget();
+    return;
+  }
+  lease = *claimed;
   storage::JobRow job = *row;
   if (job.state == JobState::kCancelling || job.state == JobState::kCancelled) {
     if (job.state == JobState::kCancelling)

@@ -2,6 +2,10 @@
 // are persisted first and then announced, and the queries behind the API. It speaks the API's
 // protobuf messages but knows nothing of gRPC (rpc/ adapts it) or of SQL (storage/ does that).
 //
+// Leases. A worker runs a job only under the job's lease in the store (storage::JobLease). The
+// in-process workers hold theirs until the job stops (no deadline: the server's database lock
+// says it is alive); a starting server ends the leases its predecessor's workers held.
+//
 // Life of a job: QUEUED (in the store and the in-memory queue) -> RUNNING on a worker ->
 // SUCCEEDED | FAILED | CANCELLED (via CANCELLING). Every state change, series sample, PSD
 // snapshot and fracture count is an Event with a gap-free per-study sequence number, written to
@@ -51,6 +55,8 @@ struct ServiceOptions {
   // FAILED with stop_reason "wall_time_limit". Default one day; > 0.
   double job_wall_limit = 86400.0;
   ServiceLimits limits;
+  // Who this server is, as its job leases name it (storage::JobLease::holder).
+  std::string lease_holder = "crushd";
   // One line per study creation and per job transition, with timing; null: spdlog's default
   // logger (crushd serve installs one with its --log-level).
   std::shared_ptr<spdlog::logger> logger;

@@ -171,6 +171,19 @@ constexpr const char* kSchemaV5 = R"sql(
 ALTER TABLE jobs ADD COLUMN sweep_cap_steps INTEGER NOT NULL DEFAULT 0;
 )sql";
 
+// Version 6: the lease under which a job runs. A job is run only by the holder of its live
+// lease: the server itself (lease_remote 0, for its in-process workers) or a `crushd work`
+// process (lease_remote 1) that renews it by heartbeat. lease_id '' means no lease;
+// lease_expiry_ms is the Unix-ms deadline; lease_count counts the leases granted to the job
+// (its attempts). Jobs stored by version 5 start without a lease.
+constexpr const char* kSchemaV6 = R"sql(
+ALTER TABLE jobs ADD COLUMN lease_id TEXT NOT NULL DEFAULT '';
+ALTER TABLE jobs ADD COLUMN lease_holder TEXT NOT NULL DEFAULT '';
+ALTER TABLE jobs ADD COLUMN lease_remote INTEGER NOT NULL DEFAULT 0 CHECK (lease_remote IN (0, 1));
+ALTER TABLE jobs ADD COLUMN lease_expiry_ms INTEGER NOT NULL DEFAULT 0;
+ALTER TABLE jobs ADD COLUMN lease_count INTEGER NOT NULL DEFAULT 0;
+)sql";
+
 struct Migration {
   int to_version;
   const char* sql;
@@ -183,6 +196,7 @@ constexpr Migration kMigrations[] = {
     {3, kSchemaV3},
     {4, kSchemaV4},
     {5, kSchemaV5},
+    {6, kSchemaV6},
 };
 static_assert(sizeof(kMigrations) / sizeof(kMigrations[0]) == kSchemaVersion);
 

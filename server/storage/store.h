@@ -191,6 +191,19 @@ struct Checkpoint {
   std::vector<uint8_t> bytes;
 };
 
+// The right to run one job until a deadline (schema version 6). Only the holder of a job's
+// live lease runs it: a job whose lease expired (its holder died, hung or lost the network)
+// may be leased again, and every later call with the old lease id is refused, so a job is
+// never run by two holders at once.
+struct JobLease {
+  std::string study_id, job_id;
+  std::string lease_id;   // unique per grant, chosen by the caller; '' means none
+  std::string holder;     // who holds it, for messages: "crushd serve pid 12 on node1"
+  bool remote = false;    // held by a `crushd work` process (false: the server's own workers)
+  int64_t expiry_ms = 0;  // Unix ms; the lease is live while now <= expiry_ms
+  int64_t count = 0;      // leases granted to the job so far, this one included (read only)
+};
+
 struct StoreStats {
   uint64_t write_calls = 0;    // write calls handed to the writer thread
   uint64_t transactions = 0;   // transactions the writer committed
@@ -240,6 +253,26 @@ class Store {
   // Jobs of every study in any of the states (restart recovery: queued and running jobs), by
   // study creation then job order.
   Result<std::vector<JobRow>> jobs_in_states(const std::vector<JobState>& states);
+
+  // --- Leases (see JobLease) ---
+  // Grants `lease` (lease_id, holder, remote, expiry_ms) if the job is unfinished (queued,
+  // running or cancelling) and holds no live lease at now_ms; granting the lease id the job
+  // already holds again is a retried grant and succeeds. Returns the lease with its count.
+  // kFailedPrecondition naming the holder and its deadline if another live lease holds the
+  // job, or if the job is finished; kNotFound if it does not exist.
+  Result<JobLease> claim_job(JobLease lease, int64_t now_ms);
+  // Moves the deadline of the job's live lease lease_id to expiry_ms. kFailedPrecondition
+  // ("lease lost") if the job holds another lease or none, or if this one expired at now_ms.
+  Status renew_lease(const std::string& study_id, const std::string& job_id,
+                     const std::string& lease_id, int64_t expiry_ms, int64_t now_ms);
+  // Ends the lease if the job still holds it (a no-op otherwise: it was lost or ended before).
+  Status release_lease(const std::string& study_id, const std::string& job_id,
+                       const std::string& lease_id);
+  // Every lease held, live or expired, by study creation then job order.
+  Result<std::vector<JobLease>> leases();
+  // Ends every lease held by a server's own workers (remote = false). A starting server calls
+  // it once it holds the database lock (database_lock.h): no other server can hold them.
+  Status release_local_leases();
 
   // --- Events ---
   // Appends events (of one or several studies) atomically and returns their sequences in input

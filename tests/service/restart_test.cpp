@@ -9,6 +9,7 @@
 #include <fcntl.h>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <random>
 #include <set>
 #include <sys/wait.h>
@@ -89,6 +90,7 @@ class Crushd {
     return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   }
   crush::v1::CrushService::Stub& stub() { return *stub_; }
+  pid_t pid() const { return pid_; }
 
  private:
   std::string database_;
@@ -268,6 +270,54 @@ TEST(Restart, AJobWhoseBuildKillsTheServerIsFailedAfterThreeAttemptsNotReplayedF
 // Issue 11, observed 8: on SIGTERM, 4 of 6 watchers got "Cancelling all calls" instead of the
 // documented "reconnect from sequence k". Every watcher, whether it is reading or waiting for
 // the next event, must be told where to resume.
+TEST(Serve, ASecondServerOnTheSameDatabaseRefusesToStartNamingTheFirst) {
+  const std::string database =
+      (std::filesystem::temp_directory_path() /
+       ("crushd-second-" + std::to_string(std::random_device{}()) + ".sqlite"))
+          .string();
+  Crushd first(database);
+  first.start();
+  const std::string stderr_file = database + ".second.stderr";
+  const pid_t second = fork();
+  if (second == 0) {
+    const int fd = open(stderr_file.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    dup2(fd, 2);
+    execl(CRUSHD_PATH, CRUSHD_PATH, "serve", "--listen", "127.0.0.1:0", "--db", database.c_str(),
+          static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  int status = 0;
+  pid_t ended = 0;
+  for (int i = 0; i < 400 && ended == 0; ++i) {  // at most 10 s
+    ended = waitpid(second, &status, WNOHANG);
+    if (ended == 0)
+      std::this_thread::sleep_for(25ms);
+  }
+  if (ended == 0) {
+    ::kill(second, SIGKILL);
+    waitpid(second, nullptr, 0);
+    FAIL() << "the second crushd did not refuse to start";
+  }
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 2);
+  std::ifstream file(stderr_file);
+  const std::string message((std::istreambuf_iterator<char>(file)), std::istreambuf_iterator<char>());
+  EXPECT_NE(message.find("in use by another server"), std::string::npos) << message;
+  EXPECT_NE(message.find("crushd serve pid " + std::to_string(first.pid())), std::string::npos)
+      << "names the holder: " << message;
+  {
+    grpc::ClientContext context;
+    crush::v1::ListStudiesResponse studies;
+    EXPECT_TRUE(first.stub().ListStudies(&context, {}, &studies).ok()) << "the first still serves";
+  }
+  EXPECT_EQ(first.terminate(), 0) << "the first server is untouched and stops cleanly";
+
+  Crushd after(database);  // the lock went with the first server
+  after.start();
+  EXPECT_EQ(after.terminate(), 0);
+  std::filesystem::remove(stderr_file);
+}
+
 TEST(Serve, OnSigtermEveryWatcherIsToldToReconnectFromItsLastSequence) {
   const std::string database =
       (std::filesystem::temp_directory_path() /

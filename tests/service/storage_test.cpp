@@ -19,6 +19,7 @@
 
 #include <gtest/gtest.h>
 
+#include "storage/database_lock.h"
 #include "storage/schema.h"
 #include "storage/sqlite_db.h"
 #include "storage/store.h"
@@ -516,7 +517,9 @@ TEST_F(StoreTest, ParaViewSnapshotsRoundTripAndAVersionTwoFileIsMigratedKeepingI
       " 'DROP VIEW v_series; DROP VIEW v_jobs; "
       "DROP TABLE vtk_snapshots; ALTER TABLE series DROP COLUMN inertial_number; "
       "ALTER TABLE series DROP COLUMN stop_reason; ALTER TABLE jobs DROP COLUMN build_attempts; "
-      "ALTER TABLE jobs DROP COLUMN sweep_cap_steps; "
+      "ALTER TABLE jobs DROP COLUMN sweep_cap_steps; ALTER TABLE jobs DROP COLUMN lease_id; "
+      "ALTER TABLE jobs DROP COLUMN lease_holder; ALTER TABLE jobs DROP COLUMN lease_remote; "
+      "ALTER TABLE jobs DROP COLUMN lease_expiry_ms; ALTER TABLE jobs DROP COLUMN lease_count; "
       "PRAGMA user_version = 2;'";
   ASSERT_EQ(std::system(downgrade.c_str()), 0);
   ASSERT_EQ(header_field(path_, 60), 2u);
@@ -608,6 +611,110 @@ TEST_F(StoreTest, AVersionFourFileIsMigratedAndJobsCarryTheirStepsAtTheSweepCap)
   job.sweep_cap_steps = 17;
   ASSERT_TRUE(store->update_job(job).ok());
   EXPECT_EQ(store->get_job("a", "0").value().sweep_cap_steps, 17);
+}
+
+TEST_F(StoreTest, AVersionFiveFileIsMigratedAndItsJobsStartWithoutALease) {
+  {  // A file as crushd with schema version 5 left it: one running job, one queued.
+    auto c = sql::Connection::open(path_, sql::Connection::Role::kWriter);
+    ASSERT_TRUE(c.ok()) << c.error().message;
+    for (int version = 1; version <= 5; ++version)
+      ASSERT_TRUE((*c)->exec(migration_sql(version)).ok()) << version;
+    ASSERT_TRUE((*c)->exec("PRAGMA application_id = 1129468744; PRAGMA user_version = 5;").ok());
+    ASSERT_TRUE((*c)->exec("INSERT INTO studies VALUES ('a', '{}', NULL, '', x'', 0, 1, 2);"
+                           "INSERT INTO jobs VALUES ('a', '0', 0, 7, 0.0, 2, '', 0.5, 450, '',"
+                           " 1, 2, '', 0, 3);"
+                           "INSERT INTO jobs VALUES ('a', '1', 1, 8, 0.0, 1, '', 0.0, 0, '',"
+                           " 1, 2, '', 0, 0);")
+                    .ok());
+  }
+  auto store = open_store();
+  ASSERT_TRUE(store);
+  EXPECT_EQ(store->schema_version().value(), kSchemaVersion);
+  const JobRow job = store->get_job("a", "0").value();
+  EXPECT_EQ(job.step, 450) << "the migration keeps the stored job";
+  EXPECT_EQ(job.sweep_cap_steps, 3);
+  EXPECT_TRUE(store->leases().value().empty()) << "version 5 held no leases";
+  const JobLease lease = store->claim_job({"a", "0", "L1", "crushd serve", false, 100, 0}, 10).value();
+  EXPECT_EQ(lease.count, 1) << "the first lease of a migrated job";
+}
+
+TEST_F(StoreTest, AJobIsLeasedToOneHolderUntilItsLeaseExpiresAndALostLeaseCannotBeRenewed) {
+  auto store = open_store();
+  ASSERT_TRUE(store);
+  ASSERT_TRUE(store->create_study(study("s", 1), jobs(2)).ok());
+  const JobLease first = store->claim_job({"s", "0", "A", "worker a", true, 1000, 0}, 500).value();
+  EXPECT_EQ(first.count, 1);
+  EXPECT_EQ(store->claim_job({"s", "0", "A", "worker a", true, 1000, 0}, 600).value().count, 1)
+      << "a retried grant of the same lease id is the same lease";
+
+  const Result<JobLease> taken = store->claim_job({"s", "0", "B", "worker b", true, 2000, 0}, 900);
+  ASSERT_FALSE(taken.ok()) << "live until 1000";
+  EXPECT_EQ(taken.error().code, ErrorCode::kFailedPrecondition);
+  EXPECT_NE(taken.error().message.find("worker a"), std::string::npos) << taken.error().message;
+
+  ASSERT_TRUE(store->renew_lease("s", "0", "A", 1500, 950).ok());
+  EXPECT_FALSE(store->claim_job({"s", "0", "B", "worker b", true, 2000, 0}, 1200).ok())
+      << "the heartbeat moved the deadline to 1500";
+
+  const JobLease second = store->claim_job({"s", "0", "B", "worker b", true, 3000, 0}, 1501).value();
+  EXPECT_EQ(second.count, 2) << "expired at 1500: leased again";
+  const Status renewed = store->renew_lease("s", "0", "A", 4000, 1600);
+  ASSERT_FALSE(renewed.ok()) << "the first holder lost the job";
+  EXPECT_EQ(renewed.error().code, ErrorCode::kFailedPrecondition);
+  EXPECT_NE(renewed.error().message.find("lease lost"), std::string::npos);
+  EXPECT_EQ(store->renew_lease("s", "9", "A", 4000, 1600).error().code, ErrorCode::kNotFound);
+
+  ASSERT_TRUE(store->release_lease("s", "0", "A").ok()) << "a stale release is a no-op";
+  ASSERT_EQ(store->leases().value().size(), 1u);
+  EXPECT_EQ(store->leases().value().front().holder, "worker b");
+  ASSERT_TRUE(store->release_lease("s", "0", "B").ok());
+  EXPECT_TRUE(store->leases().value().empty());
+
+  JobRow done = store->get_job("s", "1").value();
+  done.state = JobState::kSucceeded;
+  ASSERT_TRUE(store->update_job(done).ok());
+  EXPECT_EQ(store->claim_job({"s", "1", "C", "worker c", true, 9000, 0}, 1).error().code,
+            ErrorCode::kFailedPrecondition)
+      << "a finished job is not leased";
+}
+
+TEST_F(StoreTest, AStartingServerEndsTheLeasesOfItsOwnWorkersAndKeepsTheRemoteOnes) {
+  {
+    auto store = open_store();
+    ASSERT_TRUE(store);
+    ASSERT_TRUE(store->create_study(study("s", 1), jobs(2)).ok());
+    const int64_t forever = std::numeric_limits<int64_t>::max();
+    ASSERT_TRUE(store->claim_job({"s", "0", "L", "crushd serve", false, forever, 0}, 1).ok());
+    ASSERT_TRUE(store->claim_job({"s", "1", "R", "crushd work", true, 5000, 0}, 1).ok());
+  }
+  auto store = open_store();  // reopened: the leases survive the process
+  ASSERT_TRUE(store);
+  ASSERT_EQ(store->leases().value().size(), 2u);
+  ASSERT_TRUE(store->release_local_leases().ok());
+  const std::vector<JobLease> left = store->leases().value();
+  ASSERT_EQ(left.size(), 1u);
+  EXPECT_EQ(left.front().job_id, "1");
+  EXPECT_TRUE(left.front().remote);
+  EXPECT_EQ(left.front().expiry_ms, 5000);
+}
+
+TEST_F(StoreTest, ASecondDatabaseLockIsRefusedNamingTheHolderAndGrantedOnceReleased) {
+  {
+    auto first = DatabaseLock::acquire(path_, "crushd serve pid 1 on alpha");
+    ASSERT_TRUE(first.ok()) << first.error().message;
+    const auto second = DatabaseLock::acquire(path_, "crushd serve pid 2 on beta");
+    ASSERT_FALSE(second.ok());
+    EXPECT_EQ(second.error().code, ErrorCode::kFailedPrecondition);
+    EXPECT_NE(second.error().message.find("crushd serve pid 1 on alpha"), std::string::npos)
+        << second.error().message;
+    EXPECT_NE(second.error().message.find(path_ + ".lock"), std::string::npos);
+  }
+  const auto again = DatabaseLock::acquire(path_, "crushd serve pid 3 on gamma");
+  ASSERT_TRUE(again.ok()) << "released with the first holder";
+  std::ifstream file(path_ + ".lock");
+  std::string line;
+  std::getline(file, line);
+  EXPECT_EQ(line, "crushd serve pid 3 on gamma") << "the holder's line replaces the last one's";
 }
 
 TEST_F(StoreTest, BuildAttemptsCountTheBuildsThatNeverReturnedAndSurviveAReopen) {
