@@ -120,43 +120,6 @@ constexpr std::size_t kMaxSceneBytes = 1024 * 1024;
 // job is FAILED instead of built again (docs/reliability.md).
 constexpr std::int64_t kMaxBuildAttempts = 3;
 
-crush::v1::Phase phase_message(scene::Phase phase) {
-  switch (phase) {
-    case scene::Phase::kPreparation:
-      return crush::v1::PREPARATION;
-    case scene::Phase::kLoading:
-      return crush::v1::LOADING;
-    case scene::Phase::kDone:
-      return crush::v1::DONE;
-  }
-  return crush::v1::PHASE_UNSPECIFIED;
-}
-
-// The stored form of a sample: the plate's u_z, h and F are NaN (NULL) while preparing, when
-// there is no plate.
-storage::SeriesRow series_row(const scene::SceneSpec& spec, const scene::Progress& p) {
-  const bool plate = p.phase != scene::Phase::kPreparation;
-  const double none = std::numeric_limits<double>::quiet_NaN();
-  storage::SeriesRow r;
-  r.step = p.step;
-  r.time = p.time;
-  r.plate_displacement = plate ? p.plate_displacement : none;
-  r.plate_height = plate ? p.plate_height : none;
-  r.plate_force = plate ? p.plate_force : none;
-  r.plate_force_peak = p.plate_force_peak;
-  r.fracture_area = p.fracture_area;
-  r.fragments = p.fragments;
-  r.kinetic_energy = p.kinetic_energy;
-  r.sweeps = p.sweeps;
-  r.residual = p.residual;
-  r.steps_per_second = p.steps_per_second;
-  r.phase = phase_message(p.phase);
-  r.progress = scene::stop_progress(spec, p);
-  r.inertial_number = p.inertial_number;
-  r.stop_reason = p.stop_reason;
-  return r;
-}
-
 // The one mapping from a stored sample to the API's (live events and GetSeries alike).
 crush::v1::SeriesSample sample_message(const storage::SeriesRow& r) {
   crush::v1::SeriesSample s;
@@ -183,24 +146,6 @@ crush::v1::SeriesSample sample_message(const storage::SeriesRow& r) {
     s.set_inertial_number(r.inertial_number);
   s.set_stop_reason(r.stop_reason);
   return s;
-}
-
-// The stored form of a network snapshot: its contact points flat, (a, b, n, f_n) each.
-storage::NetworkRow network_row_of(const scene::NetworkSnapshot& n, int index) {
-  storage::NetworkRow row;
-  row.index = index;
-  row.target_load = n.target_load;
-  row.plate_height = n.at.plate_height;
-  row.plate_force = n.at.plate_force;
-  row.step = n.at.step;
-  for (const scene::NetworkSnapshot::Contact& c : n.contacts) {
-    row.pairs.insert(row.pairs.end(),
-                     {static_cast<double>(c.grain_a), static_cast<double>(c.grain_b), c.normal[0],
-                      c.normal[1], c.normal[2], c.normal_force});
-  }
-  row.diameters = n.diameters;
-  row.generations.assign(n.generations.begin(), n.generations.end());
-  return row;
 }
 
 // Page tokens are decimal numbers this service handed out; anything else is a bad argument.
@@ -258,14 +203,18 @@ JobService::JobService(storage::Store& store, ServiceOptions options)
 
 Result<std::unique_ptr<JobService>> JobService::start(storage::Store& store,
                                                       ServiceOptions options) {
-  if (options.workers < 1)
-    return Error::invalid_argument("workers: must be >= 1");
+  if (options.workers < (options.remote_workers ? 0 : 1))
+    return Error::invalid_argument(options.remote_workers ? "workers: must be >= 0"
+                                                          : "workers: must be >= 1");
+  if (!(options.lease_seconds > 0.0))
+    return Error::invalid_argument("lease_seconds: must be > 0");
   std::unique_ptr<JobService> service(new JobService(store, std::move(options)));
   if (Status recovered = service->recover(); !recovered)
     return recovered.error();
   for (int w = 0; w < service->options_.workers; ++w) {
     service->workers_.emplace_back([raw = service.get()] { raw->worker_loop(); });
   }
+  service->lease_reaper_ = std::thread([raw = service.get()] { raw->reap_expired_leases(); });
   return service;
 }
 
@@ -278,6 +227,8 @@ JobService::~JobService() {
   work_available_.notify_all();
   for (std::thread& worker : workers_)
     worker.join();
+  if (lease_reaper_.joinable())  // not started when recover() failed
+    lease_reaper_.join();
 }
 
 // Queued jobs run again; interrupted ones (running or cancelling when the server stopped)
@@ -285,13 +236,32 @@ JobService::~JobService() {
 Status JobService::recover() {
   if (Status released = store_.release_local_leases(); !released)
     return released.error();
+  // Jobs leased to `crushd work` processes stay theirs: a live worker goes on renewing and
+  // reporting; one that does not loses the job at the deadline (reap_expired_leases).
+  Result<std::vector<storage::JobLease>> leases = store_.leases();
+  if (!leases)
+    return leases.error();
+  std::set<std::string> leased;
+  for (const storage::JobLease& lease : *leases)
+    leased.insert(lease.study_id + "/" + lease.job_id);
   Result<std::vector<storage::JobRow>> pending =
       store_.jobs_in_states({JobState::kQueued, JobState::kRunning, JobState::kCancelling});
   if (!pending)
     return pending.error();
-  std::lock_guard lock(mutex_);
-  for (const storage::JobRow& job : *pending)
-    queue_.push_back({job.study_id, job.id});
+  {
+    std::lock_guard lock(mutex_);
+    for (const storage::JobRow& job : *pending) {
+      if (leased.count(job.study_id + "/" + job.id) == 0)
+        queue_.push_back({job.study_id, job.id});
+    }
+  }
+  const std::int64_t grace = now_ms() + static_cast<std::int64_t>(options_.lease_seconds * 1000.0);
+  for (storage::JobLease lease : *leases) {
+    lease.expiry_ms = std::max(lease.expiry_ms, grace);  // time to reach the new server
+    if (!adopt(lease, ""))
+      log_->info("job studies/{}/jobs/{}: its lease was not taken over", lease.study_id,
+                 lease.job_id);
+  }
   return Status::Ok();
 }
 
@@ -820,134 +790,279 @@ void JobService::worker_loop() {
   }
 }
 
-void JobService::run_job(const QueuedJob& queued) {
-  const std::string key = queued.study_id + "/" + queued.job_id;
-  auto running = std::make_shared<RunningJob>();
-  {
-    std::lock_guard lock(mutex_);
-    running_[key] = running;
-  }
-  const std::string job_label = "studies/" + queued.study_id + "/jobs/" + queued.job_id;
-  const double run_started = wall_seconds();
-  auto finish = [&](storage::JobRow job, JobState state, const std::string& error) {
-    // The final events are persisted before the job row says it is final: a watcher ends its
-    // stream once the job is final and it has sent every event, so the order matters.
-    // Final writes wait out a store fault (see persist); only a drain gives up on them, and
-    // then the job resumes on the next start.
-    Event event;
-    if (!error.empty()) {
-      event.set_error(error);
-      if (!persist(*running, true, [&] { return emit(queued.study_id, queued.job_id, event); }))
-        return;
-    }
-    event.set_state(static_cast<crush::v1::JobState>(state));
-    if (!persist(*running, true, [&] { return emit(queued.study_id, queued.job_id, event); }))
+void JobService::finish(RunningJob& running, storage::JobRow job, JobState state,
+                        const std::string& error) {
+  // The final events are persisted before the job row says it is final: a watcher ends its
+  // stream once the job is final and it has sent every event, so the order matters.
+  // Final writes wait out a store fault (see persist); only a drain gives up on them, and
+  // then the job resumes on the next start.
+  const std::string label = "studies/" + running.study_id + "/jobs/" + running.job_id;
+  Event event;
+  if (!error.empty()) {
+    event.set_error(error);
+    if (!persist(running, true, [&] { return emit(running.study_id, running.job_id, event); }))
       return;
-    job.state = state;
-    job.error = error;
-    job.update_time_ms = now_ms();
-    if (state == JobState::kSucceeded)
-      job.progress = 1.0;
-    const double seconds = wall_seconds() - run_started;
-    if (state == JobState::kFailed) {
-      log_->warn("job {} FAILED after {:.1f} s at step {}: {}", job_label, seconds, job.step,
-                 error);
-    } else {
-      log_->info("job {} {} after {:.1f} s at step {}{}", job_label,
-                 crush::v1::JobState_Name(static_cast<crush::v1::JobState>(state)), seconds,
-                 job.step, job.stop_reason.empty() ? "" : ", stop reason " + job.stop_reason);
-    }
-    (void)persist(*running, true, [&] { return store_.update_job(job); });
-    notify(queued.study_id);
-  };
-  // A write that did not happen because the job was drained or cancelled meanwhile.
-  auto stop_now = [&](storage::JobRow& current) {
-    if (running->cancel && !running->stop_for_drain)
-      finish(current, JobState::kCancelled, "");
-  };
-  std::optional<storage::JobLease> lease;
-  auto forget = [&] {
-    if (lease) {
-      if (Status released = store_.release_lease(lease->study_id, lease->job_id, lease->lease_id);
-          !released) {
-        log_->warn("job {}: its lease stays until the next start: {}", job_label,
-                   released.error().message);
-      }
-    }
-    std::lock_guard lock(mutex_);
-    running_.erase(key);
-  };
-
-  Result<storage::JobRow> row = store_.get_job(queued.study_id, queued.job_id);
-  Result<storage::StudyRow> study = store_.get_study(queued.study_id);
-  if (!row || !study) {  // deleted meanwhile
-    forget();
-    return;
   }
+  event.set_state(static_cast<crush::v1::JobState>(state));
+  if (!persist(running, true, [&] { return emit(running.study_id, running.job_id, event); }))
+    return;
+  job.state = state;
+  job.error = error;
+  job.update_time_ms = now_ms();
+  if (state == JobState::kSucceeded)
+    job.progress = 1.0;
+  const double seconds = wall_seconds() - running.started;
+  if (state == JobState::kFailed) {
+    log_->warn("job {} FAILED after {:.1f} s at step {}: {}", label, seconds, job.step, error);
+  } else {
+    log_->info("job {} {} after {:.1f} s at step {}{}", label,
+               crush::v1::JobState_Name(static_cast<crush::v1::JobState>(state)), seconds,
+               job.step, job.stop_reason.empty() ? "" : ", stop reason " + job.stop_reason);
+  }
+  if (!persist(running, true, [&] { return store_.update_job(job); }))
+    log_->warn("job {}: drained before its final state was stored; it runs again", label);
+  notify(running.study_id);
+}
+
+void JobService::stop_now(RunningJob& running, const storage::JobRow& job) {
+  if (running.cancel && !running.stop_for_drain)
+    finish(running, job, JobState::kCancelled, "");
+}
+
+std::optional<JobService::JobStart> JobService::begin_job(RunningJob& running,
+                                                          storage::JobLease wanted) {
+  const std::string label = "studies/" + running.study_id + "/jobs/" + running.job_id;
+  Result<storage::JobRow> row = store_.get_job(running.study_id, running.job_id);
+  Result<storage::StudyRow> study = store_.get_study(running.study_id);
+  if (!row || !study)  // deleted meanwhile
+    return std::nullopt;
   // The lease first; a store that cannot write is waited out like any write of a running job,
   // a refusal (leased to a live `crushd work`, finished meanwhile) is final.
-  const storage::JobLease wanted{queued.study_id, queued.job_id, new_lease_id(),
-                                 options_.lease_holder, false, kLocalLeaseExpiry, 0};
   Result<storage::JobLease> claimed = Error::internal("not claimed");
-  if (!persist(*running, false, [&]() -> Status {
+  if (!persist(running, false, [&]() -> Status {
         claimed = store_.claim_job(wanted, now_ms());
         const bool refused = !claimed && (claimed.error().code == ErrorCode::kFailedPrecondition ||
                                           claimed.error().code == ErrorCode::kNotFound);
         return claimed || refused ? Status::Ok() : Status(claimed.error());
       })) {
-    forget();
-    return;
+    return std::nullopt;
   }
   if (!claimed) {
-    log_->warn("job {} is not run here: {}", job_label, claimed.error().message);
-    forget();
-    return;
+    log_->warn("job {} is not run: {}", label, claimed.error().message);
+    return std::nullopt;
   }
-  lease = *claimed;
-  storage::JobRow job = *row;
+  JobStart start{*claimed, *row, {}, {}};
+  storage::JobRow& job = start.job;
   if (job.state == JobState::kCancelling || job.state == JobState::kCancelled) {
     if (job.state == JobState::kCancelling)
-      finish(job, JobState::kCancelled, "");
-    forget();
-    return;
+      finish(running, job, JobState::kCancelled, "");
+    release(start.lease);
+    return std::nullopt;
   }
-  crush::v1::Scene scene_message;
-  (void)google::protobuf::util::JsonStringToMessage(study->scene_json, &scene_message);
-  scene_message.set_seed(job.seed);
+  (void)google::protobuf::util::JsonStringToMessage(study->scene_json, &start.scene);
+  start.scene.set_seed(job.seed);
   if (!study->sweep_field.empty()) {
-    Result<crush::v1::Scene> swept = with_field(scene_message, study->sweep_field, job.sweep_value);
+    Result<crush::v1::Scene> swept = with_field(start.scene, study->sweep_field, job.sweep_value);
     if (!swept) {
-      finish(job, JobState::kFailed, swept.error().message);
-      forget();
-      return;
+      finish(running, job, JobState::kFailed, swept.error().message);
+      release(start.lease);
+      return std::nullopt;
     }
-    scene_message = *swept;
+    start.scene = *swept;
   }
-  Result<scene::SceneSpec> spec = scene::from_proto(scene_message);
+  Result<scene::SceneSpec> spec = scene::from_proto(start.scene);
   if (!spec) {
-    finish(job, JobState::kFailed, spec.error().message);
-    forget();
-    return;
+    finish(running, job, JobState::kFailed, spec.error().message);
+    release(start.lease);
+    return std::nullopt;
   }
+  start.spec = std::move(spec).value();
   // RUNNING before the grains are built: building takes seconds for a large scene, and a
   // cancel or a drain must reach it there (checked between grains).
   if (job.state != JobState::kRunning) {
-    log_->info("job {} RUNNING after {:.1f} s queued (seed {}{})", job_label,
+    log_->info("job {} RUNNING after {:.1f} s queued (seed {}{}){}", label,
                static_cast<double>(now_ms() - job.create_time_ms) / 1000.0, job.seed,
                study->sweep_field.empty()
                    ? std::string()
-                   : ", " + study->sweep_field + " = " + std::to_string(job.sweep_value));
+                   : ", " + study->sweep_field + " = " + std::to_string(job.sweep_value),
+               wanted.remote ? ", leased to " + wanted.holder : std::string());
     job.state = JobState::kRunning;
     job.update_time_ms = now_ms();
     Event event;
     event.set_state(crush::v1::RUNNING);
-    if (!persist(*running, false, [&] { return store_.update_job(job); }) ||
-        !persist(*running, false, [&] { return emit(queued.study_id, queued.job_id, event); })) {
-      stop_now(job);
-      forget();
-      return;
+    if (!persist(running, false, [&] { return store_.update_job(job); }) ||
+        !persist(running, false, [&] { return emit(running.study_id, running.job_id, event); })) {
+      stop_now(running, job);
+      release(start.lease);
+      return std::nullopt;
     }
   }
+  running.recorded = resume_point(running.study_id, running.job_id, start.spec);
+  return start;
+}
+
+void JobService::release(const storage::JobLease& lease) {
+  if (Status released = store_.release_lease(lease.study_id, lease.job_id, lease.lease_id);
+      !released) {
+    log_->warn("job studies/{}/jobs/{}: its lease stays until it expires or the next start: {}",
+               lease.study_id, lease.job_id, released.error().message);
+  }
+}
+
+// What was recorded is what the job's events say (a series row may have been written without
+// its event when the server died in between; the row is rewritten on the way).
+ResumePoint JobService::resume_point(const std::string& study_id, const std::string& job_id,
+                                     const scene::SceneSpec& spec) {
+  ResumePoint point;
+  for (std::int64_t after = 0;;) {
+    Result<std::vector<storage::EventRow>> page =
+        store_.job_events_after(study_id, job_id, after, 10000);
+    if (!page || page->empty())
+      break;
+    for (const storage::EventRow& stored : *page) {
+      Event past;
+      if (!past.ParseFromString(stored.payload))
+        continue;
+      if (past.has_sample())
+        point.last_sample_step = std::max(point.last_sample_step, past.sample().step());
+      if (past.has_psd())
+        ++point.psds;
+      if (past.payload_case() == Event::kFractureCount)
+        point.fracture_count = past.fracture_count();
+      after = stored.sequence;
+    }
+  }
+  // ParaView snapshots: the ones stored before an interruption count (they are replaced as
+  // the resumed run passes their times again).
+  if (spec.outputs.snapshot_interval.value_or(0.0) > 0.0) {
+    if (Result<std::vector<storage::VtkSnapshotRow>> stored =
+            store_.vtk_snapshot_index(study_id, job_id);
+        stored) {
+      point.vtk_snapshots = static_cast<int>(stored->size());
+    }
+  }
+  return point;
+}
+
+bool JobService::record_outputs(RunningJob& running, storage::JobRow& job,
+                                const JobOutputs& outputs) {
+  const std::string& study_id = running.study_id;
+  const std::string& job_id = running.job_id;
+  // Series samples and PSD snapshots: persisted, then announced. What is already recorded is
+  // left out, so a report sent twice is recorded once.
+  std::vector<storage::SeriesRow> rows;
+  std::vector<int> fracture_counts;
+  for (std::size_t i = 0; i < outputs.samples.size(); ++i) {
+    if (outputs.samples[i].step <= running.recorded.last_sample_step)
+      continue;
+    rows.push_back(outputs.samples[i]);
+    rows.back().study_id = study_id;
+    rows.back().job_id = job_id;
+    fracture_counts.push_back(outputs.fracture_counts[i]);
+  }
+  if (!rows.empty()) {
+    if (!persist(running, false, [&] { return store_.append_series(rows); }))
+      return false;
+    for (std::size_t i = 0; i < rows.size(); ++i) {
+      Event event;
+      *event.mutable_sample() = sample_message(rows[i]);
+      if (!persist(running, false, [&] { return emit(study_id, job_id, event); }))
+        return false;
+      running.recorded.last_sample_step = rows[i].step;
+      if (fracture_counts[i] != running.recorded.fracture_count) {
+        Event count;
+        count.set_fracture_count(fracture_counts[i]);
+        if (!persist(running, false, [&] { return emit(study_id, job_id, count); }))
+          return false;
+        running.recorded.fracture_count = fracture_counts[i];
+      }
+    }
+    {
+      std::lock_guard lock(running.latest_mutex);
+      running.latest = sample_message(rows.back());
+      running.progress = outputs.progress;
+    }
+    if (!running.cancel) {  // a cancel has already written CANCELLING; do not undo it
+      job.step = outputs.step;
+      job.sweep_cap_steps = outputs.sweep_cap_steps;
+      job.progress = outputs.progress;
+      job.update_time_ms = now_ms();
+      if (!persist(running, false, [&] { return store_.update_job(job); }))
+        return false;
+    }
+  }
+  if (outputs.vtk_snapshot) {
+    storage::VtkSnapshotRow snapshot = *outputs.vtk_snapshot;
+    snapshot.study_id = study_id;
+    snapshot.job_id = job_id;
+    if (!persist(running, false, [&] { return store_.save_vtk_snapshot(snapshot); }))
+      return false;
+  }
+  for (storage::PsdRow psd : outputs.psds) {
+    if (psd.index < running.recorded.psds)
+      continue;
+    psd.study_id = study_id;
+    psd.job_id = job_id;
+    if (!persist(running, false, [&] { return store_.save_psd(psd); }))
+      return false;
+    Event event;
+    auto* snapshot = event.mutable_psd();
+    snapshot->set_trigger(psd.trigger);
+    snapshot->set_target(psd.target);
+    snapshot->set_plate_height(psd.plate_height);
+    snapshot->set_plate_force(psd.plate_force);
+    snapshot->set_fragments(static_cast<int>(psd.diameters.size()));
+    snapshot->set_step(psd.step);
+    if (!persist(running, false, [&] { return emit(study_id, job_id, event); }))
+      return false;
+    running.recorded.psds = psd.index + 1;
+  }
+  for (storage::NetworkRow network : outputs.networks) {
+    network.study_id = study_id;
+    network.job_id = job_id;
+    if (!persist(running, false, [&] { return store_.save_network(network); }))
+      return false;
+  }
+  return true;
+}
+
+void JobService::succeed(RunningJob& running, storage::JobRow job,
+                         std::vector<storage::FragmentRow> fragments) {
+  // The fragment table, then the final state.
+  if (!persist(running, true, [&] {
+        return store_.save_fragments(running.study_id, running.job_id, fragments);
+      })) {
+    return;
+  }
+  finish(running, std::move(job), JobState::kSucceeded, "");
+}
+
+void JobService::run_job(const QueuedJob& queued) {
+  const std::string key = queued.study_id + "/" + queued.job_id;
+  auto running = std::make_shared<RunningJob>();
+  running->study_id = queued.study_id;
+  running->job_id = queued.job_id;
+  running->started = wall_seconds();
+  {
+    std::lock_guard lock(mutex_);
+    running_[key] = running;
+  }
+  const std::string job_label = "studies/" + queued.study_id + "/jobs/" + queued.job_id;
+  std::optional<JobStart> start = begin_job(
+      *running, {queued.study_id, queued.job_id, new_lease_id(), options_.lease_holder, false,
+                 kLocalLeaseExpiry, 0});
+  auto forget = [&] {
+    if (start)
+      release(start->lease);
+    std::lock_guard lock(mutex_);
+    running_.erase(key);
+  };
+  if (!start) {
+    forget();
+    return;
+  }
+  storage::JobRow& job = start->job;
+  const scene::SceneSpec& spec = start->spec;
   const auto stop_requested = [&running] {
     return running->cancel.load(std::memory_order_relaxed) ||
            running->stop_for_drain.load(std::memory_order_relaxed);
@@ -963,14 +1078,14 @@ void JobService::run_job(const QueuedJob& queued) {
         build_attempts = *attempts;
         return Status::Ok();
       })) {
-    stop_now(job);
+    stop_now(*running, job);
     forget();
     return;
   }
   if (build_attempts > kMaxBuildAttempts) {
     log_->error("job {}: the server died while building it {} times; FAILED, not built again",
                 job_label, build_attempts - 1);
-    finish(job, JobState::kFailed,
+    finish(*running, job, JobState::kFailed,
            "build: the server died while building this job " +
                std::to_string(build_attempts - 1) +
                " times (out of memory or a crash); it is not built again");
@@ -978,91 +1093,60 @@ void JobService::run_job(const QueuedJob& queued) {
     return;
   }
   Result<std::unique_ptr<scene::Simulation>> simulation =
-      scene::Simulation::create(*spec, stop_requested);
+      scene::Simulation::create(spec, stop_requested);
   if (!persist(*running, false,
                [&] { return store_.end_build(queued.study_id, queued.job_id); })) {
-    stop_now(job);
+    stop_now(*running, job);
     forget();
     return;
   }
   if (!simulation) {
     if (running->cancel) {
-      finish(job, JobState::kCancelled, "");
+      finish(*running, job, JobState::kCancelled, "");
     } else if (!running->stop_for_drain) {  // a drained build stays RUNNING and runs again
-      finish(job, JobState::kFailed, simulation.error().message);
+      finish(*running, job, JobState::kFailed, simulation.error().message);
     }
     forget();
     return;
   }
   scene::Simulation& sim = **simulation;
 
-  // Resume: restore the checkpoint and emit only what was not emitted before.
-  std::int64_t last_emitted_step = -1;
-  std::size_t psd_emitted = 0;
-  int fractures_reported = -1;  // the last fracture_count event, so a resume does not repeat it
+  // Resume: restore the checkpoint; the collector leaves out what was recorded before.
   if (Result<std::optional<storage::Checkpoint>> checkpoint =
           store_.load_checkpoint(queued.study_id, queued.job_id);
       checkpoint && checkpoint->has_value()) {
     log_->info("job {} resumes from its checkpoint at step {}", job_label, (*checkpoint)->step);
     if (Status restored = sim.restore((*checkpoint)->bytes); !restored) {
-      finish(job, JobState::kFailed, "resume: " + restored.error().message);
+      finish(*running, job, JobState::kFailed, "resume: " + restored.error().message);
       forget();
       return;
     }
   }
-  // What was emitted is what the job's events say (a series row may have been written without
-  // its event when the server died in between; the row is rewritten on the way).
-  for (std::int64_t after = 0;;) {
-    Result<std::vector<storage::EventRow>> page =
-        store_.job_events_after(queued.study_id, queued.job_id, after, 10000);
-    if (!page || page->empty())
-      break;
-    for (const storage::EventRow& stored : *page) {
-      Event past;
-      if (!past.ParseFromString(stored.payload))
-        continue;
-      if (past.has_sample())
-        last_emitted_step = std::max(last_emitted_step, past.sample().step());
-      if (past.has_psd())
-        ++psd_emitted;
-      if (past.payload_case() == Event::kFractureCount)
-        fractures_reported = past.fracture_count();
-      after = stored.sequence;
-    }
-  }
-  std::size_t series_seen = 0;
-  std::size_t networks_saved = 0;
-  // ParaView snapshots: the ones stored before an interruption count (they are replaced as
-  // the resumed run passes their times again).
-  int snapshots_taken = 0;
-  const double snapshot_interval = spec->outputs.snapshot_interval.value_or(0.0);
-  if (snapshot_interval > 0.0) {
-    if (Result<std::vector<storage::VtkSnapshotRow>> stored =
-            store_.vtk_snapshot_index(queued.study_id, queued.job_id);
-        stored) {
-      snapshots_taken = static_cast<int>(stored->size());
-    }
-  }
+  OutputCollector collector(spec, running->recorded);
 
   const double started = wall_seconds();
   double last_checkpoint = started;
   while (sim.phase() != scene::Phase::kDone) {
     if (running->cancel) {
-      finish(job, JobState::kCancelled, "");
+      finish(*running, job, JobState::kCancelled, "");
       forget();
       return;
     }
     if (running->stop_for_drain) {
       // Best effort: without it the job resumes from its previous checkpoint.
-      (void)store_.save_checkpoint(queued.study_id, queued.job_id, sim.current().step,
-                                   sim.checkpoint());
+      if (Status saved = store_.save_checkpoint(queued.study_id, queued.job_id,
+                                                sim.current().step, sim.checkpoint());
+          !saved) {
+        log_->warn("job {}: drained without its last checkpoint: {}", job_label,
+                   saved.error().message);
+      }
       forget();
       return;  // stays RUNNING in the store; resumed on the next start
     }
     if (wall_seconds() - started > options_.job_wall_limit) {
       record_run(job, sim);
       job.stop_reason = "wall_time_limit";
-      finish(job, JobState::kFailed,
+      finish(*running, job, JobState::kFailed,
              "wall-clock limit: the job ran longer than the server's --job-wall-limit of " +
                  std::to_string(options_.job_wall_limit) + " s");
       forget();
@@ -1076,129 +1160,14 @@ void JobService::run_job(const QueuedJob& queued) {
     }
     if (!phase) {
       record_run(job, sim);
-      finish(job, JobState::kFailed, phase.error().message);
+      finish(*running, job, JobState::kFailed, phase.error().message);
       forget();
       return;
     }
-    // Series samples and PSD snapshots: persisted, then announced.
-    std::vector<storage::SeriesRow> rows;
-    for (; series_seen < sim.series().size(); ++series_seen) {
-      const scene::Progress& p = sim.series()[series_seen];
-      // After a resume the steps between the checkpoint and the interruption run again; their
-      // samples were emitted before.
-      if (p.step <= last_emitted_step)
-        continue;
-      storage::SeriesRow sample = series_row(*spec, p);
-      sample.study_id = queued.study_id;
-      sample.job_id = queued.job_id;
-      rows.push_back(std::move(sample));
-    }
-    if (!rows.empty()) {
-      if (!persist(*running, false, [&] { return store_.append_series(rows); })) {
-        stop_now(job);
-        forget();
-        return;
-      }
-      for (const storage::SeriesRow& r : rows) {
-        const auto it = std::find_if(sim.series().begin(), sim.series().end(),
-                                     [&](const scene::Progress& p) { return p.step == r.step; });
-        Event event;
-        *event.mutable_sample() = sample_message(r);
-        if (!persist(*running, false,
-                     [&] { return emit(queued.study_id, queued.job_id, event); })) {
-          stop_now(job);
-          forget();
-          return;
-        }
-        // Each split turns one record into three (the parent and two children).
-        const int initial_grains = spec->grains.explicit_grains.empty()
-                                       ? spec->grains.count
-                                       : static_cast<int>(spec->grains.explicit_grains.size());
-        const int fractures = (it->fragments_ever - initial_grains) / 2;
-        if (fractures != fractures_reported) {
-          fractures_reported = fractures;
-          Event count;
-          count.set_fracture_count(fractures);
-          if (!persist(*running, false,
-                       [&] { return emit(queued.study_id, queued.job_id, count); })) {
-            stop_now(job);
-            forget();
-            return;
-          }
-        }
-      }
-      {
-        std::lock_guard lock(running->latest_mutex);
-        running->latest = sample_message(series_row(*spec, sim.series().back()));
-        running->progress = scene::stop_progress(*spec, sim.current());
-      }
-      if (!running->cancel) {  // a cancel has already written CANCELLING; do not undo it
-        record_run(job, sim);
-        job.progress = scene::stop_progress(*spec, sim.current());
-        job.update_time_ms = now_ms();
-        if (!persist(*running, false, [&] { return store_.update_job(job); })) {
-          stop_now(job);
-          forget();
-          return;
-        }
-      }
-    }
-    if (!rows.empty() &&
-        output::snapshot_due(snapshot_interval, snapshots_taken, sim.current().time)) {
-      const output::VtkSnapshot snapshot = output::vtk_snapshot(sim);
-      storage::VtkSnapshotRow snapshot_row{queued.study_id,      queued.job_id, snapshots_taken,
-                                           snapshot.step,        snapshot.time, snapshot.grains_vtp,
-                                           snapshot.contacts_vtp};
-      if (!persist(*running, false, [&] { return store_.save_vtk_snapshot(snapshot_row); })) {
-        stop_now(job);
-        forget();
-        return;
-      }
-      ++snapshots_taken;
-    }
-    for (; psd_emitted < sim.psd_snapshots().size(); ++psd_emitted) {
-      const scene::PsdSnapshot& psd = sim.psd_snapshots()[psd_emitted];
-      storage::PsdRow psd_row;
-      psd_row.study_id = queued.study_id;
-      psd_row.job_id = queued.job_id;
-      psd_row.index = static_cast<int>(psd_emitted);
-      psd_row.trigger = psd.trigger;
-      psd_row.target = psd.target;
-      psd_row.plate_height = psd.at.plate_height;
-      psd_row.plate_force = psd.at.plate_force;
-      psd_row.diameters = psd.diameters;
-      psd_row.volumes = psd.volumes;
-      psd_row.step = psd.at.step;
-      if (!persist(*running, false, [&] { return store_.save_psd(psd_row); })) {
-        stop_now(job);
-        forget();
-        return;
-      }
-      Event event;
-      auto* snapshot = event.mutable_psd();
-      snapshot->set_trigger(psd.trigger);
-      snapshot->set_target(psd.target);
-      snapshot->set_plate_height(psd.at.plate_height);
-      snapshot->set_plate_force(psd.at.plate_force);
-      snapshot->set_fragments(static_cast<int>(psd.diameters.size()));
-      snapshot->set_step(psd.at.step);
-      if (!persist(*running, false, [&] { return emit(queued.study_id, queued.job_id, event); })) {
-        stop_now(job);
-        forget();
-        return;
-      }
-    }
-    // Network snapshots have no event; saving one again after a resume replaces it.
-    for (; networks_saved < sim.network_snapshots().size(); ++networks_saved) {
-      storage::NetworkRow network_row =
-          network_row_of(sim.network_snapshots()[networks_saved], static_cast<int>(networks_saved));
-      network_row.study_id = queued.study_id;
-      network_row.job_id = queued.job_id;
-      if (!persist(*running, false, [&] { return store_.save_network(network_row); })) {
-        stop_now(job);
-        forget();
-        return;
-      }
+    if (!record_outputs(*running, job, collector.collect(sim))) {
+      stop_now(*running, job);
+      forget();
+      return;
     }
     if (wall_seconds() - last_checkpoint > options_.checkpoint_interval) {
       const std::vector<std::uint8_t> bytes = sim.checkpoint();
@@ -1206,30 +1175,343 @@ void JobService::run_job(const QueuedJob& queued) {
       if (!persist(*running, false, [&] {
             return store_.save_checkpoint(queued.study_id, queued.job_id, step, bytes);
           })) {
-        stop_now(job);
+        stop_now(*running, job);
         forget();
         return;
       }
       last_checkpoint = wall_seconds();
     }
   }
-  // Finished: the fragment table, then the final state.
-  std::vector<storage::FragmentRow> fragments;
-  for (const fracture::FragmentRecord& r : sim.fragment_table()) {
-    fragments.push_back({r.id, r.parent, r.generation, r.birth.step, r.birth.plate_displacement,
-                         r.birth.plate_load, r.volume, r.diameter, r.death_step,
-                         fracture::to_string(r.death)});
-  }
-  if (!persist(*running, true,
-               [&] { return store_.save_fragments(queued.study_id, queued.job_id, fragments); })) {
-    forget();
-    return;
-  }
   record_run(job, sim);
   job.stop_reason = sim.stop_reason();
-  job.warnings = scene::run_warnings(*spec, sim);
-  finish(job, JobState::kSucceeded, "");
+  job.warnings = scene::run_warnings(spec, sim);
+  succeed(*running, job, fragment_rows(sim));
   forget();
+}
+
+// --- Workers (`crushd work`) ---
+
+namespace {
+
+storage::SeriesRow series_row_of(const crush::v1::SeriesSample& s) {
+  const double none = std::numeric_limits<double>::quiet_NaN();
+  storage::SeriesRow r;
+  r.step = s.step();
+  r.time = s.time();
+  r.plate_displacement = s.has_plate_displacement() ? s.plate_displacement() : none;
+  r.plate_height = s.has_plate_height() ? s.plate_height() : none;
+  r.plate_force = s.has_plate_force() ? s.plate_force() : none;
+  r.plate_force_peak = s.plate_force_peak();
+  r.fracture_area = s.fracture_area();
+  r.fragments = s.fragments();
+  r.kinetic_energy = s.kinetic_energy();
+  r.sweeps = s.sweeps();
+  r.residual = s.residual();
+  r.steps_per_second = s.steps_per_second();
+  r.phase = s.phase();
+  r.progress = s.has_progress() ? s.progress() : none;
+  r.inertial_number = s.has_inertial_number() ? s.inertial_number() : none;
+  r.stop_reason = s.stop_reason();
+  return r;
+}
+
+JobOutputs outputs_of(const crush::v1::ReportProgressRequest& report) {
+  JobOutputs out;
+  for (const crush::v1::ReportedSample& s : report.samples()) {
+    out.samples.push_back(series_row_of(s.sample()));
+    out.fracture_counts.push_back(s.fracture_count());
+  }
+  for (const crush::v1::ReportedPsd& p : report.psds()) {
+    storage::PsdRow row;
+    row.index = p.index();
+    row.trigger = p.trigger();
+    row.target = p.target();
+    row.plate_height = p.plate_height();
+    row.plate_force = p.plate_force();
+    row.diameters.assign(p.diameters().begin(), p.diameters().end());
+    row.volumes.assign(p.volumes().begin(), p.volumes().end());
+    row.step = p.step();
+    out.psds.push_back(std::move(row));
+  }
+  for (const crush::v1::ReportedNetwork& n : report.networks()) {
+    storage::NetworkRow row;
+    row.index = n.index();
+    row.target_load = n.target_load();
+    row.plate_height = n.plate_height();
+    row.plate_force = n.plate_force();
+    row.step = n.step();
+    row.pairs.assign(n.pairs().begin(), n.pairs().end());
+    row.diameters.assign(n.diameters().begin(), n.diameters().end());
+    row.generations.assign(n.generations().begin(), n.generations().end());
+    out.networks.push_back(std::move(row));
+  }
+  if (report.has_vtk_snapshot()) {
+    const crush::v1::ReportedVtkSnapshot& v = report.vtk_snapshot();
+    out.vtk_snapshot = storage::VtkSnapshotRow{"",       "",       v.index(),       v.step(),
+                                               v.time(), v.grains_vtp(), v.contacts_vtp()};
+  }
+  out.step = report.step();
+  out.sweep_cap_steps = report.sweep_cap_steps();
+  out.progress = report.progress();
+  return out;
+}
+
+Error lease_lost(const std::string& lease_id) {
+  return Error{ErrorCode::kFailedPrecondition,
+               "lease lost: lease '" + shown(lease_id) +
+                   "' is not held (it expired, its job ended or was given back)"};
+}
+
+}  // namespace
+
+crush::v1::LeaseJobResponse JobService::lease_message(const RemoteJob& remote) {
+  const JobStart& start = remote.start;
+  crush::v1::LeaseJobResponse response;
+  response.set_lease_id(start.lease.lease_id);
+  response.set_job("studies/" + start.job.study_id + "/jobs/" + start.job.id);
+  *response.mutable_scene() = start.scene;
+  if (Result<std::optional<storage::Checkpoint>> checkpoint =
+          store_.load_checkpoint(start.job.study_id, start.job.id);
+      checkpoint && checkpoint->has_value()) {
+    response.set_checkpoint(std::string((*checkpoint)->bytes.begin(), (*checkpoint)->bytes.end()));
+  }
+  response.set_lease_seconds(options_.lease_seconds);
+  response.set_checkpoint_interval(options_.checkpoint_interval);
+  response.set_job_wall_limit(options_.job_wall_limit);
+  response.set_last_sample_step(remote.running->recorded.last_sample_step);
+  response.set_psds(remote.running->recorded.psds);
+  response.set_vtk_snapshots(remote.running->recorded.vtk_snapshots);
+  return response;
+}
+
+std::shared_ptr<JobService::RemoteJob> JobService::adopt(storage::JobLease wanted,
+                                                         const std::string& request_id) {
+  auto running = std::make_shared<RunningJob>();
+  running->study_id = wanted.study_id;
+  running->job_id = wanted.job_id;
+  running->started = wall_seconds();
+  const std::string key = wanted.study_id + "/" + wanted.job_id;
+  {
+    std::lock_guard lock(mutex_);
+    running_[key] = running;  // a cancel finds it there
+  }
+  std::optional<JobStart> start = begin_job(*running, std::move(wanted));
+  std::lock_guard lock(mutex_);
+  if (!start) {
+    running_.erase(key);
+    return nullptr;
+  }
+  auto remote = std::make_shared<RemoteJob>();
+  remote->request_id = request_id;
+  remote->start = std::move(*start);
+  remote->running = running;
+  remote_[remote->start.lease.lease_id] = remote;
+  if (!request_id.empty())
+    lease_requests_[request_id] = remote->start.lease.lease_id;
+  return remote;
+}
+
+Result<crush::v1::LeaseJobResponse> JobService::lease_job(
+    const crush::v1::LeaseJobRequest& request) {
+  if (!options_.remote_workers) {
+    return Error{ErrorCode::kFailedPrecondition,
+                 "this server runs its jobs itself (crushd serve --executor local); start it "
+                 "with --executor workers or slurm to lease jobs to crushd work"};
+  }
+  if (request.request_id().empty() || request.request_id().size() > 128)
+    return Error::invalid_argument("request_id: required, at most 128 characters");
+  if (request.worker().empty() || request.worker().size() > 256)
+    return Error::invalid_argument("worker: required, at most 256 characters");
+  {
+    std::lock_guard lock(mutex_);
+    if (const auto it = lease_requests_.find(request.request_id()); it != lease_requests_.end()) {
+      if (const auto held = remote_.find(it->second); held != remote_.end())
+        return lease_message(*held->second);  // a retried LeaseJob
+      return Error{ErrorCode::kFailedPrecondition,
+                   "request_id: its lease '" + it->second + "' has ended; lease with a new id"};
+    }
+  }
+  while (!draining_) {
+    QueuedJob next;
+    {
+      std::lock_guard lock(mutex_);
+      if (queue_.empty())
+        return crush::v1::LeaseJobResponse();  // nothing queued now
+      next = queue_.front();
+      queue_.pop_front();
+    }
+    const std::int64_t expiry =
+        now_ms() + static_cast<std::int64_t>(options_.lease_seconds * 1000.0);
+    std::shared_ptr<RemoteJob> remote = adopt(
+        {next.study_id, next.job_id, new_lease_id(), request.worker(), true, expiry, 0},
+        request.request_id());
+    if (remote)
+      return lease_message(*remote);
+  }
+  return crush::v1::LeaseJobResponse();
+}
+
+Result<std::shared_ptr<JobService::RemoteJob>> JobService::remote_job(const std::string& lease_id) {
+  std::lock_guard lock(mutex_);
+  const auto it = remote_.find(lease_id);
+  if (it == remote_.end() || it->second->start.lease.expiry_ms < now_ms())
+    return lease_lost(lease_id);
+  return it->second;
+}
+
+void JobService::forget_remote(const RemoteJob& remote) {
+  release(remote.start.lease);
+  std::lock_guard lock(mutex_);
+  remote_.erase(remote.start.lease.lease_id);
+  lease_requests_.erase(remote.request_id);
+  running_.erase(remote.start.job.study_id + "/" + remote.start.job.id);
+}
+
+Result<crush::v1::RenewLeaseResponse> JobService::renew_lease(
+    const crush::v1::RenewLeaseRequest& request) {
+  Result<std::shared_ptr<RemoteJob>> remote = remote_job(request.lease_id());
+  if (!remote)
+    return remote.error();
+  const storage::JobLease& lease = (*remote)->start.lease;
+  const std::int64_t now = now_ms();
+  const std::int64_t expiry = now + static_cast<std::int64_t>(options_.lease_seconds * 1000.0);
+  if (Status renewed = store_.renew_lease(lease.study_id, lease.job_id, lease.lease_id, expiry, now);
+      !renewed) {
+    return renewed.error();
+  }
+  {
+    std::lock_guard lock(mutex_);
+    (*remote)->start.lease.expiry_ms = expiry;
+  }
+  crush::v1::RenewLeaseResponse response;
+  response.set_cancel((*remote)->running->cancel);
+  return response;
+}
+
+// A report of a live lease is applied once per sequence number: a repeated one (a retry after
+// a lost reply) is acknowledged without applying it again. `apply` returns false when the job
+// stopped meanwhile (drained: the worker reports again to the next server; cancelled: it is
+// told to stop).
+Result<crush::v1::ReportResponse> JobService::apply_report(
+    const std::string& lease_id, std::int64_t sequence,
+    const std::function<bool(RemoteJob&)>& apply) {
+  Result<std::shared_ptr<RemoteJob>> found = remote_job(lease_id);
+  if (!found)
+    return found.error();
+  RemoteJob& remote = **found;
+  std::lock_guard one_at_a_time(remote.report_mutex);
+  if (sequence > remote.applied) {
+    if (!apply(remote) && !remote.running->cancel)
+      return Error{ErrorCode::kResourceExhausted, "server is shutting down; send it again"};
+    remote.applied = sequence;
+  }
+  crush::v1::ReportResponse response;
+  response.set_cancel(remote.running->cancel);
+  return response;
+}
+
+Result<crush::v1::ReportResponse> JobService::report_progress(
+    const crush::v1::ReportProgressRequest& request) {
+  return apply_report(request.lease_id(), request.sequence(), [&](RemoteJob& remote) {
+    return record_outputs(*remote.running, remote.start.job, outputs_of(request));
+  });
+}
+
+Result<crush::v1::ReportResponse> JobService::upload_checkpoint(
+    const crush::v1::UploadCheckpointRequest& request) {
+  return apply_report(request.lease_id(), request.sequence(), [&](RemoteJob& remote) {
+    const std::vector<std::uint8_t> bytes(request.checkpoint().begin(), request.checkpoint().end());
+    return persist(*remote.running, false, [&] {
+      return store_.save_checkpoint(remote.start.job.study_id, remote.start.job.id,
+                                    request.step(), bytes);
+    });
+  });
+}
+
+Result<crush::v1::ReportResponse> JobService::report_result(
+    const crush::v1::ReportResultRequest& request) {
+  Result<std::shared_ptr<RemoteJob>> found = remote_job(request.lease_id());
+  if (!found)
+    return found.error();
+  RemoteJob& remote = **found;
+  std::lock_guard one_at_a_time(remote.report_mutex);
+  storage::JobRow job = remote.start.job;
+  job.step = request.step();
+  job.sweep_cap_steps = request.sweep_cap_steps();
+  switch (request.state()) {
+    case crush::v1::SUCCEEDED: {
+      job.stop_reason = request.stop_reason();
+      job.warnings.assign(request.warnings().begin(), request.warnings().end());
+      std::vector<storage::FragmentRow> fragments;
+      for (const crush::v1::Fragment& f : request.fragments()) {
+        fragments.push_back({f.id(), f.parent(), f.generation(), f.birth_step(),
+                             f.birth_plate_displacement(), f.birth_plate_load(), f.volume(),
+                             f.diameter(), f.death_step(), f.death()});
+      }
+      succeed(*remote.running, job, std::move(fragments));
+      break;
+    }
+    case crush::v1::FAILED:
+      job.stop_reason = request.stop_reason();
+      finish(*remote.running, job, JobState::kFailed,
+             request.error().empty() ? "the worker failed without saying why" : request.error());
+      break;
+    case crush::v1::CANCELLED:
+      finish(*remote.running, job, JobState::kCancelled, "");
+      break;
+    case crush::v1::QUEUED: {  // given back unfinished (the worker was stopped): run it again
+      log_->info("job studies/{}/jobs/{} given back by {} at step {}; queued again",
+                 job.study_id, job.id, remote.start.lease.holder, request.step());
+      forget_remote(remote);
+      requeue(job.study_id, job.id);
+      return crush::v1::ReportResponse();
+    }
+    default:
+      return Error::invalid_argument(
+          "state: must be SUCCEEDED, FAILED, CANCELLED or QUEUED (given back), got " +
+          crush::v1::JobState_Name(request.state()));
+  }
+  forget_remote(remote);
+  return crush::v1::ReportResponse();
+}
+
+void JobService::requeue(const std::string& study_id, const std::string& job_id) {
+  {
+    std::lock_guard lock(mutex_);
+    queue_.push_front({study_id, job_id});  // it was first in line once already
+  }
+  work_available_.notify_all();
+}
+
+// Leases whose deadline passed: their workers died, hung or lost the network. Their jobs are
+// queued again (a cancelled one is CANCELLED) and resume from their last checkpoint.
+void JobService::reap_expired_leases() {
+  std::unique_lock lock(mutex_);
+  while (!stopping_) {
+    work_available_.wait_for(lock, std::chrono::milliseconds(200));
+    const std::int64_t now = now_ms();
+    std::vector<std::shared_ptr<RemoteJob>> expired;
+    for (const auto& [id, remote] : remote_) {
+      if (remote->start.lease.expiry_ms < now)
+        expired.push_back(remote);
+    }
+    if (expired.empty())
+      continue;
+    lock.unlock();
+    for (const std::shared_ptr<RemoteJob>& remote : expired) {
+      std::lock_guard no_report(remote->report_mutex);
+      const storage::JobRow& job = remote->start.job;
+      log_->warn("job studies/{}/jobs/{}: the lease of {} expired; {}", job.study_id, job.id,
+                 remote->start.lease.holder,
+                 remote->running->cancel ? "CANCELLED" : "queued again, to resume");
+      forget_remote(*remote);
+      if (remote->running->cancel)
+        finish(*remote->running, job, JobState::kCancelled, "");
+      else
+        requeue(job.study_id, job.id);
+    }
+    lock.lock();
+  }
 }
 
 void JobService::drain() {

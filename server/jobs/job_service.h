@@ -32,6 +32,8 @@
 
 #include "crush/common/result.h"
 #include "crush/v1/crush_service.pb.h"
+#include "crush/v1/worker_service.pb.h"
+#include "jobs/job_outputs.h"
 #include "jobs/snapshot_query.h"
 #include "storage/store.h"
 
@@ -49,7 +51,11 @@ struct ServiceLimits {
 };
 
 struct ServiceOptions {
-  int workers = 2;                   // simulations running at once, >= 1
+  int workers = 2;  // simulations running at once in this process, >= 1 (>= 0 with remote_workers)
+  // Jobs are also leased to `crushd work` processes (LeaseJob; crushd serve --executor workers
+  // or slurm). Their leases last lease_seconds (s, > 0) past each heartbeat.
+  bool remote_workers = false;
+  double lease_seconds = 30.0;
   double checkpoint_interval = 2.0;  // wall-clock seconds between checkpoints of a running job
   // Wall-clock seconds one job may run on a worker since it was (re)started; past it the job is
   // FAILED with stop_reason "wall_time_limit". Default one day; > 0.
@@ -119,6 +125,15 @@ class JobService {
 
   ServiceStatus status();
 
+  // --- Workers (`crushd work`; proto/crush/v1/worker_service.proto has the protocol) ---
+  Result<crush::v1::LeaseJobResponse> lease_job(const crush::v1::LeaseJobRequest& request);
+  Result<crush::v1::RenewLeaseResponse> renew_lease(const crush::v1::RenewLeaseRequest& request);
+  Result<crush::v1::ReportResponse> report_progress(
+      const crush::v1::ReportProgressRequest& request);
+  Result<crush::v1::ReportResponse> upload_checkpoint(
+      const crush::v1::UploadCheckpointRequest& request);
+  Result<crush::v1::ReportResponse> report_result(const crush::v1::ReportResultRequest& request);
+
   // Stops taking jobs, checkpoints the running ones and stops them (they stay RUNNING in the
   // store and resume on the next start), and nudges every watcher so that it ends with
   // "reconnect from sequence k". Idempotent.
@@ -136,6 +151,9 @@ class JobService {
     std::string job_id;
   };
   struct RunningJob {
+    std::string study_id, job_id;
+    double started = 0.0;   // wall-clock s when it (re)started here
+    ResumePoint recorded;   // what its events hold so far (record_outputs advances it)
     std::atomic<bool> cancel{false};
     std::atomic<bool> stop_for_drain{false};
     std::mutex latest_mutex;  // guards the two below (written by the job, read by status())
@@ -163,7 +181,54 @@ class JobService {
                            const std::string& page_token, std::int64_t token_if_empty);
   Status recover();
   void worker_loop();
+  // One job's life on an in-process worker: begin_job, build, restore, step and record, end.
   void run_job(const QueuedJob& queued);
+
+  // The stages of a job's run, wherever it runs.
+  struct JobStart {
+    storage::JobLease lease;
+    storage::JobRow job;        // RUNNING
+    crush::v1::Scene scene;     // its seed and sweep value applied
+    scene::SceneSpec spec;
+  };
+  // Leases the job (`wanted`), resolves its scene and marks it RUNNING, and sets what it
+  // recorded before (running.recorded). nullopt when it is not run: deleted, leased to another
+  // holder, cancelled, a scene that fails (the job is FAILED), drained; its lease is then
+  // released.
+  std::optional<JobStart> begin_job(RunningJob& running, storage::JobLease wanted);
+  ResumePoint resume_point(const std::string& study_id, const std::string& job_id,
+                           const scene::SceneSpec& spec);
+  // Persists a batch, announcing its events, and updates the job's row. False when the job
+  // must stop: drained or cancelled meanwhile (see persist).
+  bool record_outputs(RunningJob& running, storage::JobRow& job, const JobOutputs& outputs);
+  // The fragment table, then SUCCEEDED.
+  void succeed(RunningJob& running, storage::JobRow job,
+               std::vector<storage::FragmentRow> fragments);
+  // The final events, then the final row.
+  void finish(RunningJob& running, storage::JobRow job, storage::JobState state,
+              const std::string& error);
+  // After a write that did not happen because the job was drained or cancelled meanwhile.
+  void stop_now(RunningJob& running, const storage::JobRow& job);
+  void release(const storage::JobLease& lease);
+  void requeue(const std::string& study_id, const std::string& job_id);
+
+  // A job leased to a `crushd work` process.
+  struct RemoteJob {
+    std::string request_id;  // of the LeaseJob that granted it ('' when adopted at a start)
+    JobStart start;          // start.lease.expiry_ms guarded by mutex_
+    std::shared_ptr<RunningJob> running;
+    std::mutex report_mutex;    // one report of the job at a time; guards applied
+    std::int64_t applied = 0;   // the highest report sequence applied
+  };
+  // begin_job under a remote lease, registered in remote_ and running_; null if not run.
+  std::shared_ptr<RemoteJob> adopt(storage::JobLease wanted, const std::string& request_id);
+  crush::v1::LeaseJobResponse lease_message(const RemoteJob& remote);
+  Result<std::shared_ptr<RemoteJob>> remote_job(const std::string& lease_id);  // live ones only
+  void forget_remote(const RemoteJob& remote);
+  Result<crush::v1::ReportResponse> apply_report(const std::string& lease_id,
+                                                 std::int64_t sequence,
+                                                 const std::function<bool(RemoteJob&)>& apply);
+  void reap_expired_leases();
   // Runs one store write of a running job until it succeeds, retrying every
   // kStoreRetrySeconds while the store fails (and recording the fault). False when the job
   // must stop without it: drained, or cancelled unless the write is `final`.
@@ -183,7 +248,10 @@ class JobService {
   std::condition_variable work_available_;
   std::deque<QueuedJob> queue_;
   std::map<std::string, std::shared_ptr<RunningJob>> running_;  // "study/job"
+  std::map<std::string, std::shared_ptr<RemoteJob>> remote_;  // by lease id
+  std::map<std::string, std::string> lease_requests_;          // LeaseJob request id -> lease id
   std::vector<std::thread> workers_;
+  std::thread lease_reaper_;
   bool stopping_ = false;
 
   std::mutex subscribers_mutex_;

@@ -60,6 +60,56 @@ grpc::Status to_grpc(const Error& error) {
   return {grpc::StatusCode::UNKNOWN, error.message};
 }
 
+namespace {
+
+// The bearer-token check of every call (none without a token).
+grpc::Status authenticate(const std::optional<std::string>& token,
+                          grpc::CallbackServerContext* context) {
+  if (!token)
+    return grpc::Status::OK;
+  const auto& metadata = context->client_metadata();
+  const auto it = metadata.find("authorization");
+  std::optional<std::string_view> header;
+  if (it != metadata.end())
+    header = std::string_view(it->second.data(), it->second.size());
+  if (std::optional<std::string> refusal = access::bearer_refusal(header, *token))
+    return {grpc::StatusCode::UNAUTHENTICATED, *refusal};
+  return grpc::Status::OK;
+}
+
+// Unary handlers: authenticate, parse, call, convert.
+template <typename Request, typename Call>
+grpc::ServerUnaryReactor* unary(const std::optional<std::string>& token,
+                                grpc::CallbackServerContext* context,
+                                const grpc::ByteBuffer* request_bytes,
+                                grpc::ByteBuffer* response_bytes, Call&& call) {
+  auto* reactor = context->DefaultReactor();
+  if (grpc::Status denied = authenticate(token, context); !denied.ok()) {
+    reactor->Finish(denied);
+    return reactor;
+  }
+  Request request;
+  grpc::ByteBuffer copy(*request_bytes);  // Deserialize consumes its buffer
+  if (!grpc::SerializationTraits<Request>::Deserialize(&copy, &request).ok()) {
+    reactor->Finish({grpc::StatusCode::INVALID_ARGUMENT,
+                     "request: " + std::to_string(request_bytes->Length()) +
+                         " bytes that do not parse as " + Request::descriptor()->full_name() +
+                         " (" + Request::descriptor()->file()->name() + ")"});
+    return reactor;
+  }
+  auto result = call(request);
+  if (!result) {
+    reactor->Finish(to_grpc(result.error()));
+    return reactor;
+  }
+  bool own_buffer = false;
+  reactor->Finish(grpc::SerializationTraits<std::decay_t<decltype(*result)>>::Serialize(
+      *result, response_bytes, &own_buffer));
+  return reactor;
+}
+
+}  // namespace
+
 // The unary methods take their requests as bytes and parse them here: gRPC's typed callback
 // handler answers a request that does not parse with UNIMPLEMENTED and no message (issue 11),
 // which reads as "this server has no such method". The watches stay typed.
@@ -83,35 +133,12 @@ class Server::Impl final : public ServiceBase {
   Impl(jobs::JobService& service, std::optional<std::string> token)
       : service_(service), token_(std::move(token)) {}
 
-  // Unary handlers: authenticate, parse, call, convert.
   template <typename Request, typename Call>
   grpc::ServerUnaryReactor* unary(grpc::CallbackServerContext* context,
                                   const grpc::ByteBuffer* request_bytes,
                                   grpc::ByteBuffer* response_bytes, Call&& call) {
-    auto* reactor = context->DefaultReactor();
-    if (grpc::Status denied = authenticate(context); !denied.ok()) {
-      reactor->Finish(denied);
-      return reactor;
-    }
-    Request request;
-    grpc::ByteBuffer copy(*request_bytes);  // Deserialize consumes its buffer
-    if (!grpc::SerializationTraits<Request>::Deserialize(&copy, &request).ok()) {
-      reactor->Finish({grpc::StatusCode::INVALID_ARGUMENT,
-                       "request: " + std::to_string(request_bytes->Length()) +
-                           " bytes that do not parse as " + Request::descriptor()->full_name() +
-                           " (crush/v1/crush_service.proto)"});
-      return reactor;
-    }
-    auto result = call(request);
-    if (!result) {
-      reactor->Finish(to_grpc(result.error()));
-      return reactor;
-    }
-    bool own_buffer = false;
-    reactor->Finish(
-        grpc::SerializationTraits<std::decay_t<decltype(*result)>>::Serialize(
-            *result, response_bytes, &own_buffer));
-    return reactor;
+    return rpc::unary<Request>(token_, context, request_bytes, response_bytes,
+                               std::forward<Call>(call));
   }
 
   grpc::ServerUnaryReactor* CreateStudy(grpc::CallbackServerContext* c,
@@ -203,16 +230,7 @@ class Server::Impl final : public ServiceBase {
 
  private:
   grpc::Status authenticate(grpc::CallbackServerContext* context) const {
-    if (!token_)
-      return grpc::Status::OK;
-    const auto& metadata = context->client_metadata();
-    const auto it = metadata.find("authorization");
-    std::optional<std::string_view> header;
-    if (it != metadata.end())
-      header = std::string_view(it->second.data(), it->second.size());
-    if (std::optional<std::string> refusal = access::bearer_refusal(header, *token_))
-      return {grpc::StatusCode::UNAUTHENTICATED, *refusal};
-    return grpc::Status::OK;
+    return rpc::authenticate(token_, context);
   }
 
   // One write in flight; the next event is read from the store after each write completes, or
@@ -313,6 +331,56 @@ class Server::Impl final : public ServiceBase {
   std::optional<std::string> token_;
 };
 
+// The worker protocol (worker_service.proto): the same token, raw requests for the same reason.
+using WorkerBase = crush::v1::WorkerService::WithRawCallbackMethod_LeaseJob<
+    crush::v1::WorkerService::WithRawCallbackMethod_RenewLease<
+        crush::v1::WorkerService::WithRawCallbackMethod_ReportProgress<
+            crush::v1::WorkerService::WithRawCallbackMethod_UploadCheckpoint<
+                crush::v1::WorkerService::WithRawCallbackMethod_ReportResult<
+                    crush::v1::WorkerService::Service>>>>>;
+
+class Server::WorkerImpl final : public WorkerBase {
+ public:
+  WorkerImpl(jobs::JobService& service, std::optional<std::string> token)
+      : service_(service), token_(std::move(token)) {}
+
+  grpc::ServerUnaryReactor* LeaseJob(grpc::CallbackServerContext* c,
+                                     const grpc::ByteBuffer* request,
+                                     grpc::ByteBuffer* response) override {
+    return unary<crush::v1::LeaseJobRequest>(
+        token_, c, request, response, [&](const auto& r) { return service_.lease_job(r); });
+  }
+  grpc::ServerUnaryReactor* RenewLease(grpc::CallbackServerContext* c,
+                                       const grpc::ByteBuffer* request,
+                                       grpc::ByteBuffer* response) override {
+    return unary<crush::v1::RenewLeaseRequest>(
+        token_, c, request, response, [&](const auto& r) { return service_.renew_lease(r); });
+  }
+  grpc::ServerUnaryReactor* ReportProgress(grpc::CallbackServerContext* c,
+                                           const grpc::ByteBuffer* request,
+                                           grpc::ByteBuffer* response) override {
+    return unary<crush::v1::ReportProgressRequest>(
+        token_, c, request, response, [&](const auto& r) { return service_.report_progress(r); });
+  }
+  grpc::ServerUnaryReactor* UploadCheckpoint(grpc::CallbackServerContext* c,
+                                             const grpc::ByteBuffer* request,
+                                             grpc::ByteBuffer* response) override {
+    return unary<crush::v1::UploadCheckpointRequest>(
+        token_, c, request, response,
+        [&](const auto& r) { return service_.upload_checkpoint(r); });
+  }
+  grpc::ServerUnaryReactor* ReportResult(grpc::CallbackServerContext* c,
+                                         const grpc::ByteBuffer* request,
+                                         grpc::ByteBuffer* response) override {
+    return unary<crush::v1::ReportResultRequest>(
+        token_, c, request, response, [&](const auto& r) { return service_.report_result(r); });
+  }
+
+ private:
+  jobs::JobService& service_;
+  std::optional<std::string> token_;
+};
+
 Result<std::unique_ptr<Server>> Server::start(jobs::JobService& service,
                                               const ServerOptions& options) {
   google::protobuf::SetLogHandler(&protobuf_log);  // once, before any request is parsed
@@ -337,6 +405,7 @@ Result<std::unique_ptr<Server>> Server::start(jobs::JobService& service,
   }
   std::unique_ptr<Server> server(new Server());
   server->impl_ = std::make_unique<Impl>(service, token);
+  server->worker_impl_ = std::make_unique<WorkerImpl>(service, token);
   std::shared_ptr<grpc::ServerCredentials> credentials = grpc::InsecureServerCredentials();
   if (options.tls_certificate_file || options.tls_key_file) {
     if (!options.tls_certificate_file || !options.tls_key_file) {
@@ -355,6 +424,9 @@ Result<std::unique_ptr<Server>> Server::start(jobs::JobService& service,
   grpc::ServerBuilder builder;
   builder.AddListeningPort(options.listen_address, credentials, &server->port_);
   builder.RegisterService(server->impl_.get());
+  builder.RegisterService(server->worker_impl_.get());
+  // A checkpoint upload of a large bed exceeds gRPC's default 4 MiB.
+  builder.SetMaxReceiveMessageSize(kMaxReceiveBytes);
   builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIME_MS, options.keepalive_time_ms);
   builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, options.keepalive_timeout_ms);
   builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_PERMIT_WITHOUT_CALLS, 1);

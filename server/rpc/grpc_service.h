@@ -15,12 +15,16 @@
 #include <grpcpp/grpcpp.h>
 
 #include "crush/v1/crush_service.grpc.pb.h"
+#include "crush/v1/worker_service.grpc.pb.h"
 #include "jobs/job_service.h"
 
 namespace crush::rpc {
 
 // Maps a crush::Error to a grpc::Status (the one place that does).
 grpc::Status to_grpc(const Error& error);
+
+// The largest request crushd reads: 64 MiB, for checkpoint uploads (replies stay below 4 MiB).
+inline constexpr int kMaxReceiveBytes = 64 * 1024 * 1024;
 
 struct ServerOptions {
   std::string listen_address = "127.0.0.1:0";       // host:port; port 0 picks a free one
@@ -47,8 +51,10 @@ class Server {
 
  private:
   Server() = default;
-  class Impl;
+  class Impl;        // CrushService
+  class WorkerImpl;  // WorkerService (crushd work)
   std::unique_ptr<Impl> impl_;
+  std::unique_ptr<WorkerImpl> worker_impl_;
   std::unique_ptr<grpc::Server> server_;
   int port_ = 0;
   // Health follows the store: NOT_SERVING while it cannot write (JobService::store_fault).
