@@ -1138,10 +1138,12 @@ Result<std::vector<JobRow>> Store::jobs_in_states(const std::vector<JobState>& s
     return std::vector<JobRow>();
   }
   // The list holds only validated small integers, so it is safe to splice into the SQL.
-  std::string columns;
-  for (const char* col : {"study_id", "id", "seed", "sweep_value", "state", "error", "progress",
-                          "step", "stop_reason", "create_time_ms", "update_time_ms", "warnings"}) {
-    columns += (columns.empty() ? "j." : ", j.") + std::string(col);
+  // The columns read_job reads, from kJobColumns (the one list of them), each as j.<column>.
+  std::string columns = "j.";
+  for (const char* c = kJobColumns; *c != '\0'; ++c) {
+    columns += *c;
+    if (*c == ' ')
+      columns += "j.";
   }
   const std::string sql = "SELECT " + columns +
                           " FROM jobs j JOIN studies s ON s.id = j.study_id WHERE j.state IN (" +

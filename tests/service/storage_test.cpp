@@ -381,6 +381,8 @@ TEST_F(StoreTest, ReopenKeepsEverythingAndFindsUnfinishedJobs) {
     running.step = 1234;
     running.progress = 0.25;
     running.stop_reason = "";
+    running.sweep_cap_steps = 17;
+    running.warnings = {"first", "second"};
     ASSERT_TRUE(store->update_job(running).ok());
     JobRow failed = store->get_job("b", "1").value();
     failed.state = JobState::kFailed;
@@ -424,6 +426,11 @@ TEST_F(StoreTest, ReopenKeepsEverythingAndFindsUnfinishedJobs) {
     names.push_back(j.study_id + "/" + j.id + ":" + std::to_string(static_cast<int>(j.state)));
   }
   EXPECT_EQ(names, (std::vector<std::string>{"a/0:1", "a/2:2", "a/3:1", "b/0:1"}));
+  // A restart resumes these rows: every column of a job reads back as get_job reads it.
+  const JobRow& resumed = (*unfinished)[1];
+  EXPECT_EQ(resumed.step, 1234);
+  EXPECT_EQ(resumed.sweep_cap_steps, 17);
+  EXPECT_EQ(resumed.warnings, (std::vector<std::string>{"first", "second"}));
   EXPECT_TRUE(store->jobs_in_states({})->empty());
   EXPECT_EQ(store->jobs_in_states({static_cast<JobState>(42)}).error().code,
             ErrorCode::kInvalidArgument);
