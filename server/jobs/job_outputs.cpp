@@ -77,6 +77,11 @@ storage::SeriesRow series_row(const scene::SceneSpec& spec, const scene::Progres
   return r;
 }
 
+std::string wall_limit_error(double job_wall_limit) {
+  return "wall-clock limit: the job ran longer than the server's --job-wall-limit of " +
+         std::to_string(job_wall_limit) + " s";
+}
+
 std::vector<storage::FragmentRow> fragment_rows(const scene::Simulation& sim) {
   std::vector<storage::FragmentRow> rows;
   for (const fracture::FragmentRecord& r : sim.fragment_table()) {

@@ -57,6 +57,11 @@ class OutputCollector {
   int vtk_snapshots_ = 0;
 };
 
+// A job that ran past the server's --job-wall-limit (s) on one worker, in-process or remote:
+// FAILED with this stop reason and error.
+inline constexpr const char* kWallTimeLimitStopReason = "wall_time_limit";
+std::string wall_limit_error(double job_wall_limit);
+
 // The stored form of a sample: the plate's u_z, h and F are NaN (NULL) while preparing, when
 // there is no plate.
 storage::SeriesRow series_row(const scene::SceneSpec& spec, const scene::Progress& progress);

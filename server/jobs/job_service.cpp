@@ -19,6 +19,7 @@
 #include "crush/scene/run_report.h"
 #include "crush/scene/scene_proto.h"
 #include "crush/scene/simulation.h"
+#include "jobs/job_messages.h"
 #include "jobs/snapshot_query.h"
 
 namespace crush::jobs {
@@ -119,34 +120,6 @@ constexpr std::size_t kMaxSceneBytes = 1024 * 1024;
 // Builds of one job that may start and never return (the process died in them) before the
 // job is FAILED instead of built again (docs/reliability.md).
 constexpr std::int64_t kMaxBuildAttempts = 3;
-
-// The one mapping from a stored sample to the API's (live events and GetSeries alike).
-crush::v1::SeriesSample sample_message(const storage::SeriesRow& r) {
-  crush::v1::SeriesSample s;
-  s.set_step(r.step);
-  s.set_time(r.time);
-  if (!std::isnan(r.plate_displacement))
-    s.set_plate_displacement(r.plate_displacement);
-  if (!std::isnan(r.plate_height))
-    s.set_plate_height(r.plate_height);
-  if (!std::isnan(r.plate_force))
-    s.set_plate_force(r.plate_force);
-  s.set_plate_force_peak(r.plate_force_peak);
-  s.set_fracture_area(r.fracture_area);
-  s.set_fragments(static_cast<int>(r.fragments));
-  s.set_kinetic_energy(r.kinetic_energy);
-  s.set_sweeps(static_cast<int>(r.sweeps));
-  s.set_residual(r.residual);
-  s.set_steps_per_second(r.steps_per_second);
-  s.set_phase(crush::v1::Phase_IsValid(r.phase) ? static_cast<crush::v1::Phase>(r.phase)
-                                                : crush::v1::PHASE_UNSPECIFIED);
-  if (!std::isnan(r.progress))
-    s.set_progress(r.progress);
-  if (!std::isnan(r.inertial_number))
-    s.set_inertial_number(r.inertial_number);
-  s.set_stop_reason(r.stop_reason);
-  return s;
-}
 
 // Page tokens are decimal numbers this service handed out; anything else is a bad argument.
 Result<std::int64_t> parse_page_token(const std::string& token, std::int64_t if_empty) {
@@ -1037,6 +1010,32 @@ void JobService::succeed(RunningJob& running, storage::JobRow job,
   finish(running, std::move(job), JobState::kSucceeded, "");
 }
 
+// A build that never returned (the process died in it: the OOM killer, a crash) is counted
+// in the store before building; past kMaxBuildAttempts of them the job is FAILED instead of
+// taking a server or worker down again on every start. The count is reset by end_build.
+bool JobService::build_allowed(RunningJob& running, const storage::JobRow& job) {
+  const std::string label = "studies/" + job.study_id + "/jobs/" + job.id;
+  std::int64_t build_attempts = 0;
+  if (!persist(running, false, [&]() -> Status {
+        Result<std::int64_t> attempts = store_.begin_build(job.study_id, job.id);
+        if (!attempts)
+          return attempts.error();
+        build_attempts = *attempts;
+        return Status::Ok();
+      })) {
+    stop_now(running, job);
+    return false;
+  }
+  if (build_attempts <= kMaxBuildAttempts)
+    return true;
+  log_->error("job {}: its build never returned {} times; FAILED, not built again", label,
+              build_attempts - 1);
+  finish(running, job, JobState::kFailed,
+         "build: a process died while building this job " + std::to_string(build_attempts - 1) +
+             " times (out of memory or a crash); it is not built again");
+  return false;
+}
+
 void JobService::run_job(const QueuedJob& queued) {
   const std::string key = queued.study_id + "/" + queued.job_id;
   auto running = std::make_shared<RunningJob>();
@@ -1067,28 +1066,7 @@ void JobService::run_job(const QueuedJob& queued) {
     return running->cancel.load(std::memory_order_relaxed) ||
            running->stop_for_drain.load(std::memory_order_relaxed);
   };
-  // A build that never returned (the process died in it: the OOM killer, a crash) is counted
-  // in the store before building; past kMaxBuildAttempts of them the job is FAILED instead of
-  // taking the server down again on every start.
-  std::int64_t build_attempts = 0;
-  if (!persist(*running, false, [&]() -> Status {
-        Result<std::int64_t> attempts = store_.begin_build(queued.study_id, queued.job_id);
-        if (!attempts)
-          return attempts.error();
-        build_attempts = *attempts;
-        return Status::Ok();
-      })) {
-    stop_now(*running, job);
-    forget();
-    return;
-  }
-  if (build_attempts > kMaxBuildAttempts) {
-    log_->error("job {}: the server died while building it {} times; FAILED, not built again",
-                job_label, build_attempts - 1);
-    finish(*running, job, JobState::kFailed,
-           "build: the server died while building this job " +
-               std::to_string(build_attempts - 1) +
-               " times (out of memory or a crash); it is not built again");
+  if (!build_allowed(*running, job)) {
     forget();
     return;
   }
@@ -1145,10 +1123,8 @@ void JobService::run_job(const QueuedJob& queued) {
     }
     if (wall_seconds() - started > options_.job_wall_limit) {
       record_run(job, sim);
-      job.stop_reason = "wall_time_limit";
-      finish(*running, job, JobState::kFailed,
-             "wall-clock limit: the job ran longer than the server's --job-wall-limit of " +
-                 std::to_string(options_.job_wall_limit) + " s");
+      job.stop_reason = kWallTimeLimitStopReason;
+      finish(*running, job, JobState::kFailed, wall_limit_error(options_.job_wall_limit));
       forget();
       return;
     }
@@ -1192,69 +1168,6 @@ void JobService::run_job(const QueuedJob& queued) {
 // --- Workers (`crushd work`) ---
 
 namespace {
-
-storage::SeriesRow series_row_of(const crush::v1::SeriesSample& s) {
-  const double none = std::numeric_limits<double>::quiet_NaN();
-  storage::SeriesRow r;
-  r.step = s.step();
-  r.time = s.time();
-  r.plate_displacement = s.has_plate_displacement() ? s.plate_displacement() : none;
-  r.plate_height = s.has_plate_height() ? s.plate_height() : none;
-  r.plate_force = s.has_plate_force() ? s.plate_force() : none;
-  r.plate_force_peak = s.plate_force_peak();
-  r.fracture_area = s.fracture_area();
-  r.fragments = s.fragments();
-  r.kinetic_energy = s.kinetic_energy();
-  r.sweeps = s.sweeps();
-  r.residual = s.residual();
-  r.steps_per_second = s.steps_per_second();
-  r.phase = s.phase();
-  r.progress = s.has_progress() ? s.progress() : none;
-  r.inertial_number = s.has_inertial_number() ? s.inertial_number() : none;
-  r.stop_reason = s.stop_reason();
-  return r;
-}
-
-JobOutputs outputs_of(const crush::v1::ReportProgressRequest& report) {
-  JobOutputs out;
-  for (const crush::v1::ReportedSample& s : report.samples()) {
-    out.samples.push_back(series_row_of(s.sample()));
-    out.fracture_counts.push_back(s.fracture_count());
-  }
-  for (const crush::v1::ReportedPsd& p : report.psds()) {
-    storage::PsdRow row;
-    row.index = p.index();
-    row.trigger = p.trigger();
-    row.target = p.target();
-    row.plate_height = p.plate_height();
-    row.plate_force = p.plate_force();
-    row.diameters.assign(p.diameters().begin(), p.diameters().end());
-    row.volumes.assign(p.volumes().begin(), p.volumes().end());
-    row.step = p.step();
-    out.psds.push_back(std::move(row));
-  }
-  for (const crush::v1::ReportedNetwork& n : report.networks()) {
-    storage::NetworkRow row;
-    row.index = n.index();
-    row.target_load = n.target_load();
-    row.plate_height = n.plate_height();
-    row.plate_force = n.plate_force();
-    row.step = n.step();
-    row.pairs.assign(n.pairs().begin(), n.pairs().end());
-    row.diameters.assign(n.diameters().begin(), n.diameters().end());
-    row.generations.assign(n.generations().begin(), n.generations().end());
-    out.networks.push_back(std::move(row));
-  }
-  if (report.has_vtk_snapshot()) {
-    const crush::v1::ReportedVtkSnapshot& v = report.vtk_snapshot();
-    out.vtk_snapshot = storage::VtkSnapshotRow{"",       "",       v.index(),       v.step(),
-                                               v.time(), v.grains_vtp(), v.contacts_vtp()};
-  }
-  out.step = report.step();
-  out.sweep_cap_steps = report.sweep_cap_steps();
-  out.progress = report.progress();
-  return out;
-}
 
 Error lease_lost(const std::string& lease_id) {
   return Error{ErrorCode::kFailedPrecondition,
@@ -1345,8 +1258,13 @@ Result<crush::v1::LeaseJobResponse> JobService::lease_job(
     std::shared_ptr<RemoteJob> remote = adopt(
         {next.study_id, next.job_id, new_lease_id(), request.worker(), true, expiry, 0},
         request.request_id());
-    if (remote)
-      return lease_message(*remote);
+    if (!remote)
+      continue;
+    if (!build_allowed(*remote->running, remote->start.job)) {  // its builds killed workers
+      forget_remote(*remote);
+      continue;
+    }
+    return lease_message(*remote);
   }
   return crush::v1::LeaseJobResponse();
 }
@@ -1388,6 +1306,20 @@ Result<crush::v1::RenewLeaseResponse> JobService::renew_lease(
   return response;
 }
 
+// A worker reports first when its build has returned (built, or stopped cleanly): the build
+// attempt counted when the lease was granted (build_allowed) did not kill it.
+void JobService::mark_built(RemoteJob& remote) {
+  if (remote.built)
+    return;
+  const storage::JobRow& job = remote.start.job;
+  if (Status ended = store_.end_build(job.study_id, job.id); !ended) {
+    log_->warn("job studies/{}/jobs/{}: its build count stays: {}", job.study_id, job.id,
+               ended.error().message);
+    return;  // tried again at the next report
+  }
+  remote.built = true;
+}
+
 // A report of a live lease is applied once per sequence number: a repeated one (a retry after
 // a lost reply) is acknowledged without applying it again. `apply` returns false when the job
 // stopped meanwhile (drained: the worker reports again to the next server; cancelled: it is
@@ -1400,6 +1332,7 @@ Result<crush::v1::ReportResponse> JobService::apply_report(
     return found.error();
   RemoteJob& remote = **found;
   std::lock_guard one_at_a_time(remote.report_mutex);
+  mark_built(remote);
   if (sequence > remote.applied) {
     if (!apply(remote) && !remote.running->cancel)
       return Error{ErrorCode::kResourceExhausted, "server is shutting down; send it again"};
@@ -1430,11 +1363,19 @@ Result<crush::v1::ReportResponse> JobService::upload_checkpoint(
 
 Result<crush::v1::ReportResponse> JobService::report_result(
     const crush::v1::ReportResultRequest& request) {
+  {
+    std::lock_guard lock(mutex_);
+    if (const auto it = ended_leases_.find(request.lease_id());
+        it != ended_leases_.end() && it->second == request.sequence()) {
+      return crush::v1::ReportResponse();  // a retried result, applied already
+    }
+  }
   Result<std::shared_ptr<RemoteJob>> found = remote_job(request.lease_id());
   if (!found)
     return found.error();
   RemoteJob& remote = **found;
   std::lock_guard one_at_a_time(remote.report_mutex);
+  mark_built(remote);
   storage::JobRow job = remote.start.job;
   job.step = request.step();
   job.sweep_cap_steps = request.sweep_cap_steps();
@@ -1443,11 +1384,8 @@ Result<crush::v1::ReportResponse> JobService::report_result(
       job.stop_reason = request.stop_reason();
       job.warnings.assign(request.warnings().begin(), request.warnings().end());
       std::vector<storage::FragmentRow> fragments;
-      for (const crush::v1::Fragment& f : request.fragments()) {
-        fragments.push_back({f.id(), f.parent(), f.generation(), f.birth_step(),
-                             f.birth_plate_displacement(), f.birth_plate_load(), f.volume(),
-                             f.diameter(), f.death_step(), f.death()});
-      }
+      for (const crush::v1::Fragment& f : request.fragments())
+        fragments.push_back(fragment_row_of(f));
       succeed(*remote.running, job, std::move(fragments));
       break;
     }
@@ -1463,6 +1401,7 @@ Result<crush::v1::ReportResponse> JobService::report_result(
       log_->info("job studies/{}/jobs/{} given back by {} at step {}; queued again",
                  job.study_id, job.id, remote.start.lease.holder, request.step());
       forget_remote(remote);
+      remember_result(request.lease_id(), request.sequence());
       requeue(job.study_id, job.id);
       return crush::v1::ReportResponse();
     }
@@ -1472,7 +1411,18 @@ Result<crush::v1::ReportResponse> JobService::report_result(
           crush::v1::JobState_Name(request.state()));
   }
   forget_remote(remote);
+  remember_result(request.lease_id(), request.sequence());
   return crush::v1::ReportResponse();
+}
+
+void JobService::remember_result(const std::string& lease_id, std::int64_t sequence) {
+  std::lock_guard lock(mutex_);
+  ended_leases_[lease_id] = sequence;
+  ended_order_.push_back(lease_id);
+  if (ended_order_.size() > kRememberedResults) {
+    ended_leases_.erase(ended_order_.front());
+    ended_order_.pop_front();
+  }
 }
 
 void JobService::requeue(const std::string& study_id, const std::string& job_id) {
@@ -1623,18 +1573,7 @@ Result<crush::v1::GetFragmentsResponse> JobService::get_fragments(
   crush::v1::GetFragmentsResponse response;
   std::size_t bytes = 0;
   for (const storage::FragmentRow& r : *rows) {
-    crush::v1::Fragment fragment;
-    crush::v1::Fragment* f = &fragment;
-    f->set_id(r.id);
-    f->set_parent(r.parent);
-    f->set_generation(r.generation);
-    f->set_birth_step(r.birth_step);
-    f->set_birth_plate_displacement(r.birth_u_z);
-    f->set_birth_plate_load(r.birth_load);
-    f->set_volume(r.volume);
-    f->set_diameter(r.diameter);
-    f->set_death_step(r.death_step);
-    f->set_death(r.death);
+    crush::v1::Fragment fragment = fragment_message(r);
     if (!fits_reply(bytes, fragment.ByteSizeLong(), response.fragments_size())) {
       response.set_next_page_token(std::to_string(response.fragments().rbegin()->id()));
       return response;  // this fragment starts the next page

@@ -183,6 +183,9 @@ class JobService {
   void worker_loop();
   // One job's life on an in-process worker: begin_job, build, restore, step and record, end.
   void run_job(const QueuedJob& queued);
+  // Counts a build in the store; false (the job FAILED, or stopped) past kMaxBuildAttempts
+  // builds that never returned.
+  bool build_allowed(RunningJob& running, const storage::JobRow& job);
 
   // The stages of a job's run, wherever it runs.
   struct JobStart {
@@ -219,12 +222,14 @@ class JobService {
     std::shared_ptr<RunningJob> running;
     std::mutex report_mutex;    // one report of the job at a time; guards applied
     std::int64_t applied = 0;   // the highest report sequence applied
+    bool built = false;         // a report came: its build returned (guarded by report_mutex)
   };
   // begin_job under a remote lease, registered in remote_ and running_; null if not run.
   std::shared_ptr<RemoteJob> adopt(storage::JobLease wanted, const std::string& request_id);
   crush::v1::LeaseJobResponse lease_message(const RemoteJob& remote);
   Result<std::shared_ptr<RemoteJob>> remote_job(const std::string& lease_id);  // live ones only
   void forget_remote(const RemoteJob& remote);
+  void mark_built(RemoteJob& remote);
   Result<crush::v1::ReportResponse> apply_report(const std::string& lease_id,
                                                  std::int64_t sequence,
                                                  const std::function<bool(RemoteJob&)>& apply);
@@ -250,6 +255,12 @@ class JobService {
   std::map<std::string, std::shared_ptr<RunningJob>> running_;  // "study/job"
   std::map<std::string, std::shared_ptr<RemoteJob>> remote_;  // by lease id
   std::map<std::string, std::string> lease_requests_;          // LeaseJob request id -> lease id
+  // The leases that ended by a ReportResult (-> its sequence), so that a retried result is
+  // acknowledged rather than refused as "lease lost"; the last kRememberedResults of them.
+  void remember_result(const std::string& lease_id, std::int64_t sequence);
+  static constexpr std::size_t kRememberedResults = 10000;
+  std::map<std::string, std::int64_t> ended_leases_;
+  std::deque<std::string> ended_order_;
   std::vector<std::thread> workers_;
   std::thread lease_reaper_;
   bool stopping_ = false;
