@@ -22,6 +22,16 @@ target_link_libraries(crush_rpc PUBLIC crush_jobs gRPC::grpc++ gRPC::grpc++_refl
                                 PRIVATE crush_access)
 crush_target_warnings(crush_rpc)
 
+# `crushd work`: a worker that leases jobs (worker/, no gRPC) and its gRPC channel (rpc/).
+add_library(crush_worker worker/worker.cpp)
+target_include_directories(crush_worker PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(crush_worker PUBLIC crush_jobs crush::scene_io crush::proto spdlog::spdlog)
+crush_target_warnings(crush_worker)
+
+add_library(crush_worker_client rpc/worker_client.cpp)
+target_link_libraries(crush_worker_client PUBLIC crush_worker gRPC::grpc++)
+crush_target_warnings(crush_worker_client)
+
 # `crushd run`: a scene run locally, and the files it leaves (a library, so tests can call it).
 add_library(crush_local_run run_command.cpp run_outputs.cpp)
 target_include_directories(crush_local_run PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
@@ -43,8 +53,9 @@ target_link_libraries(crush_http PUBLIC crush_jobs
                                          prometheus-cpp::core)
 crush_target_warnings(crush_http)
 
-add_executable(crushd main.cpp demo.cpp serve_command.cpp)
-target_link_libraries(crushd PRIVATE crush_rpc crush_http crush_access crush_local_run
+add_executable(crushd main.cpp demo.cpp serve_command.cpp work_command.cpp token_file.cpp)
+target_link_libraries(crushd PRIVATE crush_rpc crush_worker_client crush_http crush_access
+                                     crush_local_run
                                      crush::scene_io crush::output CLI11::CLI11)
 target_compile_definitions(crushd PRIVATE CRUSH_VERSION="${PROJECT_VERSION}")
 crush_target_warnings(crushd)

@@ -6,9 +6,10 @@
 #include "demo.h"
 #include "run_command.h"
 #include "serve_command.h"
+#include "work_command.h"
 
 // Exit codes of crushd (also in --help):
-//   0  done (serve: stopped by SIGTERM after draining)
+//   0  done (serve: stopped by SIGTERM after draining; work: stopped, its job given back)
 //   1  the run failed (the solver broke down, an output could not be written)
 //   2  usage error, bad scene or bad option (the message names it)
 //   130 crushd run was interrupted by SIGINT or SIGTERM (the outputs so far are written)
@@ -21,7 +22,8 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", std::string("crushd ") + CRUSH_VERSION);
   app.footer(
       "Exit codes:\n"
-      "  0    done (serve: stopped by SIGTERM after draining)\n"
+      "  0    done (serve: stopped by SIGTERM after draining; work: stopped, its job given "
+      "back)\n"
       "  1    the run failed (the solver broke down, an output could not be written)\n"
       "  2    usage error, bad scene or bad option\n"
       "  130  crushd run was interrupted by SIGINT or SIGTERM (outputs so far are written)");
@@ -56,6 +58,15 @@ int main(int argc, char** argv) {
   serve_command->add_option("--db", serve.database, "SQLite file (created if absent)");
   serve_command->add_option("--workers", serve.workers, "simulations at once (0: one per core)")
       ->check(CLI::Range(0, 256));
+  serve_command
+      ->add_option("--executor", serve.executor,
+                   "who runs the jobs: local (in-process --workers) or workers (crushd work "
+                   "processes lease them)")
+      ->check(CLI::IsMember({"local", "workers"}));
+  serve_command
+      ->add_option("--lease-seconds", serve.lease_seconds,
+                   "seconds a worker's lease lasts past each heartbeat (--executor workers)")
+      ->check(CLI::Range(0.5, 3600.0));
   serve_command->add_option("--tls-cert", serve.tls_certificate, "PEM server certificate");
   serve_command->add_option("--tls-key", serve.tls_key, "PEM private key");
   serve_command->add_option("--token-file", serve.token_file,
@@ -81,6 +92,29 @@ int main(int argc, char** argv) {
                    "seconds of wall clock a job may run before it is FAILED (default one day)")
       ->check(CLI::Range(1.0, 1e8));
 
+  crush::server::WorkOptions work;
+  CLI::App* work_command = app.add_subcommand(
+      "work", "lease jobs from a crushd (serve --executor workers) and run them until SIGTERM");
+  work_command->add_option("--server", work.server, "crushd's address host:port")->required();
+  work_command->add_option("--token-file", work.token_file,
+                           "file holding the server's bearer token");
+  work_command->add_option("--tls-ca", work.tls_ca_file,
+                           "PEM certificates to verify crushd's TLS certificate (enables TLS)");
+  work_command->add_flag("--once", work.once, "run one job, then exit (same as --max-jobs 1)");
+  work_command->add_option("--max-jobs", work.max_jobs, "jobs to run, then exit (0: no limit)")
+      ->check(CLI::Range(0, 1000000));
+  work_command
+      ->add_option("--idle-exit", work.idle_exit,
+                   "exit after this many seconds with no job queued (0: never)")
+      ->check(CLI::Range(0.0, 1e6));
+  work_command
+      ->add_option("--poll-interval", work.poll_interval,
+                   "seconds between lease requests while no job is queued")
+      ->check(CLI::Range(0.05, 600.0));
+  work_command
+      ->add_option("--log-level", work.log_level, "of the log on stderr")
+      ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}));
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& error) {
@@ -91,6 +125,8 @@ int main(int argc, char** argv) {
   }
   if (serve_command->parsed())
     return crush::server::serve(serve, std::cout, std::cerr);
+  if (work_command->parsed())
+    return crush::server::work(work, std::cout, std::cerr);
   if (demo_command->parsed())
     return crush::server::run_demo(demo, std::cout, std::cerr);
   if (run_command->parsed())

@@ -13,26 +13,9 @@
 #include "rpc/grpc_service.h"
 #include "storage/database_lock.h"
 #include "storage/store.h"
+#include "token_file.h"
 
 namespace crush::server {
-namespace {
-
-std::optional<std::string> read_token(const std::string& path, std::ostream& err) {
-  std::ifstream file(path);
-  std::string line;
-  if (!file || !std::getline(file, line)) {
-    err << "crushd serve: --token-file: cannot read a token from " << path << '\n';
-    return std::nullopt;
-  }
-  std::optional<std::string> token = access::normalized_token(line);  // "tok\r" from a CRLF file
-  if (!token) {
-    err << "crushd serve: --token-file: " << path
-        << ": the first line must hold the token, printable ASCII without spaces (not shown)\n";
-  }
-  return token;
-}
-
-}  // namespace
 
 int serve(const ServeOptions& options, std::ostream& out, std::ostream& err) {
   // SIGTERM and SIGINT are taken by a dedicated thread (sigwait), never by a handler.
@@ -55,7 +38,7 @@ int serve(const ServeOptions& options, std::ostream& out, std::ostream& err) {
         << "; anyone who reaches the port can use it" << std::endl;
   }
   if (options.token_file) {
-    server_options.bearer_token = read_token(*options.token_file, err);
+    server_options.bearer_token = read_token_file(*options.token_file, "crushd serve", err);
     if (!server_options.bearer_token)
       return 2;
   }
@@ -82,8 +65,14 @@ int serve(const ServeOptions& options, std::ostream& out, std::ostream& err) {
   service_options.lease_holder = holder;
   service_options.checkpoint_interval = options.checkpoint_interval;
   service_options.job_wall_limit = options.job_wall_limit;
-  service_options.workers =
-      options.workers > 0 ? options.workers : std::max(1u, std::thread::hardware_concurrency());
+  service_options.lease_seconds = options.lease_seconds;
+  if (options.executor == "workers") {
+    service_options.remote_workers = true;
+    service_options.workers = 0;  // every job is leased to a `crushd work` process
+  } else {
+    service_options.workers =
+        options.workers > 0 ? options.workers : std::max(1u, std::thread::hardware_concurrency());
+  }
   Result<std::unique_ptr<jobs::JobService>> service =
       jobs::JobService::start(**store, service_options);
   if (!service) {
@@ -118,7 +107,10 @@ int serve(const ServeOptions& options, std::ostream& out, std::ostream& err) {
   if (options.port_file)
     std::ofstream(*options.port_file) << (*server)->port() << '\n';
   out << "crushd serving on port " << (*server)->port() << " (" << options.listen << "), "
-      << service_options.workers << " workers, database " << options.database
+      << (service_options.remote_workers
+              ? "jobs leased to crushd work (lease " + std::to_string(options.lease_seconds) + " s)"
+              : std::to_string(service_options.workers) + " workers")
+      << ", database " << options.database
       << (server_options.bearer_token ? ", token required" : "")
       << (options.tls_certificate ? ", TLS" : "") << std::endl;
   if (gateway) {

@@ -10,7 +10,11 @@ namespace crush::server {
 struct ServeOptions {
   std::string listen = "127.0.0.1:50051";  // loopback by default; TLS and a token for remote use
   std::string database = "crushd.sqlite";
-  int workers = 0;  // 0: one per core
+  int workers = 0;  // 0: one per core (--executor local)
+  // Who runs the jobs: "local" (in-process workers, the default for one machine) or "workers"
+  // (`crushd work` processes lease them; none run in this process).
+  std::string executor = "local";
+  double lease_seconds = 30.0;  // s a worker's lease lasts past each heartbeat (remote workers)
   std::optional<std::string> tls_certificate;
   std::optional<std::string> tls_key;
   std::optional<std::string> token_file;  // the bearer token, read from a file (never logged)

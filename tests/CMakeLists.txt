@@ -116,6 +116,13 @@ if(CRUSH_BUILD_SERVICE)
   set_tests_properties(PythonClient.AgainstARealCrushd PROPERTIES
                        TIMEOUT 120 ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python")
 
+  # crushd work: leased jobs end as local runs do; a killed worker's job is resumed by another.
+  crush_test(worker_tests
+    SOURCES service/worker_test.cpp
+    DEPS crush_rpc crush_worker_client)
+  target_compile_definitions(worker_tests PRIVATE CRUSHD_PATH="$<TARGET_FILE:crushd>")
+  add_dependencies(worker_tests crushd)
+
   crush_test(restart_tests
     SOURCES service/restart_test.cpp
     DEPS crush::scene_io crush::proto PkgConfig::HTTPLIB OpenSSL::SSL)
