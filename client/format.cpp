@@ -330,14 +330,14 @@ Table jobs_table(const v1::ListJobsResponse& jobs) {
                    {"sweep_value", "SWEEP"},      {"state", "STATE", false},
                    {"progress", "PROGRESS"},      {"step", "STEP"},
                    {"sweep_cap_steps", "CAPPED"}, {"updated", "UPDATED", false},
-                   {"detail", "DETAIL", false}};
+                   {"slurm_job", "SLURM", false}, {"detail", "DETAIL", false}};
   for (const v1::Job& j : jobs.jobs()) {
     const std::string detail = j.state() == v1::FAILED ? j.error() : j.stop_reason();
     table.rows.push_back({j.name(), unsigned_integer(j.seed()),
                           format_number(j.sweep_value(), false), job_state_name(j.state()),
                           format_number(100.0 * j.progress(), false) + "%", integer(j.step()),
                           integer(j.sweep_cap_steps()), format_unix_ms(j.update_time_unix_ms()),
-                          detail});
+                          j.slurm_job(), detail});
   }
   return table;
 }
@@ -648,6 +648,7 @@ void write_job(const v1::Job& job, OutputFormat format, std::ostream& out) {
                     {"step", integer(job.step())},
                     {"steps at the sweep cap", integer(job.sweep_cap_steps())},
                     {"stop reason", job.stop_reason()},
+                    {"slurm job", job.slurm_job()},
                     {"error", job.error()},
                     {"created", format_unix_ms(job.create_time_unix_ms())},
                     {"updated", format_unix_ms(job.update_time_unix_ms())}},

@@ -32,6 +32,12 @@ add_library(crush_worker_client rpc/worker_client.cpp)
 target_link_libraries(crush_worker_client PUBLIC crush_worker gRPC::grpc++)
 crush_target_warnings(crush_worker_client)
 
+# crushd serve --executor slurm: Slurm arrays of crushd work tasks (no gRPC, no SQL).
+add_library(crush_slurm slurm/slurm_executor.cpp slurm/command.cpp)
+target_include_directories(crush_slurm PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(crush_slurm PUBLIC crush::common spdlog::spdlog)
+crush_target_warnings(crush_slurm)
+
 # `crushd run`: a scene run locally, and the files it leaves (a library, so tests can call it).
 add_library(crush_local_run run_command.cpp run_outputs.cpp)
 target_include_directories(crush_local_run PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
@@ -54,8 +60,8 @@ target_link_libraries(crush_http PUBLIC crush_jobs
 crush_target_warnings(crush_http)
 
 add_executable(crushd main.cpp demo.cpp serve_command.cpp work_command.cpp token_file.cpp)
-target_link_libraries(crushd PRIVATE crush_rpc crush_worker_client crush_http crush_access
-                                     crush_local_run
-                                     crush::scene_io crush::output CLI11::CLI11)
+target_link_libraries(crushd PRIVATE crush_rpc crush_worker_client crush_slurm crush_http
+                                     crush_access crush_local_run crush::scene_io crush::output
+                                     CLI11::CLI11)
 target_compile_definitions(crushd PRIVATE CRUSH_VERSION="${PROJECT_VERSION}")
 crush_target_warnings(crushd)

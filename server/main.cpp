@@ -62,7 +62,43 @@ int main(int argc, char** argv) {
       ->add_option("--executor", serve.executor,
                    "who runs the jobs: local (in-process --workers) or workers (crushd work "
                    "processes lease them)")
-      ->check(CLI::IsMember({"local", "workers"}));
+      ->check(CLI::IsMember({"local", "workers", "slurm"}));
+  serve_command->add_option("--slurm-partition", serve.slurm.partition,
+                            "--executor slurm: sbatch --partition (default: the cluster's)");
+  serve_command->add_option("--slurm-account", serve.slurm.account,
+                            "--executor slurm: sbatch --account (default: the user's)");
+  serve_command->add_option("--slurm-time", serve.slurm.time_limit,
+                            "--executor slurm: time limit per array task, minutes or "
+                            "[D-]HH:MM:SS");
+  serve_command
+      ->add_option("--slurm-cpus-per-task", serve.slurm.cpus_per_task,
+                   "--executor slurm: sbatch --cpus-per-task")
+      ->check(CLI::Range(1, 1024));
+  serve_command
+      ->add_option("--slurm-max-parallel", serve.slurm.max_parallel,
+                   "--executor slurm: array tasks of a study running at once (0: no limit)")
+      ->check(CLI::Range(0, 100000));
+  serve_command
+      ->add_option("--slurm-jobs-per-task", serve.slurm.jobs_per_task,
+                   "--executor slurm: jobs one array task runs before it ends")
+      ->check(CLI::Range(1, 10000));
+  serve_command
+      ->add_option("--slurm-idle-exit", serve.slurm.idle_exit,
+                   "--executor slurm: seconds a task waits for another job of its study")
+      ->check(CLI::Range(0.1, 3600.0));
+  serve_command
+      ->add_option("--slurm-poll-interval", serve.slurm.poll_interval,
+                   "--executor slurm: seconds between squeue polls and submissions")
+      ->check(CLI::Range(0.05, 600.0));
+  serve_command->add_option("--slurm-server-address", serve.slurm.server_address,
+                            "--executor slurm: host:port the compute nodes reach this crushd on "
+                            "(default: the --listen host, or this host's name, and its port)");
+  serve_command->add_option("--slurm-work-dir", serve.slurm.work_dir,
+                            "--executor slurm: batch scripts and task logs, on a file system "
+                            "the nodes share (default: <db>.slurm)");
+  serve_command->add_option("--slurm-bin-dir", serve.slurm.slurm_bin_dir,
+                            "--executor slurm: directory of sbatch, squeue and scancel "
+                            "(default: PATH)");
   serve_command
       ->add_option("--lease-seconds", serve.lease_seconds,
                    "seconds a worker's lease lasts past each heartbeat (--executor workers)")
@@ -100,6 +136,8 @@ int main(int argc, char** argv) {
                            "file holding the server's bearer token");
   work_command->add_option("--tls-ca", work.tls_ca_file,
                            "PEM certificates to verify crushd's TLS certificate (enables TLS)");
+  work_command->add_option("--study", work.study,
+                           "lease only jobs of this study (studies/S); default any study");
   work_command->add_flag("--once", work.once, "run one job, then exit (same as --max-jobs 1)");
   work_command->add_option("--max-jobs", work.max_jobs, "jobs to run, then exit (0: no limit)")
       ->check(CLI::Range(0, 1000000));

@@ -1,6 +1,8 @@
 #include "serve_command.h"
 
 #include <csignal>
+#include <filesystem>
+#include <unistd.h>
 #include <fstream>
 #include <ostream>
 #include <pthread.h>
@@ -16,6 +18,21 @@
 #include "token_file.h"
 
 namespace crush::server {
+namespace {
+
+// The address workers dial: the listen host, or for a wildcard listen this host's name, with
+// the bound port (--listen may say port 0).
+std::string worker_address(const std::string& listen, int port) {
+  std::string host = listen.substr(0, listen.rfind(':'));
+  if (host.empty() || host == "0.0.0.0" || host == "[::]") {
+    char name[256] = {};
+    gethostname(name, sizeof name - 1);
+    host = name;
+  }
+  return host + ":" + std::to_string(port);
+}
+
+}  // namespace
 
 int serve(const ServeOptions& options, std::ostream& out, std::ostream& err) {
   // SIGTERM and SIGINT are taken by a dedicated thread (sigwait), never by a handler.
@@ -66,13 +83,19 @@ int serve(const ServeOptions& options, std::ostream& out, std::ostream& err) {
   service_options.checkpoint_interval = options.checkpoint_interval;
   service_options.job_wall_limit = options.job_wall_limit;
   service_options.lease_seconds = options.lease_seconds;
-  if (options.executor == "workers") {
+  if (options.executor == "workers" || options.executor == "slurm") {
     service_options.remote_workers = true;
     service_options.workers = 0;  // every job is leased to a `crushd work` process
   } else {
     service_options.workers =
         options.workers > 0 ? options.workers : std::max(1u, std::thread::hardware_concurrency());
   }
+  // Declared before the service, which calls it on a cancel, and reset after it.
+  std::unique_ptr<slurm::SlurmExecutor> slurm_executor;
+  service_options.study_cancelled = [&slurm_executor](const std::string& study_id) {
+    if (slurm_executor)
+      slurm_executor->study_cancelled(study_id);
+  };
   Result<std::unique_ptr<jobs::JobService>> service =
       jobs::JobService::start(**store, service_options);
   if (!service) {
@@ -83,6 +106,24 @@ int serve(const ServeOptions& options, std::ostream& out, std::ostream& err) {
   if (!server) {
     err << "crushd serve: " << server.error().message << '\n';
     return 2;
+  }
+  if (options.executor == "slurm") {
+    slurm::SlurmOptions slurm = options.slurm;
+    if (slurm.server_address.empty())
+      slurm.server_address = worker_address(options.listen, (*server)->port());
+    if (slurm.work_dir.empty())
+      slurm.work_dir = std::filesystem::absolute(options.database).string() + ".slurm";
+    if (slurm.crushd_path.empty())
+      slurm.crushd_path = std::filesystem::read_symlink("/proc/self/exe").string();
+    if (slurm.token_file.empty() && options.token_file)
+      slurm.token_file = std::filesystem::absolute(*options.token_file).string();
+    Result<std::unique_ptr<slurm::SlurmExecutor>> started = slurm::SlurmExecutor::start(
+        slurm, [&service] { return (*service)->queued_by_study(); }, service_options.logger);
+    if (!started) {
+      err << "crushd serve: " << started.error().message << '\n';
+      return 2;
+    }
+    slurm_executor = std::move(started).value();
   }
   std::unique_ptr<http::Gateway> gateway;
   if (options.http_listen) {
@@ -107,7 +148,8 @@ int serve(const ServeOptions& options, std::ostream& out, std::ostream& err) {
   if (options.port_file)
     std::ofstream(*options.port_file) << (*server)->port() << '\n';
   out << "crushd serving on port " << (*server)->port() << " (" << options.listen << "), "
-      << (service_options.remote_workers
+      << (options.executor == "slurm" ? "jobs run in Slurm array tasks of crushd work"
+          : service_options.remote_workers
               ? "jobs leased to crushd work (lease " + std::to_string(options.lease_seconds) + " s)"
               : std::to_string(service_options.workers) + " workers")
       << ", database " << options.database
@@ -128,6 +170,7 @@ int serve(const ServeOptions& options, std::ostream& out, std::ostream& err) {
     gateway->stop();      // event streams end; clients resume with Last-Event-ID
   (*server)->shutdown();  // health NOT_SERVING; watches end with UNAVAILABLE
   (*server)->wait();
+  slurm_executor.reset();  // no more submissions; the tasks stay in Slurm
   server->reset();
   gateway.reset();
   service->reset();  // joins the workers

@@ -5,15 +5,22 @@
 #include <optional>
 #include <string>
 
+#include "slurm/slurm_executor.h"
+
 namespace crush::server {
 
 struct ServeOptions {
   std::string listen = "127.0.0.1:50051";  // loopback by default; TLS and a token for remote use
   std::string database = "crushd.sqlite";
   int workers = 0;  // 0: one per core (--executor local)
-  // Who runs the jobs: "local" (in-process workers, the default for one machine) or "workers"
-  // (`crushd work` processes lease them; none run in this process).
+  // Who runs the jobs: "local" (in-process workers, the default for one machine), "workers"
+  // (`crushd work` processes lease them; none run in this process) or "slurm" (workers in
+  // Slurm array tasks that this server submits; the --slurm-* flags).
   std::string executor = "local";
+  // --executor slurm. Empty server_address: 127.0.0.1 (loopback --listen) or this host's name,
+  // with the bound port; empty work_dir: <db>.slurm; crushd_path: this binary; token_file:
+  // --token-file.
+  slurm::SlurmOptions slurm;
   double lease_seconds = 30.0;  // s a worker's lease lasts past each heartbeat (remote workers)
   std::optional<std::string> tls_certificate;
   std::optional<std::string> tls_key;

@@ -18,18 +18,23 @@
 namespace crush::server {
 namespace {
 
+// The Slurm task this process runs in, as squeue and scancel name it: "{array job}_{task}",
+// "{job}" outside an array, empty outside Slurm.
+std::string slurm_job() {
+  const char* array = std::getenv("SLURM_ARRAY_JOB_ID");
+  const char* task = std::getenv("SLURM_ARRAY_TASK_ID");
+  if (array && task)
+    return std::string(array) + "_" + task;
+  const char* job = std::getenv("SLURM_JOB_ID");
+  return job ? job : "";
+}
+
 // "crushd work pid 12 on node1 (slurm 345_2)": who holds a lease, in crushd's log and store.
-std::string worker_name() {
+std::string worker_name(const std::string& slurm) {
   char host[256] = {};
   gethostname(host, sizeof host - 1);
   std::string name = "crushd work pid " + std::to_string(getpid()) + " on " + host;
-  if (const char* job = std::getenv("SLURM_JOB_ID")) {
-    name += std::string(" (slurm ") + job;
-    if (const char* task = std::getenv("SLURM_ARRAY_TASK_ID"))
-      name += std::string("_") + task;
-    name += ")";
-  }
-  return name;
+  return slurm.empty() ? name : name + " (slurm " + slurm + ")";
 }
 
 }  // namespace
@@ -61,7 +66,9 @@ int work(const WorkOptions& options, std::ostream& out, std::ostream& err) {
   rpc::WorkerClient client(client_options);
 
   worker::WorkerOptions worker_options;
-  worker_options.name = worker_name();
+  worker_options.slurm_job = slurm_job();
+  worker_options.name = worker_name(worker_options.slurm_job);
+  worker_options.study = options.study;
   worker_options.max_jobs = options.once ? 1 : options.max_jobs;
   worker_options.idle_exit = options.idle_exit;
   worker_options.poll_interval = options.poll_interval;

@@ -13,6 +13,7 @@ struct WorkOptions {
   std::string server;                     // crushd's host:port
   std::optional<std::string> token_file;  // the server's bearer token
   std::optional<std::string> tls_ca_file;  // PEM roots: TLS to crushd, verified
+  std::string study;                       // studies/{study}: only its jobs; empty: any
   bool once = false;                       // --max-jobs 1
   int max_jobs = 0;                        // 0: no limit
   double idle_exit = 0.0;                  // s without a queued job before exiting; 0: never

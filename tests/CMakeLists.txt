@@ -123,6 +123,11 @@ if(CRUSH_BUILD_SERVICE)
   target_compile_definitions(worker_tests PRIVATE CRUSHD_PATH="$<TARGET_FILE:crushd>")
   add_dependencies(worker_tests crushd)
 
+  # crushd serve --executor slurm against stand-in sbatch, squeue and scancel scripts.
+  crush_test(slurm_executor_tests
+    SOURCES service/slurm_executor_test.cpp
+    DEPS crush_slurm)
+
   crush_test(restart_tests
     SOURCES service/restart_test.cpp
     DEPS crush::scene_io crush::proto PkgConfig::HTTPLIB OpenSSL::SSL)

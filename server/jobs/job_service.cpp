@@ -231,7 +231,7 @@ Status JobService::recover() {
   const std::int64_t grace = now_ms() + static_cast<std::int64_t>(options_.lease_seconds * 1000.0);
   for (storage::JobLease lease : *leases) {
     lease.expiry_ms = std::max(lease.expiry_ms, grace);  // time to reach the new server
-    if (!adopt(lease, ""))
+    if (!adopt(lease, "", ""))
       log_->info("job studies/{}/jobs/{}: its lease was not taken over", lease.study_id,
                  lease.job_id);
   }
@@ -414,6 +414,11 @@ Result<crush::v1::Study> JobService::study_message(const storage::StudyRow& row)
 
 crush::v1::Job JobService::job_message(const storage::JobRow& row) {
   crush::v1::Job job;
+  {
+    std::lock_guard lock(mutex_);
+    if (const auto it = slurm_jobs_.find(row.study_id + "/" + row.id); it != slurm_jobs_.end())
+      job.set_slurm_job(it->second);
+  }
   job.set_name("studies/" + row.study_id + "/jobs/" + row.id);
   job.set_seed(row.seed);
   job.set_sweep_value(row.sweep_value);
@@ -547,6 +552,8 @@ Result<crush::v1::Study> JobService::cancel_study(const std::string& name) {
     if (running)
       running->cancel = true;
   }
+  if (options_.study_cancelled)
+    options_.study_cancelled(study_id);  // e.g. scancel of its Slurm tasks
   return get_study(name);
 }
 
@@ -658,6 +665,14 @@ std::uint64_t JobService::subscribe(const std::string& study_id, std::function<v
 void JobService::unsubscribe(std::uint64_t subscription) {
   std::lock_guard lock(subscribers_mutex_);
   subscribers_.erase(subscription);
+}
+
+std::map<std::string, int> JobService::queued_by_study() {
+  std::lock_guard lock(mutex_);
+  std::map<std::string, int> queued;
+  for (const QueuedJob& job : queue_)
+    ++queued[job.study_id];
+  return queued;
 }
 
 ServiceStatus JobService::status() {
@@ -1198,7 +1213,8 @@ crush::v1::LeaseJobResponse JobService::lease_message(const RemoteJob& remote) {
 }
 
 std::shared_ptr<JobService::RemoteJob> JobService::adopt(storage::JobLease wanted,
-                                                         const std::string& request_id) {
+                                                         const std::string& request_id,
+                                                         const std::string& slurm_job) {
   auto running = std::make_shared<RunningJob>();
   running->study_id = wanted.study_id;
   running->job_id = wanted.job_id;
@@ -1221,6 +1237,8 @@ std::shared_ptr<JobService::RemoteJob> JobService::adopt(storage::JobLease wante
   remote_[remote->start.lease.lease_id] = remote;
   if (!request_id.empty())
     lease_requests_[request_id] = remote->start.lease.lease_id;
+  if (!slurm_job.empty())
+    slurm_jobs_[key] = slurm_job;
   return remote;
 }
 
@@ -1235,6 +1253,18 @@ Result<crush::v1::LeaseJobResponse> JobService::lease_job(
     return Error::invalid_argument("request_id: required, at most 128 characters");
   if (request.worker().empty() || request.worker().size() > 256)
     return Error::invalid_argument("worker: required, at most 256 characters");
+  std::string only_study;  // empty: any
+  if (!request.study().empty()) {
+    Result<std::pair<std::string, std::string>> study = parse_name(request.study());
+    if (!study || !study->second.empty())
+      return Error::invalid_argument("study: must be studies/{study}, got '" +
+                                     shown(request.study()) + "'");
+    only_study = study->first;
+  }
+  if (request.slurm_job().size() > 64 ||
+      request.slurm_job().find_first_not_of("0123456789_") != std::string::npos) {
+    return Error::invalid_argument("slurm_job: digits and '_' only, at most 64 characters");
+  }
   {
     std::lock_guard lock(mutex_);
     if (const auto it = lease_requests_.find(request.request_id()); it != lease_requests_.end()) {
@@ -1248,16 +1278,19 @@ Result<crush::v1::LeaseJobResponse> JobService::lease_job(
     QueuedJob next;
     {
       std::lock_guard lock(mutex_);
-      if (queue_.empty())
+      const auto wanted = std::find_if(queue_.begin(), queue_.end(), [&](const QueuedJob& q) {
+        return only_study.empty() || q.study_id == only_study;
+      });
+      if (wanted == queue_.end())
         return crush::v1::LeaseJobResponse();  // nothing queued now
-      next = queue_.front();
-      queue_.pop_front();
+      next = *wanted;
+      queue_.erase(wanted);
     }
     const std::int64_t expiry =
         now_ms() + static_cast<std::int64_t>(options_.lease_seconds * 1000.0);
     std::shared_ptr<RemoteJob> remote = adopt(
         {next.study_id, next.job_id, new_lease_id(), request.worker(), true, expiry, 0},
-        request.request_id());
+        request.request_id(), request.slurm_job());
     if (!remote)
       continue;
     if (!build_allowed(*remote->running, remote->start.job)) {  // its builds killed workers
@@ -1282,6 +1315,7 @@ void JobService::forget_remote(const RemoteJob& remote) {
   std::lock_guard lock(mutex_);
   remote_.erase(remote.start.lease.lease_id);
   lease_requests_.erase(remote.request_id);
+  slurm_jobs_.erase(remote.start.job.study_id + "/" + remote.start.job.id);
   running_.erase(remote.start.job.study_id + "/" + remote.start.job.id);
 }
 
@@ -1397,14 +1431,17 @@ Result<crush::v1::ReportResponse> JobService::report_result(
     case crush::v1::CANCELLED:
       finish(*remote.running, job, JobState::kCancelled, "");
       break;
-    case crush::v1::QUEUED: {  // given back unfinished (the worker was stopped): run it again
+    case crush::v1::QUEUED:  // given back unfinished (the worker was stopped): run it again
+      if (remote.running->cancel) {  // unless it was cancelled (scancel stops its worker)
+        finish(*remote.running, job, JobState::kCancelled, "");
+        break;
+      }
       log_->info("job studies/{}/jobs/{} given back by {} at step {}; queued again",
                  job.study_id, job.id, remote.start.lease.holder, request.step());
       forget_remote(remote);
       remember_result(request.lease_id(), request.sequence());
       requeue(job.study_id, job.id);
       return crush::v1::ReportResponse();
-    }
     default:
       return Error::invalid_argument(
           "state: must be SUCCEEDED, FAILED, CANCELLED or QUEUED (given back), got " +

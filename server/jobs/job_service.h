@@ -63,6 +63,9 @@ struct ServiceOptions {
   ServiceLimits limits;
   // Who this server is, as its job leases name it (storage::JobLease::holder).
   std::string lease_holder = "crushd";
+  // Called (from the RPC thread, after the jobs are marked) when a study is cancelled, with
+  // its id: the Slurm executor cancels the study's array there. Must not block for long.
+  std::function<void(const std::string& study_id)> study_cancelled;
   // One line per study creation and per job transition, with timing; null: spdlog's default
   // logger (crushd serve installs one with its --log-level).
   std::shared_ptr<spdlog::logger> logger;
@@ -124,6 +127,8 @@ class JobService {
   void unsubscribe(std::uint64_t subscription);
 
   ServiceStatus status();
+  // Jobs waiting for a worker, per study id (the Slurm executor submits tasks for them).
+  std::map<std::string, int> queued_by_study();
 
   // --- Workers (`crushd work`; proto/crush/v1/worker_service.proto has the protocol) ---
   Result<crush::v1::LeaseJobResponse> lease_job(const crush::v1::LeaseJobRequest& request);
@@ -225,7 +230,8 @@ class JobService {
     bool built = false;         // a report came: its build returned (guarded by report_mutex)
   };
   // begin_job under a remote lease, registered in remote_ and running_; null if not run.
-  std::shared_ptr<RemoteJob> adopt(storage::JobLease wanted, const std::string& request_id);
+  std::shared_ptr<RemoteJob> adopt(storage::JobLease wanted, const std::string& request_id,
+                                   const std::string& slurm_job);
   crush::v1::LeaseJobResponse lease_message(const RemoteJob& remote);
   Result<std::shared_ptr<RemoteJob>> remote_job(const std::string& lease_id);  // live ones only
   void forget_remote(const RemoteJob& remote);
@@ -243,7 +249,7 @@ class JobService {
   void notify(const std::string& study_id);
   bool fits_reply(std::size_t& reply_bytes, std::size_t item_bytes, int items) const;
   Result<crush::v1::Study> study_message(const storage::StudyRow& row);
-  static crush::v1::Job job_message(const storage::JobRow& row);
+  crush::v1::Job job_message(const storage::JobRow& row);
 
   storage::Store& store_;
   ServiceOptions options_;
@@ -255,6 +261,7 @@ class JobService {
   std::map<std::string, std::shared_ptr<RunningJob>> running_;  // "study/job"
   std::map<std::string, std::shared_ptr<RemoteJob>> remote_;  // by lease id
   std::map<std::string, std::string> lease_requests_;          // LeaseJob request id -> lease id
+  std::map<std::string, std::string> slurm_jobs_;  // "study/job" -> Slurm task of its worker
   // The leases that ended by a ReportResult (-> its sequence), so that a retried result is
   // acknowledged rather than refused as "lease lost"; the last kRememberedResults of them.
   void remember_result(const std::string& lease_id, std::int64_t sequence);

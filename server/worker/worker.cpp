@@ -286,6 +286,8 @@ Result<WorkerSummary> run_worker(WorkerChannel& channel, const WorkerOptions& op
     crush::v1::LeaseJobRequest request;
     request.set_worker(options.name);
     request.set_request_id(new_request_id());
+    request.set_study(options.study);
+    request.set_slurm_job(options.slurm_job);
     Result<crush::v1::LeaseJobResponse> lease = channel.lease_job(request);
     if (!lease)
       return lease.error();
