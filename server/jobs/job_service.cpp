@@ -705,17 +705,26 @@ void JobService::notify(const std::string& study_id) {
 }
 
 Status JobService::emit(const std::string& study_id, const std::string& job_id, Event event) {
-  event.set_job("studies/" + study_id + "/jobs/" + job_id);
-  event.set_time_unix_ms(now_ms());
-  storage::EventRow row;
-  row.study_id = study_id;
-  row.job_id = job_id;
-  row.time_ms = event.time_unix_ms();
-  row.kind = static_cast<int>(event.payload_case());
-  row.payload = event.SerializeAsString();
+  return emit_all(study_id, job_id, {std::move(event)});
+}
+
+Status JobService::emit_all(const std::string& study_id, const std::string& job_id,
+                            std::vector<Event> events) {
+  std::vector<storage::EventRow> rows;
+  const std::int64_t now = now_ms();
+  for (Event& event : events) {
+    event.set_job("studies/" + study_id + "/jobs/" + job_id);
+    event.set_time_unix_ms(now);
+    storage::EventRow& row = rows.emplace_back();
+    row.study_id = study_id;
+    row.job_id = job_id;
+    row.time_ms = now;
+    row.kind = static_cast<int>(event.payload_case());
+    row.payload = event.SerializeAsString();
+  }
   {
     std::lock_guard lock(emit_mutex_);
-    Result<std::vector<std::int64_t>> sequences = store_.append_events({row});
+    Result<std::vector<std::int64_t>> sequences = store_.append_events(std::move(rows));
     if (!sequences)
       return sequences.error();
   }
@@ -951,20 +960,22 @@ bool JobService::record_outputs(RunningJob& running, storage::JobRow& job,
   if (!rows.empty()) {
     if (!persist(running, false, [&] { return store_.append_series(rows); }))
       return false;
+    // The batch's events in one append (all or nothing): a sample each, and a fracture count
+    // where it changed. One store write per batch rather than per sample is what lets the
+    // store keep up with many workers (docs/cluster.md).
+    std::vector<Event> events;
+    int fracture_count = running.recorded.fracture_count;
     for (std::size_t i = 0; i < rows.size(); ++i) {
-      Event event;
-      *event.mutable_sample() = sample_message(rows[i]);
-      if (!persist(running, false, [&] { return emit(study_id, job_id, event); }))
-        return false;
-      running.recorded.last_sample_step = rows[i].step;
-      if (fracture_counts[i] != running.recorded.fracture_count) {
-        Event count;
-        count.set_fracture_count(fracture_counts[i]);
-        if (!persist(running, false, [&] { return emit(study_id, job_id, count); }))
-          return false;
-        running.recorded.fracture_count = fracture_counts[i];
+      *events.emplace_back().mutable_sample() = sample_message(rows[i]);
+      if (fracture_counts[i] != fracture_count) {
+        events.emplace_back().set_fracture_count(fracture_counts[i]);
+        fracture_count = fracture_counts[i];
       }
     }
+    if (!persist(running, false, [&] { return emit_all(study_id, job_id, events); }))
+      return false;
+    running.recorded.last_sample_step = rows.back().step;
+    running.recorded.fracture_count = fracture_count;
     {
       std::lock_guard lock(running.latest_mutex);
       running.latest = sample_message(rows.back());

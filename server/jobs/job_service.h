@@ -246,6 +246,9 @@ class JobService {
   bool persist(const RunningJob& running, bool final, const std::function<Status()>& write);
   static constexpr double kStoreRetrySeconds = 0.5;
   Status emit(const std::string& study_id, const std::string& job_id, crush::v1::Event event);
+  // Several events of a job in one store write, in order (all or none are persisted).
+  Status emit_all(const std::string& study_id, const std::string& job_id,
+                  std::vector<crush::v1::Event> events);
   void notify(const std::string& study_id);
   bool fits_reply(std::size_t& reply_bytes, std::size_t item_bytes, int items) const;
   Result<crush::v1::Study> study_message(const storage::StudyRow& row);
