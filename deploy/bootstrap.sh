@@ -26,6 +26,8 @@ packages=(
   python3-grpcio python3-protobuf python3-pandas
   # plots
   gnuplot-nox
+  # crushd serve --executor slurm, and its test on a one-node cluster (deploy/slurm/start.sh)
+  slurm-wlm munge
 )
 
 missing=()

@@ -128,6 +128,18 @@ if(CRUSH_BUILD_SERVICE)
     SOURCES service/slurm_executor_test.cpp
     DEPS crush_slurm)
 
+  # crushd serve --executor slurm on a real one-node Slurm (deploy/slurm/): 6 realizations,
+  # one array task scancelled mid-job, results equal to a local run. Needs root and Debian's
+  # slurm-wlm and munge (deploy/bootstrap.sh); skipped, with the reason, without them.
+  add_test(NAME Slurm.AStudyRunsInArrayTasksAndAScancelledTaskChangesNoResult
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/slurm/slurm_integration_test.py
+                   $<TARGET_FILE:crushd> $<TARGET_FILE:crush>
+                   ${PROJECT_SOURCE_DIR}/scenes/quick/single_grain.json
+                   ${CMAKE_CURRENT_BINARY_DIR}/slurm_integration_test
+                   ${PROJECT_SOURCE_DIR}/deploy/slurm)
+  set_tests_properties(Slurm.AStudyRunsInArrayTasksAndAScancelledTaskChangesNoResult PROPERTIES
+                       TIMEOUT 170 SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
+
   crush_test(restart_tests
     SOURCES service/restart_test.cpp
     DEPS crush::scene_io crush::proto PkgConfig::HTTPLIB OpenSSL::SSL)
