@@ -36,3 +36,10 @@ crush_target_warnings(solver_study)
 add_executable(scene_bench scene_bench.cpp)
 target_link_libraries(scene_bench PRIVATE crush::scene_io)
 crush_target_warnings(scene_bench)
+
+# The worker protocol's throughput: jobs/s leased and recorded, events/s stored (docs/cluster.md).
+if(CRUSH_BUILD_SERVICE)
+  add_executable(lease_bench lease_bench.cpp)
+  target_link_libraries(lease_bench PRIVATE crush_rpc crush_worker_client)
+  crush_target_warnings(lease_bench)
+endif()
