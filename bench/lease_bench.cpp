@@ -85,10 +85,10 @@ int main(int argc, char** argv) {
     std::cerr << "lease_bench: " << error.what() << '\n';
     return 2;
   }
-  const std::string database = (std::filesystem::temp_directory_path() /
-                                ("lease-bench-" + std::to_string(std::random_device{}()) +
-                                 ".sqlite"))
-                                   .string();
+  const std::string database =
+      (std::filesystem::temp_directory_path() /
+       ("lease-bench-" + std::to_string(std::random_device{}()) + ".sqlite"))
+          .string();
   auto store = storage::Store::open(database).value();
   jobs::ServiceOptions options;
   options.remote_workers = true;

@@ -149,8 +149,7 @@ int main(int argc, char** argv) {
       ->add_option("--poll-interval", work.poll_interval,
                    "seconds between lease requests while no job is queued")
       ->check(CLI::Range(0.05, 600.0));
-  work_command
-      ->add_option("--log-level", work.log_level, "of the log on stderr")
+  work_command->add_option("--log-level", work.log_level, "of the log on stderr")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}));
 
   try {

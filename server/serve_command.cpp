@@ -2,12 +2,12 @@
 
 #include <csignal>
 #include <filesystem>
-#include <unistd.h>
 #include <fstream>
 #include <ostream>
 #include <pthread.h>
 #include <spdlog/sinks/stdout_sinks.h>
 #include <thread>
+#include <unistd.h>
 
 #include "access/access.h"
 #include "http/http_gateway.h"

@@ -10,8 +10,8 @@
 namespace crush::server {
 
 struct WorkOptions {
-  std::string server;                     // crushd's host:port
-  std::optional<std::string> token_file;  // the server's bearer token
+  std::string server;                      // crushd's host:port
+  std::optional<std::string> token_file;   // the server's bearer token
   std::optional<std::string> tls_ca_file;  // PEM roots: TLS to crushd, verified
   std::string study;                       // studies/{study}: only its jobs; empty: any
   bool once = false;                       // --max-jobs 1

@@ -86,8 +86,8 @@ JobOutputs outputs_of(const crush::v1::ReportProgressRequest& report) {
   }
   if (report.has_vtk_snapshot()) {
     const crush::v1::ReportedVtkSnapshot& v = report.vtk_snapshot();
-    out.vtk_snapshot = storage::VtkSnapshotRow{"",       "",       v.index(),       v.step(),
-                                               v.time(), v.grains_vtp(), v.contacts_vtp()};
+    out.vtk_snapshot = storage::VtkSnapshotRow{
+        "", "", v.index(), v.step(), v.time(), v.grains_vtp(), v.contacts_vtp()};
   }
   out.step = report.step();
   out.sweep_cap_steps = report.sweep_cap_steps();
@@ -111,8 +111,16 @@ crush::v1::Fragment fragment_message(const storage::FragmentRow& r) {
 }
 
 storage::FragmentRow fragment_row_of(const crush::v1::Fragment& f) {
-  return {f.id(),     f.parent(),   f.generation(), f.birth_step(), f.birth_plate_displacement(),
-          f.birth_plate_load(), f.volume(), f.diameter(), f.death_step(), f.death()};
+  return {f.id(),
+          f.parent(),
+          f.generation(),
+          f.birth_step(),
+          f.birth_plate_displacement(),
+          f.birth_plate_load(),
+          f.volume(),
+          f.diameter(),
+          f.death_step(),
+          f.death()};
 }
 
 crush::v1::ReportProgressRequest progress_report(const JobOutputs& outputs) {

@@ -1299,9 +1299,9 @@ Result<crush::v1::LeaseJobResponse> JobService::lease_job(
     }
     const std::int64_t expiry =
         now_ms() + static_cast<std::int64_t>(options_.lease_seconds * 1000.0);
-    std::shared_ptr<RemoteJob> remote = adopt(
-        {next.study_id, next.job_id, new_lease_id(), request.worker(), true, expiry, 0},
-        request.request_id(), request.slurm_job());
+    std::shared_ptr<RemoteJob> remote =
+        adopt({next.study_id, next.job_id, new_lease_id(), request.worker(), true, expiry, 0},
+              request.request_id(), request.slurm_job());
     if (!remote)
       continue;
     if (!build_allowed(*remote->running, remote->start.job)) {  // its builds killed workers
@@ -1442,8 +1442,10 @@ Result<crush::v1::ReportResponse> JobService::report_result(
     case crush::v1::CANCELLED:
       finish(*remote.running, job, JobState::kCancelled, "");
       break;
-    case crush::v1::QUEUED:  // given back unfinished (the worker was stopped): run it again
-      if (remote.running->cancel) {  // unless it was cancelled (scancel stops its worker)
+    case crush::v1::QUEUED:
+      // Given back unfinished (the worker was stopped): run it again, unless it was
+      // cancelled (scancel is how a cancel stops a Slurm task's worker).
+      if (remote.running->cancel) {
         finish(*remote.running, job, JobState::kCancelled, "");
         break;
       }

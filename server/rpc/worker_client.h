@@ -19,11 +19,11 @@
 namespace crush::rpc {
 
 struct WorkerClientOptions {
-  std::string server;                  // crushd's host:port
-  std::optional<std::string> token;    // sent as "authorization: Bearer <token>"
+  std::string server;                                // crushd's host:port
+  std::optional<std::string> token;                  // sent as "authorization: Bearer <token>"
   std::optional<std::string> tls_root_certificates;  // PEM; set: TLS, verified against them
-  double call_seconds = 60.0;          // s per attempt (a checkpoint upload can be large)
-  double retry_seconds = 60.0;         // s of retrying a transient failure, > 0
+  double call_seconds = 60.0;   // s per attempt (a checkpoint upload can be large)
+  double retry_seconds = 60.0;  // s of retrying a transient failure, > 0
 };
 
 class WorkerClient final : public worker::WorkerChannel {

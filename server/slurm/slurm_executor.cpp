@@ -50,15 +50,15 @@ Status validate(const SlurmOptions& o) {
   if (o.server_address.empty() || has_any(o.server_address, unsafe))
     return Error::invalid_argument(
         "--slurm-server-address: host:port the compute nodes reach crushd on, no spaces");
-  for (const auto& [flag, path] : {std::pair{"--token-file", o.token_file},
-                                   std::pair{"crushd path", o.crushd_path},
-                                   std::pair{"--slurm-work-dir", o.work_dir},
-                                   std::pair{"--slurm-bin-dir", o.slurm_bin_dir}}) {
+  for (const auto& [flag, path] :
+       {std::pair{"--token-file", o.token_file}, std::pair{"crushd path", o.crushd_path},
+        std::pair{"--slurm-work-dir", o.work_dir}, std::pair{"--slurm-bin-dir", o.slurm_bin_dir}}) {
     if (has_any(path, "\r\n'"))
       return Error::invalid_argument(std::string(flag) + ": a path without quotes or newlines");
   }
   if (o.crushd_path.empty() || o.work_dir.empty())
-    return Error::invalid_argument("slurm executor: the crushd path and work directory are required");
+    return Error::invalid_argument(
+        "slurm executor: the crushd path and work directory are required");
   return Status::Ok();
 }
 

@@ -22,30 +22,29 @@
 #include <memory>
 #include <mutex>
 #include <set>
+#include <spdlog/spdlog.h>
 #include <string>
 #include <thread>
 #include <vector>
-
-#include <spdlog/spdlog.h>
 
 #include "crush/common/result.h"
 
 namespace crush::slurm {
 
 struct SlurmOptions {
-  std::string partition;               // sbatch --partition; empty: the cluster's default
-  std::string account;                 // sbatch --account; empty: the user's default
+  std::string partition;                // sbatch --partition; empty: the cluster's default
+  std::string account;                  // sbatch --account; empty: the user's default
   std::string time_limit = "01:00:00";  // sbatch --time per array task: minutes, [D-]HH:MM:SS
-  int cpus_per_task = 1;               // sbatch --cpus-per-task, [1, 1024]
-  int max_parallel = 0;                // array tasks running at once (--array=...%K); 0: no limit
-  int jobs_per_task = 4;               // jobs one task runs before it ends, [1, 10000]
-  double idle_exit = 10.0;             // s a task waits for another job of its study, (0, 3600]
-  std::string server_address;          // host:port the workers dial (the login node's name)
-  std::string token_file;              // the workers' --token-file; empty: none
-  std::string crushd_path;             // crushd as the compute nodes see it
-  std::string work_dir;                // batch scripts and task logs (shared across nodes)
-  std::string slurm_bin_dir;           // where sbatch, squeue and scancel are; empty: $PATH
-  double poll_interval = 2.0;          // s between polls, (0, 600]
+  int cpus_per_task = 1;                // sbatch --cpus-per-task, [1, 1024]
+  int max_parallel = 0;                 // array tasks running at once (--array=...%K); 0: no limit
+  int jobs_per_task = 4;                // jobs one task runs before it ends, [1, 10000]
+  double idle_exit = 10.0;              // s a task waits for another job of its study, (0, 3600]
+  std::string server_address;           // host:port the workers dial (the login node's name)
+  std::string token_file;               // the workers' --token-file; empty: none
+  std::string crushd_path;              // crushd as the compute nodes see it
+  std::string work_dir;                 // batch scripts and task logs (shared across nodes)
+  std::string slurm_bin_dir;            // where sbatch, squeue and scancel are; empty: $PATH
+  double poll_interval = 2.0;           // s between polls, (0, 600]
 };
 
 // An error naming the flag (--slurm-...) and its allowed values; values go into a shell script,
@@ -96,9 +95,9 @@ class SlurmExecutor {
   std::mutex mutex_;
   std::condition_variable wake_;
   bool stopping_ = false;
-  std::vector<ArrayStatus> arrays_;          // live ones
-  std::set<std::string> cancelled_;          // study ids: never submitted again
-  std::vector<std::string> to_cancel_;       // study ids whose arrays the next poll scancels
+  std::vector<ArrayStatus> arrays_;     // live ones
+  std::set<std::string> cancelled_;     // study ids: never submitted again
+  std::vector<std::string> to_cancel_;  // study ids whose arrays the next poll scancels
   std::thread poller_;
 };
 

@@ -97,8 +97,7 @@ class JobRun {
     if (!report(jobs::JobOutputs{}))  // the build returned (worker.h, stage 2)
       return End::kLost;
     if (!lease_.checkpoint().empty()) {
-      const std::vector<std::uint8_t> bytes(lease_.checkpoint().begin(),
-                                            lease_.checkpoint().end());
+      const std::vector<std::uint8_t> bytes(lease_.checkpoint().begin(), lease_.checkpoint().end());
       if (Status restored = sim.restore(bytes); !restored)
         return end(JobState::FAILED, "resume: " + restored.error().message, nullptr);
       log_.info("job {} resumes from its checkpoint at step {}", lease_.job(), sim.current().step);

@@ -20,9 +20,8 @@
 
 #include <atomic>
 #include <memory>
-#include <string>
-
 #include <spdlog/spdlog.h>
+#include <string>
 
 #include "crush/common/result.h"
 #include "crush/v1/worker_service.pb.h"
@@ -47,12 +46,12 @@ class WorkerChannel {
 };
 
 struct WorkerOptions {
-  std::string name;            // as leases name the worker: "crushd work pid 12 on node1"
-  std::string study;           // studies/{study}: lease only its jobs; empty: any study
-  std::string slurm_job;       // the Slurm task the worker runs in ("{array}_{task}"), or empty
-  int max_jobs = 0;            // jobs to run, then exit; 0: no limit (`--once`: 1)
-  double idle_exit = 0.0;      // s without a queued job before exiting; 0: never
-  double poll_interval = 1.0;  // s between LeaseJob calls while nothing is queued
+  std::string name;               // as leases name the worker: "crushd work pid 12 on node1"
+  std::string study;              // studies/{study}: lease only its jobs; empty: any study
+  std::string slurm_job;          // the Slurm task the worker runs in ("{array}_{task}"), or empty
+  int max_jobs = 0;               // jobs to run, then exit; 0: no limit (`--once`: 1)
+  double idle_exit = 0.0;         // s without a queued job before exiting; 0: never
+  double poll_interval = 1.0;     // s between LeaseJob calls while nothing is queued
   double report_interval = 0.25;  // s of wall clock between progress reports
   std::shared_ptr<spdlog::logger> logger;  // null: spdlog's default
 };

@@ -1,5 +1,7 @@
 // The Slurm executor against stand-in sbatch, squeue and scancel scripts that record their
 // calls (the real cluster is tests/slurm/slurm_integration_test.sh).
+#include "slurm/slurm_executor.h"
+
 #include <chrono>
 #include <filesystem>
 #include <fstream>
@@ -11,7 +13,6 @@
 #include <gtest/gtest.h>
 
 #include "slurm/command.h"
-#include "slurm/slurm_executor.h"
 
 namespace crush::slurm {
 namespace {
@@ -52,17 +53,28 @@ int lines_in(const fs::path& path) {
 class FakeSlurm : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("crush-fake-slurm-" + std::to_string(std::random_device{}()));
+    dir_ =
+        fs::temp_directory_path() / ("crush-fake-slurm-" + std::to_string(std::random_device{}()));
     fs::create_directories(dir_ / "bin");
     const std::string d = dir_.string();
-    write_tool("sbatch", "if [ \"$1\" = --version ]; then echo 'slurm 22.05.8'; exit 0; fi\n"
-                         "echo \"$@\" >> " + d + "/sbatch.calls\n"
-                         "n=$(( $(cat " + d + "/next 2>/dev/null || echo 100) + 1 ))\n"
-                         "echo $n > " + d + "/next; touch " + d + "/live.$n\n"
-                         "echo \"$n;crushlocal\"\n");
-    write_tool("squeue", "echo \"$@\" >> " + d + "/squeue.calls\n"
-                         "if [ -e " + d + "/live.$3 ]; then echo \"$3_0 RUNNING\"; "
-                         "echo \"$3_[1-2%1] PENDING\"; fi\n");
+    write_tool("sbatch",
+               "if [ \"$1\" = --version ]; then echo 'slurm 22.05.8'; exit 0; fi\n"
+               "echo \"$@\" >> " +
+                   d +
+                   "/sbatch.calls\n"
+                   "n=$(( $(cat " +
+                   d +
+                   "/next 2>/dev/null || echo 100) + 1 ))\n"
+                   "echo $n > " +
+                   d + "/next; touch " + d +
+                   "/live.$n\n"
+                   "echo \"$n;crushlocal\"\n");
+    write_tool("squeue", "echo \"$@\" >> " + d +
+                             "/squeue.calls\n"
+                             "if [ -e " +
+                             d +
+                             "/live.$3 ]; then echo \"$3_0 RUNNING\"; "
+                             "echo \"$3_[1-2%1] PENDING\"; fi\n");
     write_tool("scancel", "echo \"$@\" >> " + d + "/scancel.calls; rm -f " + d + "/live.$1\n");
   }
   void TearDown() override { fs::remove_all(dir_); }
@@ -128,9 +140,9 @@ TEST(SlurmBatchScript, BadOptionsAreRefusedNamingTheFlag) {
     return valid ? std::string("accepted") : valid.error().message;
   };
   EXPECT_EQ(refusal([](SlurmOptions&) {}), "accepted");
-  EXPECT_NE(refusal([](SlurmOptions& o) { o.partition = "debug; rm -rf /"; })
-                .find("--slurm-partition"),
-            std::string::npos);
+  EXPECT_NE(
+      refusal([](SlurmOptions& o) { o.partition = "debug; rm -rf /"; }).find("--slurm-partition"),
+      std::string::npos);
   EXPECT_NE(refusal([](SlurmOptions& o) { o.time_limit = "1 hour"; }).find("--slurm-time"),
             std::string::npos);
   EXPECT_NE(refusal([](SlurmOptions& o) { o.cpus_per_task = 0; }).find("[1, 1024]"),

@@ -1,5 +1,7 @@
 // `crushd work`: jobs leased to workers end as they would have run in process. In-process
 // servers and workers on loopback for the protocol, real crushd processes for kill -9.
+#include "worker/worker.h"
+
 #include <chrono>
 #include <csignal>
 #include <fcntl.h>
@@ -24,7 +26,6 @@
 #include "rpc/worker_client.h"
 #include "service_test_support.h"
 #include "storage/store.h"
-#include "worker/worker.h"
 
 namespace crush {
 namespace {
@@ -95,7 +96,8 @@ class InProcessServer {
 
 crush::v1::Study submit(CrushService::Stub& stub, const char* scene_json, int realizations) {
   crush::v1::CreateStudyRequest request;
-  EXPECT_TRUE(google::protobuf::util::JsonStringToMessage(scene_json, request.mutable_scene()).ok());
+  EXPECT_TRUE(
+      google::protobuf::util::JsonStringToMessage(scene_json, request.mutable_scene()).ok());
   request.set_realizations(realizations);
   crush::v1::Study study;
   grpc::ClientContext context;
@@ -176,8 +178,8 @@ void expect_equal(const JobResult& expected, const JobResult& actual, const std:
   ASSERT_FALSE(expected.series.empty()) << job;
   ASSERT_EQ(actual.series.size(), expected.series.size()) << job;
   for (std::size_t i = 0; i < expected.series.size(); ++i) {
-    EXPECT_TRUE(google::protobuf::util::MessageDifferencer::Equals(expected.series[i],
-                                                                   actual.series[i]))
+    EXPECT_TRUE(
+        google::protobuf::util::MessageDifferencer::Equals(expected.series[i], actual.series[i]))
         << job << " sample " << i << ":\n"
         << expected.series[i].DebugString() << "vs\n"
         << actual.series[i].DebugString();
@@ -443,10 +445,10 @@ TEST(Worker, AWorkerKilledMidJobLosesItsLeaseAndAnotherFinishesItAsAnUninterrupt
   const std::vector<JobResult> expected = local_results(kBedScene, 1);
   const std::string database = temp_path("crushd-kill-worker");
   const std::string port_file = database + ".port";
-  Process server({CRUSHD_PATH, "serve", "--executor", "workers", "--listen", "127.0.0.1:0", "--db",
-                  database, "--port-file", port_file, "--lease-seconds", "1.5",
-                  "--checkpoint-interval", "0.3"},
-                 database + ".serve.log");
+  Process server(
+      {CRUSHD_PATH, "serve", "--executor", "workers", "--listen", "127.0.0.1:0", "--db", database,
+       "--port-file", port_file, "--lease-seconds", "1.5", "--checkpoint-interval", "0.3"},
+      database + ".serve.log");
   int port = 0;
   for (int i = 0; i < 200 && port == 0; ++i) {  // at most 10 s
     std::this_thread::sleep_for(50ms);
@@ -454,7 +456,8 @@ TEST(Worker, AWorkerKilledMidJobLosesItsLeaseAndAnotherFinishesItAsAnUninterrupt
   }
   ASSERT_GT(port, 0) << "crushd did not start: " << read_file(database + ".serve.log");
   const std::string address = "127.0.0.1:" + std::to_string(port);
-  auto stub = CrushService::NewStub(grpc::CreateChannel(address, grpc::InsecureChannelCredentials()));
+  auto stub =
+      CrushService::NewStub(grpc::CreateChannel(address, grpc::InsecureChannelCredentials()));
   const crush::v1::Study study = submit(*stub, kBedScene, 1);
   const std::string job = study.name() + "/jobs/0";
   {
@@ -514,7 +517,8 @@ TEST(Worker, OnSigtermAWorkerGivesItsJobBackAndExitsCleanly) {
   }
   ASSERT_GT(port, 0) << "crushd did not start: " << read_file(database + ".serve.log");
   const std::string address = "127.0.0.1:" + std::to_string(port);
-  auto stub = CrushService::NewStub(grpc::CreateChannel(address, grpc::InsecureChannelCredentials()));
+  auto stub =
+      CrushService::NewStub(grpc::CreateChannel(address, grpc::InsecureChannelCredentials()));
   const crush::v1::Study study = submit(*stub, kBedScene, 1);
   const std::string job = study.name() + "/jobs/0";
   Process worker({CRUSHD_PATH, "work", "--server", address}, database + ".work.log");
