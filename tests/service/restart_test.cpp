@@ -24,6 +24,7 @@
 #include "crush/scene/scene_proto.h"
 #include "crush/scene/simulation.h"
 #include "crush/v1/crush_service.grpc.pb.h"
+#include "service_test_support.h"
 
 // After the engine's headers: httplib.h includes <resolv.h>, whose macro _res breaks Eigen's.
 #include <httplib.h>
@@ -33,16 +34,7 @@ namespace {
 
 using namespace std::chrono_literals;
 
-constexpr const char* kScene = R"({
-  "seed": 5,
-  "grains": {"count": 12, "radius": 0.025},
-  "material": {"grainFriction": 0.4},
-  "fracture": {"generationLimit": 10, "minDiameter": 0.002},
-  "container": {"cylinderRadius": 0.08},
-  "preparation": {"deposit": true, "kineticEnergyThreshold": 1e-3, "maxTime": 1.0},
-  "loading": {"forceRate": 20000, "plateMass": 1, "stop": {"load": 30000}},
-  "outputs": {"seriesInterval": 0.01, "psdLoads": [15000, 30000]}
-})";
+constexpr const char* kScene = test_scenes::kBedScene;
 
 class Crushd {
  public:

@@ -29,6 +29,19 @@ constexpr const char* kSlowScene = R"({
   "outputs": {"seriesInterval": 0.01, "psdLoads": [20000, 40000]}
 })";
 
+// A 12-grain bed at seed 5: seconds of running with several checkpoints, for killing a server
+// or a worker mid-job and comparing the resumed result with an uninterrupted run.
+constexpr const char* kBedScene = R"({
+  "seed": 5,
+  "grains": {"count": 12, "radius": 0.025},
+  "material": {"grainFriction": 0.4},
+  "fracture": {"generationLimit": 10, "minDiameter": 0.002},
+  "container": {"cylinderRadius": 0.08},
+  "preparation": {"deposit": true, "kineticEnergyThreshold": 1e-3, "maxTime": 1.0},
+  "loading": {"forceRate": 20000, "plateMass": 1, "stop": {"load": 30000}},
+  "outputs": {"seriesInterval": 0.01, "psdLoads": [15000, 30000]}
+})";
+
 // Writes a self-signed certificate for localhost and 127.0.0.1 and its key (PEM), made with
 // Debian's openssl. False if openssl failed.
 inline bool make_self_signed_certificate(const std::string& certificate_file,

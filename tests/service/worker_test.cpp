@@ -429,36 +429,49 @@ std::string read_file(const std::string& path) {
   return {std::istreambuf_iterator<char>(file), std::istreambuf_iterator<char>()};
 }
 
-// A 12-grain bed: seconds of running, long enough to be killed mid-job after checkpoints.
-constexpr const char* kBedScene = R"({
-  "seed": 5,
-  "grains": {"count": 12, "radius": 0.025},
-  "material": {"grainFriction": 0.4},
-  "fracture": {"generationLimit": 10, "minDiameter": 0.002},
-  "container": {"cylinderRadius": 0.08},
-  "preparation": {"deposit": true, "kineticEnergyThreshold": 1e-3, "maxTime": 1.0},
-  "loading": {"forceRate": 20000, "plateMass": 1, "stop": {"load": 30000}},
-  "outputs": {"seriesInterval": 0.01, "psdLoads": [15000, 30000]}
-})";
+// crushd serve --executor workers in a process of its own, on loopback port 0.
+class WorkersServer {
+ public:
+  WorkersServer(const std::string& database, std::vector<std::string> flags)
+      : log_(database + ".serve.log") {
+    const std::string port_file = database + ".port";
+    std::vector<std::string> args = {CRUSHD_PATH,   "serve",       "--executor", "workers",
+                                     "--listen",    "127.0.0.1:0", "--db",       database,
+                                     "--port-file", port_file};
+    args.insert(args.end(), flags.begin(), flags.end());
+    process_ = std::make_unique<Process>(args, log_);
+    int port = 0;
+    for (int i = 0; i < 200 && port == 0; ++i) {  // at most 10 s
+      std::this_thread::sleep_for(50ms);
+      std::ifstream(port_file) >> port;
+    }
+    if (port > 0) {
+      address_ = "127.0.0.1:" + std::to_string(port);
+      stub_ =
+          CrushService::NewStub(grpc::CreateChannel(address_, grpc::InsecureChannelCredentials()));
+    }
+  }
+  bool started() const { return stub_ != nullptr; }
+  const std::string& address() const { return address_; }
+  CrushService::Stub& stub() { return *stub_; }
+  std::string log() const { return read_file(log_); }
+  int terminate() { return process_->signal(SIGTERM); }
+
+ private:
+  std::string log_;
+  std::unique_ptr<Process> process_;
+  std::string address_;
+  std::unique_ptr<CrushService::Stub> stub_;
+};
 
 TEST(Worker, AWorkerKilledMidJobLosesItsLeaseAndAnotherFinishesItAsAnUninterruptedRun) {
-  const std::vector<JobResult> expected = local_results(kBedScene, 1);
+  const std::vector<JobResult> expected = local_results(test_scenes::kBedScene, 1);
   const std::string database = temp_path("crushd-kill-worker");
-  const std::string port_file = database + ".port";
-  Process server(
-      {CRUSHD_PATH, "serve", "--executor", "workers", "--listen", "127.0.0.1:0", "--db", database,
-       "--port-file", port_file, "--lease-seconds", "1.5", "--checkpoint-interval", "0.3"},
-      database + ".serve.log");
-  int port = 0;
-  for (int i = 0; i < 200 && port == 0; ++i) {  // at most 10 s
-    std::this_thread::sleep_for(50ms);
-    std::ifstream(port_file) >> port;
-  }
-  ASSERT_GT(port, 0) << "crushd did not start: " << read_file(database + ".serve.log");
-  const std::string address = "127.0.0.1:" + std::to_string(port);
-  auto stub =
-      CrushService::NewStub(grpc::CreateChannel(address, grpc::InsecureChannelCredentials()));
-  const crush::v1::Study study = submit(*stub, kBedScene, 1);
+  WorkersServer server(database, {"--lease-seconds", "1.5", "--checkpoint-interval", "0.3"});
+  ASSERT_TRUE(server.started()) << server.log();
+  const std::string address = server.address();
+  CrushService::Stub* stub = &server.stub();
+  const crush::v1::Study study = submit(*stub, test_scenes::kBedScene, 1);
   const std::string job = study.name() + "/jobs/0";
   {
     Process first({CRUSHD_PATH, "work", "--server", address, "--once"}, database + ".first.log");
@@ -476,8 +489,7 @@ TEST(Worker, AWorkerKilledMidJobLosesItsLeaseAndAnotherFinishesItAsAnUninterrupt
   EXPECT_NE(read_file(database + ".second.log").find("resumes from its checkpoint"),
             std::string::npos)
       << read_file(database + ".second.log");
-  EXPECT_NE(read_file(database + ".serve.log").find("expired; queued again"), std::string::npos)
-      << read_file(database + ".serve.log");
+  EXPECT_NE(server.log().find("expired; queued again"), std::string::npos) << server.log();
   const crush::v1::Job finished = get_job(*stub, job);
   EXPECT_EQ(finished.state(), crush::v1::SUCCEEDED) << finished.error();
   expect_equal(expected[0], job_result(*stub, job), job);
@@ -498,7 +510,7 @@ TEST(Worker, AWorkerKilledMidJobLosesItsLeaseAndAnotherFinishesItAsAnUninterrupt
     }
   }
   EXPECT_TRUE(reader->Finish().ok());
-  EXPECT_EQ(server.signal(SIGTERM), 0) << read_file(database + ".serve.log");
+  EXPECT_EQ(server.terminate(), 0) << server.log();
   for (const char* log : {".serve.log", ".first.log", ".second.log"})
     std::filesystem::remove(database + log);
   remove_database(database);
@@ -506,20 +518,11 @@ TEST(Worker, AWorkerKilledMidJobLosesItsLeaseAndAnotherFinishesItAsAnUninterrupt
 
 TEST(Worker, OnSigtermAWorkerGivesItsJobBackAndExitsCleanly) {
   const std::string database = temp_path("crushd-term-worker");
-  const std::string port_file = database + ".port";
-  Process server({CRUSHD_PATH, "serve", "--executor", "workers", "--listen", "127.0.0.1:0", "--db",
-                  database, "--port-file", port_file, "--checkpoint-interval", "0.3"},
-                 database + ".serve.log");
-  int port = 0;
-  for (int i = 0; i < 200 && port == 0; ++i) {
-    std::this_thread::sleep_for(50ms);
-    std::ifstream(port_file) >> port;
-  }
-  ASSERT_GT(port, 0) << "crushd did not start: " << read_file(database + ".serve.log");
-  const std::string address = "127.0.0.1:" + std::to_string(port);
-  auto stub =
-      CrushService::NewStub(grpc::CreateChannel(address, grpc::InsecureChannelCredentials()));
-  const crush::v1::Study study = submit(*stub, kBedScene, 1);
+  WorkersServer server(database, {"--checkpoint-interval", "0.3"});
+  ASSERT_TRUE(server.started()) << server.log();
+  const std::string address = server.address();
+  CrushService::Stub* stub = &server.stub();
+  const crush::v1::Study study = submit(*stub, test_scenes::kBedScene, 1);
   const std::string job = study.name() + "/jobs/0";
   Process worker({CRUSHD_PATH, "work", "--server", address}, database + ".work.log");
   for (int i = 0; i < 400 && get_job(*stub, job).state() != crush::v1::RUNNING; ++i)
@@ -529,15 +532,14 @@ TEST(Worker, OnSigtermAWorkerGivesItsJobBackAndExitsCleanly) {
   EXPECT_EQ(worker.signal(SIGTERM), 0) << read_file(database + ".work.log");
   EXPECT_NE(read_file(database + ".work.log").find("1 given back"), std::string::npos)
       << read_file(database + ".work.log");
-  EXPECT_NE(read_file(database + ".serve.log").find("queued again"), std::string::npos)
-      << read_file(database + ".serve.log");
+  EXPECT_NE(server.log().find("queued again"), std::string::npos) << server.log();
   // Given back at once, not after a lease deadline: the next worker resumes it.
   Process next({CRUSHD_PATH, "work", "--server", address, "--once"}, database + ".next.log");
   EXPECT_EQ(next.wait(240s), 0) << read_file(database + ".next.log");
   EXPECT_NE(read_file(database + ".next.log").find("resumes from its checkpoint"),
             std::string::npos);
   EXPECT_EQ(get_job(*stub, job).state(), crush::v1::SUCCEEDED);
-  EXPECT_EQ(server.signal(SIGTERM), 0);
+  EXPECT_EQ(server.terminate(), 0);
   for (const char* log : {".serve.log", ".work.log", ".next.log"})
     std::filesystem::remove(database + log);
   remove_database(database);
