@@ -41,3 +41,10 @@ crush_target_warnings(scene_bench)
 add_executable(effect_bench effect_bench.cpp)
 target_link_libraries(effect_bench PRIVATE crush::scene_io)
 crush_target_warnings(effect_bench)
+
+# The worker protocol's throughput: jobs/s leased and recorded, events/s stored (docs/cluster.md).
+if(CRUSH_BUILD_SERVICE)
+  add_executable(lease_bench lease_bench.cpp)
+  target_link_libraries(lease_bench PRIVATE crush_rpc crush_worker_client)
+  crush_target_warnings(lease_bench)
+endif()

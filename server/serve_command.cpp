@@ -1,34 +1,35 @@
 #include "serve_command.h"
 
 #include <csignal>
+#include <filesystem>
 #include <fstream>
 #include <ostream>
 #include <pthread.h>
 #include <spdlog/sinks/stdout_sinks.h>
 #include <thread>
+#include <unistd.h>
 
 #include "access/access.h"
 #include "http/http_gateway.h"
 #include "jobs/job_service.h"
 #include "rpc/grpc_service.h"
+#include "storage/database_lock.h"
 #include "storage/store.h"
+#include "token_file.h"
 
 namespace crush::server {
 namespace {
 
-std::optional<std::string> read_token(const std::string& path, std::ostream& err) {
-  std::ifstream file(path);
-  std::string line;
-  if (!file || !std::getline(file, line)) {
-    err << "crushd serve: --token-file: cannot read a token from " << path << '\n';
-    return std::nullopt;
+// The address workers dial: the listen host, or for a wildcard listen this host's name, with
+// the bound port (--listen may say port 0).
+std::string worker_address(const std::string& listen, int port) {
+  std::string host = listen.substr(0, listen.rfind(':'));
+  if (host.empty() || host == "0.0.0.0" || host == "[::]") {
+    char name[256] = {};
+    gethostname(name, sizeof name - 1);
+    host = name;
   }
-  std::optional<std::string> token = access::normalized_token(line);  // "tok\r" from a CRLF file
-  if (!token) {
-    err << "crushd serve: --token-file: " << path
-        << ": the first line must hold the token, printable ASCII without spaces (not shown)\n";
-  }
-  return token;
+  return host + ":" + std::to_string(port);
 }
 
 }  // namespace
@@ -54,9 +55,18 @@ int serve(const ServeOptions& options, std::ostream& out, std::ostream& err) {
         << "; anyone who reaches the port can use it" << std::endl;
   }
   if (options.token_file) {
-    server_options.bearer_token = read_token(*options.token_file, err);
+    server_options.bearer_token = read_token_file(*options.token_file, "crushd serve", err);
     if (!server_options.bearer_token)
       return 2;
+  }
+  // One server per database: the lock is taken before the store is opened (and migrated).
+  const std::string holder = storage::DatabaseLock::this_process("crushd serve") + " (--listen " +
+                             options.listen + ")";
+  Result<std::unique_ptr<storage::DatabaseLock>> lock =
+      storage::DatabaseLock::acquire(options.database, holder);
+  if (!lock) {
+    err << "crushd serve: --db: " << lock.error().message << '\n';
+    return 2;
   }
   Result<std::unique_ptr<storage::Store>> store = storage::Store::open(options.database);
   if (!store) {
@@ -69,10 +79,23 @@ int serve(const ServeOptions& options, std::ostream& out, std::ostream& err) {
   service_options.logger->set_pattern("%Y-%m-%dT%H:%M:%S.%e %l crushd: %v");
   service_options.logger->set_level(spdlog::level::from_str(options.log_level));
   service_options.logger->flush_on(spdlog::level::trace);  // a line is on stderr when it is said
+  service_options.lease_holder = holder;
   service_options.checkpoint_interval = options.checkpoint_interval;
   service_options.job_wall_limit = options.job_wall_limit;
-  service_options.workers =
-      options.workers > 0 ? options.workers : std::max(1u, std::thread::hardware_concurrency());
+  service_options.lease_seconds = options.lease_seconds;
+  if (options.executor == "workers" || options.executor == "slurm") {
+    service_options.remote_workers = true;
+    service_options.workers = 0;  // every job is leased to a `crushd work` process
+  } else {
+    service_options.workers =
+        options.workers > 0 ? options.workers : std::max(1u, std::thread::hardware_concurrency());
+  }
+  // Declared before the service, which calls it on a cancel, and reset after it.
+  std::unique_ptr<slurm::SlurmExecutor> slurm_executor;
+  service_options.study_cancelled = [&slurm_executor](const std::string& study_id) {
+    if (slurm_executor)
+      slurm_executor->study_cancelled(study_id);
+  };
   Result<std::unique_ptr<jobs::JobService>> service =
       jobs::JobService::start(**store, service_options);
   if (!service) {
@@ -83,6 +106,24 @@ int serve(const ServeOptions& options, std::ostream& out, std::ostream& err) {
   if (!server) {
     err << "crushd serve: " << server.error().message << '\n';
     return 2;
+  }
+  if (options.executor == "slurm") {
+    slurm::SlurmOptions slurm = options.slurm;
+    if (slurm.server_address.empty())
+      slurm.server_address = worker_address(options.listen, (*server)->port());
+    if (slurm.work_dir.empty())
+      slurm.work_dir = std::filesystem::absolute(options.database).string() + ".slurm";
+    if (slurm.crushd_path.empty())
+      slurm.crushd_path = std::filesystem::read_symlink("/proc/self/exe").string();
+    if (slurm.token_file.empty() && options.token_file)
+      slurm.token_file = std::filesystem::absolute(*options.token_file).string();
+    Result<std::unique_ptr<slurm::SlurmExecutor>> started = slurm::SlurmExecutor::start(
+        slurm, [&service] { return (*service)->queued_by_study(); }, service_options.logger);
+    if (!started) {
+      err << "crushd serve: " << started.error().message << '\n';
+      return 2;
+    }
+    slurm_executor = std::move(started).value();
   }
   std::unique_ptr<http::Gateway> gateway;
   if (options.http_listen) {
@@ -107,7 +148,11 @@ int serve(const ServeOptions& options, std::ostream& out, std::ostream& err) {
   if (options.port_file)
     std::ofstream(*options.port_file) << (*server)->port() << '\n';
   out << "crushd serving on port " << (*server)->port() << " (" << options.listen << "), "
-      << service_options.workers << " workers, database " << options.database
+      << (options.executor == "slurm" ? "jobs run in Slurm array tasks of crushd work"
+          : service_options.remote_workers
+              ? "jobs leased to crushd work (lease " + std::to_string(options.lease_seconds) + " s)"
+              : std::to_string(service_options.workers) + " workers")
+      << ", database " << options.database
       << (server_options.bearer_token ? ", token required" : "")
       << (options.tls_certificate ? ", TLS" : "") << std::endl;
   if (gateway) {
@@ -125,6 +170,7 @@ int serve(const ServeOptions& options, std::ostream& out, std::ostream& err) {
     gateway->stop();      // event streams end; clients resume with Last-Event-ID
   (*server)->shutdown();  // health NOT_SERVING; watches end with UNAVAILABLE
   (*server)->wait();
+  slurm_executor.reset();  // no more submissions; the tasks stay in Slurm
   server->reset();
   gateway.reset();
   service->reset();  // joins the workers

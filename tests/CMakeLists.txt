@@ -117,6 +117,30 @@ if(CRUSH_BUILD_SERVICE)
   set_tests_properties(PythonClient.AgainstARealCrushd PROPERTIES
                        TIMEOUT 120 ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python")
 
+  # crushd work: leased jobs end as local runs do; a killed worker's job is resumed by another.
+  crush_test(worker_tests
+    SOURCES service/worker_test.cpp
+    DEPS crush_rpc crush_worker_client)
+  target_compile_definitions(worker_tests PRIVATE CRUSHD_PATH="$<TARGET_FILE:crushd>")
+  add_dependencies(worker_tests crushd)
+
+  # crushd serve --executor slurm against stand-in sbatch, squeue and scancel scripts.
+  crush_test(slurm_executor_tests
+    SOURCES service/slurm_executor_test.cpp
+    DEPS crush_slurm)
+
+  # crushd serve --executor slurm on a real one-node Slurm (deploy/slurm/): 6 realizations,
+  # one array task scancelled mid-job, results equal to a local run. Needs root and Debian's
+  # slurm-wlm and munge (deploy/bootstrap.sh); skipped, with the reason, without them.
+  add_test(NAME Slurm.AStudyRunsInArrayTasksAndAScancelledTaskChangesNoResult
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/slurm/slurm_integration_test.py
+                   $<TARGET_FILE:crushd> $<TARGET_FILE:crush>
+                   ${PROJECT_SOURCE_DIR}/scenes/quick/single_grain.json
+                   ${CMAKE_CURRENT_BINARY_DIR}/slurm_integration_test
+                   ${PROJECT_SOURCE_DIR}/deploy/slurm)
+  set_tests_properties(Slurm.AStudyRunsInArrayTasksAndAScancelledTaskChangesNoResult PROPERTIES
+                       TIMEOUT 170 SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
+
   crush_test(restart_tests
     SOURCES service/restart_test.cpp
     DEPS crush::scene_io crush::proto PkgConfig::HTTPLIB OpenSSL::SSL)

@@ -2,6 +2,10 @@
 // are persisted first and then announced, and the queries behind the API. It speaks the API's
 // protobuf messages but knows nothing of gRPC (rpc/ adapts it) or of SQL (storage/ does that).
 //
+// Leases. A worker runs a job only under the job's lease in the store (storage::JobLease). The
+// in-process workers hold theirs until the job stops (no deadline: the server's database lock
+// says it is alive); a starting server ends the leases its predecessor's workers held.
+//
 // Life of a job: QUEUED (in the store and the in-memory queue) -> RUNNING on a worker ->
 // SUCCEEDED | FAILED | CANCELLED (via CANCELLING). Every state change, series sample, PSD
 // snapshot and fracture count is an Event with a gap-free per-study sequence number, written to
@@ -28,6 +32,8 @@
 
 #include "crush/common/result.h"
 #include "crush/v1/crush_service.pb.h"
+#include "crush/v1/worker_service.pb.h"
+#include "jobs/job_outputs.h"
 #include "jobs/snapshot_query.h"
 #include "storage/store.h"
 
@@ -45,12 +51,21 @@ struct ServiceLimits {
 };
 
 struct ServiceOptions {
-  int workers = 2;                   // simulations running at once, >= 1
+  int workers = 2;  // simulations running at once in this process, >= 1 (>= 0 with remote_workers)
+  // Jobs are also leased to `crushd work` processes (LeaseJob; crushd serve --executor workers
+  // or slurm). Their leases last lease_seconds (s, > 0) past each heartbeat.
+  bool remote_workers = false;
+  double lease_seconds = 30.0;
   double checkpoint_interval = 2.0;  // wall-clock seconds between checkpoints of a running job
   // Wall-clock seconds one job may run on a worker since it was (re)started; past it the job is
   // FAILED with stop_reason "wall_time_limit". Default one day; > 0.
   double job_wall_limit = 86400.0;
   ServiceLimits limits;
+  // Who this server is, as its job leases name it (storage::JobLease::holder).
+  std::string lease_holder = "crushd";
+  // Called (from the RPC thread, after the jobs are marked) when a study is cancelled, with
+  // its id: the Slurm executor cancels the study's array there. Must not block for long.
+  std::function<void(const std::string& study_id)> study_cancelled;
   // One line per study creation and per job transition, with timing; null: spdlog's default
   // logger (crushd serve installs one with its --log-level).
   std::shared_ptr<spdlog::logger> logger;
@@ -112,6 +127,17 @@ class JobService {
   void unsubscribe(std::uint64_t subscription);
 
   ServiceStatus status();
+  // Jobs waiting for a worker, per study id (the Slurm executor submits tasks for them).
+  std::map<std::string, int> queued_by_study();
+
+  // --- Workers (`crushd work`; proto/crush/v1/worker_service.proto has the protocol) ---
+  Result<crush::v1::LeaseJobResponse> lease_job(const crush::v1::LeaseJobRequest& request);
+  Result<crush::v1::RenewLeaseResponse> renew_lease(const crush::v1::RenewLeaseRequest& request);
+  Result<crush::v1::ReportResponse> report_progress(
+      const crush::v1::ReportProgressRequest& request);
+  Result<crush::v1::ReportResponse> upload_checkpoint(
+      const crush::v1::UploadCheckpointRequest& request);
+  Result<crush::v1::ReportResponse> report_result(const crush::v1::ReportResultRequest& request);
 
   // Stops taking jobs, checkpoints the running ones and stops them (they stay RUNNING in the
   // store and resume on the next start), and nudges every watcher so that it ends with
@@ -130,6 +156,9 @@ class JobService {
     std::string job_id;
   };
   struct RunningJob {
+    std::string study_id, job_id;
+    double started = 0.0;   // wall-clock s when it (re)started here
+    ResumePoint recorded;   // what its events hold so far (record_outputs advances it)
     std::atomic<bool> cancel{false};
     std::atomic<bool> stop_for_drain{false};
     std::mutex latest_mutex;  // guards the two below (written by the job, read by status())
@@ -157,17 +186,73 @@ class JobService {
                            const std::string& page_token, std::int64_t token_if_empty);
   Status recover();
   void worker_loop();
+  // One job's life on an in-process worker: begin_job, build, restore, step and record, end.
   void run_job(const QueuedJob& queued);
+  // Counts a build in the store; false (the job FAILED, or stopped) past kMaxBuildAttempts
+  // builds that never returned.
+  bool build_allowed(RunningJob& running, const storage::JobRow& job);
+
+  // The stages of a job's run, wherever it runs.
+  struct JobStart {
+    storage::JobLease lease;
+    storage::JobRow job;        // RUNNING
+    crush::v1::Scene scene;     // its seed and sweep value applied
+    scene::SceneSpec spec;
+  };
+  // Leases the job (`wanted`), resolves its scene and marks it RUNNING, and sets what it
+  // recorded before (running.recorded). nullopt when it is not run: deleted, leased to another
+  // holder, cancelled, a scene that fails (the job is FAILED), drained; its lease is then
+  // released.
+  std::optional<JobStart> begin_job(RunningJob& running, storage::JobLease wanted);
+  ResumePoint resume_point(const std::string& study_id, const std::string& job_id,
+                           const scene::SceneSpec& spec);
+  // Persists a batch, announcing its events, and updates the job's row. False when the job
+  // must stop: drained or cancelled meanwhile (see persist).
+  bool record_outputs(RunningJob& running, storage::JobRow& job, const JobOutputs& outputs);
+  // The fragment table, then SUCCEEDED.
+  void succeed(RunningJob& running, storage::JobRow job,
+               std::vector<storage::FragmentRow> fragments);
+  // The final events, then the final row.
+  void finish(RunningJob& running, storage::JobRow job, storage::JobState state,
+              const std::string& error);
+  // After a write that did not happen because the job was drained or cancelled meanwhile.
+  void stop_now(RunningJob& running, const storage::JobRow& job);
+  void release(const storage::JobLease& lease);
+  void requeue(const std::string& study_id, const std::string& job_id);
+
+  // A job leased to a `crushd work` process.
+  struct RemoteJob {
+    std::string request_id;  // of the LeaseJob that granted it ('' when adopted at a start)
+    JobStart start;          // start.lease.expiry_ms guarded by mutex_
+    std::shared_ptr<RunningJob> running;
+    std::mutex report_mutex;    // one report of the job at a time; guards applied
+    std::int64_t applied = 0;   // the highest report sequence applied
+    bool built = false;         // a report came: its build returned (guarded by report_mutex)
+  };
+  // begin_job under a remote lease, registered in remote_ and running_; null if not run.
+  std::shared_ptr<RemoteJob> adopt(storage::JobLease wanted, const std::string& request_id,
+                                   const std::string& slurm_job);
+  crush::v1::LeaseJobResponse lease_message(const RemoteJob& remote);
+  Result<std::shared_ptr<RemoteJob>> remote_job(const std::string& lease_id);  // live ones only
+  void forget_remote(const RemoteJob& remote);
+  void mark_built(RemoteJob& remote);
+  Result<crush::v1::ReportResponse> apply_report(const std::string& lease_id,
+                                                 std::int64_t sequence,
+                                                 const std::function<bool(RemoteJob&)>& apply);
+  void reap_expired_leases();
   // Runs one store write of a running job until it succeeds, retrying every
   // kStoreRetrySeconds while the store fails (and recording the fault). False when the job
   // must stop without it: drained, or cancelled unless the write is `final`.
   bool persist(const RunningJob& running, bool final, const std::function<Status()>& write);
   static constexpr double kStoreRetrySeconds = 0.5;
   Status emit(const std::string& study_id, const std::string& job_id, crush::v1::Event event);
+  // Several events of a job in one store write, in order (all or none are persisted).
+  Status emit_all(const std::string& study_id, const std::string& job_id,
+                  std::vector<crush::v1::Event> events);
   void notify(const std::string& study_id);
   bool fits_reply(std::size_t& reply_bytes, std::size_t item_bytes, int items) const;
   Result<crush::v1::Study> study_message(const storage::StudyRow& row);
-  static crush::v1::Job job_message(const storage::JobRow& row);
+  crush::v1::Job job_message(const storage::JobRow& row);
 
   storage::Store& store_;
   ServiceOptions options_;
@@ -177,7 +262,17 @@ class JobService {
   std::condition_variable work_available_;
   std::deque<QueuedJob> queue_;
   std::map<std::string, std::shared_ptr<RunningJob>> running_;  // "study/job"
+  std::map<std::string, std::shared_ptr<RemoteJob>> remote_;  // by lease id
+  std::map<std::string, std::string> lease_requests_;          // LeaseJob request id -> lease id
+  std::map<std::string, std::string> slurm_jobs_;  // "study/job" -> Slurm task of its worker
+  // The leases that ended by a ReportResult (-> its sequence), so that a retried result is
+  // acknowledged rather than refused as "lease lost"; the last kRememberedResults of them.
+  void remember_result(const std::string& lease_id, std::int64_t sequence);
+  static constexpr std::size_t kRememberedResults = 10000;
+  std::map<std::string, std::int64_t> ended_leases_;
+  std::deque<std::string> ended_order_;
   std::vector<std::thread> workers_;
+  std::thread lease_reaper_;
   bool stopping_ = false;
 
   std::mutex subscribers_mutex_;
