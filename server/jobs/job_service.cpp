@@ -113,6 +113,16 @@ void add_stages(crush::v1::Study& study) {
   }
 }
 
+// The scene one job of a study runs: the study's scene with the job's seed and sweep value.
+Result<crush::v1::Scene> job_scene(const storage::StudyRow& study, const storage::JobRow& job) {
+  crush::v1::Scene scene;
+  (void)google::protobuf::util::JsonStringToMessage(study.scene_json, &scene);
+  scene.set_seed(job.seed);
+  if (study.sweep_field.empty())
+    return scene;
+  return with_field(scene, study.sweep_field, job.sweep_value);
+}
+
 // A stored scene is sent back whole in every Study: 1 MiB each keeps a Study far below the
 // 4 MiB message limit.
 constexpr std::size_t kMaxSceneBytes = 1024 * 1024;
@@ -856,17 +866,13 @@ std::optional<JobService::JobStart> JobService::begin_job(RunningJob& running,
     release(start.lease);
     return std::nullopt;
   }
-  (void)google::protobuf::util::JsonStringToMessage(study->scene_json, &start.scene);
-  start.scene.set_seed(job.seed);
-  if (!study->sweep_field.empty()) {
-    Result<crush::v1::Scene> swept = with_field(start.scene, study->sweep_field, job.sweep_value);
-    if (!swept) {
-      finish(running, job, JobState::kFailed, swept.error().message);
-      release(start.lease);
-      return std::nullopt;
-    }
-    start.scene = *swept;
+  Result<crush::v1::Scene> scene = job_scene(*study, job);
+  if (!scene) {
+    finish(running, job, JobState::kFailed, scene.error().message);
+    release(start.lease);
+    return std::nullopt;
   }
+  start.scene = std::move(scene).value();
   Result<scene::SceneSpec> spec = scene::from_proto(start.scene);
   if (!spec) {
     finish(running, job, JobState::kFailed, spec.error().message);
@@ -1615,6 +1621,8 @@ Result<crush::v1::GetFragmentsResponse> JobService::get_fragments(
   Result<JobPage> page = job_page(request.job(), request.page_size(), request.page_token(), 0);
   if (!page)
     return page.error();
+  if (Status kept = fragment_table_kept(page->study_id, page->job_id); !kept)
+    return kept.error();
   const int page_size = page->page_size;
   Result<std::vector<storage::FragmentRow>> rows = store_.fragments(
       page->study_id, page->job_id, static_cast<std::uint64_t>(page->after), page_size);
@@ -1634,6 +1642,25 @@ Result<crush::v1::GetFragmentsResponse> JobService::get_fragments(
     response.set_next_page_token(std::to_string(rows->back().id));
   }
   return response;
+}
+
+Status JobService::fragment_table_kept(const std::string& study_id, const std::string& job_id) {
+  Result<storage::StudyRow> study = store_.get_study(study_id);
+  Result<storage::JobRow> job = store_.get_job(study_id, job_id);
+  if (!study)
+    return study.error();
+  if (!job)
+    return job.error();
+  Result<crush::v1::Scene> scene = job_scene(*study, *job);
+  Result<scene::SceneSpec> spec =
+      scene ? scene::from_proto(*scene) : Result<scene::SceneSpec>(scene.error());
+  if (spec && !scene::plan(*spec).fragment_table) {
+    return Error{ErrorCode::kFailedPrecondition,
+                 "studies/" + study_id + "/jobs/" + job_id + " keeps no fragment table: its scene " +
+                     (spec->fracture ? "sets outputs.fragment_table to false"
+                                     : "has no fracture block")};
+  }
+  return Status::Ok();
 }
 
 Result<StudyJobs> JobService::study_jobs(const std::string& name) {

@@ -175,6 +175,9 @@ class JobService {
   JobService(storage::Store& store, ServiceOptions options);
   // The study of a study or job name with its jobs (all of them, or the one named).
   Result<StudyJobs> study_jobs(const std::string& name);
+  // FAILED_PRECONDITION naming the scene field when the job's stage plan keeps no fragment
+  // table (GetFragments would otherwise answer an empty table as if nothing broke).
+  Status fragment_table_kept(const std::string& study_id, const std::string& job_id);
   struct NetworkQuery {
     StudyJobs study;
     std::vector<storage::NetworkRow> rows;  // the network snapshots of its jobs

@@ -560,8 +560,8 @@ TEST_F(ServiceFixture, AStudyShowsItsStagePlanAndTheSweepValueThatSwitchesFricti
 }
 
 // Issue 15: outputs.fragment_table was honoured by the local runner only; crushd kept the table
-// of every job.
-TEST_F(ServiceFixture, AJobWhoseSceneAsksForNoFragmentTableStoresNone) {
+// of every job. Now it keeps none, and GetFragments says why instead of an empty table.
+TEST_F(ServiceFixture, AJobWhoseSceneAsksForNoFragmentTableStoresNoneAndSaysSo) {
   std::string without = kFastScene;
   const std::string outputs = R"("outputs": {)";
   without.insert(without.find(outputs) + outputs.size(), R"("fragmentTable": false, )");
@@ -572,16 +572,25 @@ TEST_F(ServiceFixture, AJobWhoseSceneAsksForNoFragmentTableStoresNone) {
     ASSERT_TRUE(status.ok()) << status.error_message();
     ASSERT_EQ(get_job(study->name() + "/jobs/0").state(), crush::v1::SUCCEEDED);
   }
+  crush::v1::GetFragmentsResponse response;
   const auto fragments_of = [&](const crush::v1::Study& study) {
     crush::v1::GetFragmentsRequest request;
     request.set_job(study.name() + "/jobs/0");
-    crush::v1::GetFragmentsResponse response;
+    response.Clear();
     grpc::ClientContext context;
-    EXPECT_TRUE(stub_->GetFragments(&context, request, &response).ok());
-    return response.fragments_size();
+    return stub_->GetFragments(&context, request, &response);
   };
-  EXPECT_GT(fragments_of(with_table), 1);
-  EXPECT_EQ(fragments_of(without_table), 0);
+  ASSERT_TRUE(fragments_of(with_table).ok());
+  EXPECT_GT(response.fragments_size(), 1);
+  const grpc::Status refused = fragments_of(without_table);
+  EXPECT_EQ(refused.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+  EXPECT_EQ(refused.error_message(), without_table.name() +
+                                         "/jobs/0 keeps no fragment table: its scene sets "
+                                         "outputs.fragment_table to false");
+  Result<std::vector<storage::FragmentRow>> stored = store_->fragments(
+      without_table.name().substr(std::string("studies/").size()), "0", 0, 10);
+  ASSERT_TRUE(stored.ok());
+  EXPECT_TRUE(stored->empty());
 }
 
 TEST_F(ServiceFixture, FiftyWatchersOfEightStudiesAllFinishAndAStalledOneBlocksNobody) {
