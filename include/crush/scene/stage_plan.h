@@ -1,6 +1,6 @@
 // Scene module: which effects a run simulates, decided once from the scene.
 //
-// plan() reads a scene and says which stages exist (DESIGN.md, "Effects a scene calls for").
+// plan() reads a scene and says which stages exist (docs/architecture.md, "Stage plan").
 // Simulation builds its world and its outputs from the plan, the job service and the local
 // runner keep what it lists, and summary.json and `crush show` print it: nothing else decides
 // whether an effect runs. An effect that is off costs nothing: its stage is never entered, and

@@ -1,4 +1,4 @@
-// The paper's non-dimensional units (DESIGN.md): l_c = 0.025 m, rho_c = 2500 kg/m^3,
+// The paper's non-dimensional units (its Table 1): l_c = 0.025 m, rho_c = 2500 kg/m^3,
 // a_c = 9.8 m/s^2; t_c = sqrt(l_c / a_c) = 0.0505 s, F_c = rho_c l_c^3 a_c = 0.383 N,
 // stress unit rho_c a_c l_c = 612.5 Pa. Scenes and outputs are SI; the engine runs in these.
 #pragma once
