@@ -4,6 +4,8 @@
 // across height snapshots, the data-collapse exponent gamma (x rescaled by h^-gamma); for
 // network snapshots, the exponential slope of the coordination number against d / d_max.
 //   ./build/dev/bench/scene_study SCENE [realizations]
+// Each realization, as it ends, prints its steps, its steps at the sweep cap and its pieces on
+// stderr.
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -62,6 +64,13 @@ int main(int argc, char** argv) {
       return 1;
     }
     total_steps += static_cast<double>(summary->final_state.step);
+    // Per realization, as it ends, so that a long study shows where it is (issue 9 asks for the
+    // steps that ended at the sweep cap, run by run).
+    std::fprintf(stderr, "realization %d (seed %llu): %lld steps, %lld at the sweep cap, %d pieces\n",
+                 r, static_cast<unsigned long long>(scene.seed),
+                 static_cast<long long>(summary->final_state.step),
+                 static_cast<long long>((*simulation)->sweep_cap_steps()),
+                 summary->final_state.fragments);
     for (const scene::PsdSnapshot& psd : (*simulation)->psd_snapshots()) {
       std::vector<analysis::SizeSample> sample;
       for (std::size_t i = 0; i < psd.diameters.size(); ++i)
