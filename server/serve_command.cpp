@@ -20,6 +20,33 @@
 namespace crush::server {
 namespace {
 
+// Writes the port to `path` whole or not at all: into a temporary file beside it, renamed over
+// it, so that a client polling for the file never reads half a number. False, with the reason
+// on `err` naming the flag, if it cannot be written.
+bool write_port_file(const std::string& flag, const std::string& path, int port,
+                     std::ostream& err) {
+  const std::string temporary = path + ".tmp." + std::to_string(getpid());
+  {
+    std::ofstream file(temporary, std::ios::trunc);
+    file << port << '\n';
+    file.flush();
+    if (!file) {
+      err << "crushd serve: " << flag << ": cannot write " << path << '\n';
+      std::error_code ignored;
+      std::filesystem::remove(temporary, ignored);
+      return false;
+    }
+  }
+  std::error_code ec;
+  std::filesystem::rename(temporary, path, ec);
+  if (ec) {
+    err << "crushd serve: " << flag << ": cannot write " << path << ": " << ec.message() << '\n';
+    std::filesystem::remove(temporary, ec);
+    return false;
+  }
+  return true;
+}
+
 // The address workers dial: the listen host, or for a wildcard listen this host's name, with
 // the bound port (--listen may say port 0).
 std::string worker_address(const std::string& listen, int port) {
@@ -142,11 +169,12 @@ int serve(const ServeOptions& options, std::ostream& out, std::ostream& err) {
       return 2;
     }
     gateway = std::move(started).value();
-    if (options.http_port_file)
-      std::ofstream(*options.http_port_file) << gateway->port() << '\n';
+    if (options.http_port_file &&
+        !write_port_file("--http-port-file", *options.http_port_file, gateway->port(), err))
+      return 2;
   }
-  if (options.port_file)
-    std::ofstream(*options.port_file) << (*server)->port() << '\n';
+  if (options.port_file && !write_port_file("--port-file", *options.port_file, (*server)->port(), err))
+    return 2;
   out << "crushd serving on port " << (*server)->port() << " (" << options.listen << "), "
       << (options.executor == "slurm" ? "jobs run in Slurm array tasks of crushd work"
           : service_options.remote_workers

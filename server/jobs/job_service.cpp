@@ -691,6 +691,8 @@ ServiceStatus JobService::status() {
     std::lock_guard lock(mutex_);
     status.queued = static_cast<int>(queue_.size());
     for (const auto& [key, running] : running_) {
+      if (running->final)
+        continue;
       RunningJobStatus job;
       const std::size_t slash = key.find('/');
       job.study_id = key.substr(0, slash);
@@ -826,7 +828,9 @@ void JobService::finish(RunningJob& running, storage::JobRow job, JobState state
                crush::v1::JobState_Name(static_cast<crush::v1::JobState>(state)), seconds,
                job.step, job.stop_reason.empty() ? "" : ", stop reason " + job.stop_reason);
   }
-  if (!persist(running, true, [&] { return store_.update_job(job); }))
+  if (persist(running, true, [&] { return store_.update_job(job); }))
+    running.final = true;
+  else
     log_->warn("job {}: drained before its final state was stored; it runs again", label);
   notify(running.study_id);
 }

@@ -161,6 +161,9 @@ class JobService {
     ResumePoint recorded;   // what its events hold so far (record_outputs advances it)
     std::atomic<bool> cancel{false};
     std::atomic<bool> stop_for_drain{false};
+    // Its final state is stored: status() no longer reports it, though its worker may still be
+    // releasing it (a study that reads as finished has no job left in the metrics).
+    std::atomic<bool> final{false};
     std::mutex latest_mutex;  // guards the two below (written by the job, read by status())
     double progress = 0.0;
     crush::v1::SeriesSample latest;

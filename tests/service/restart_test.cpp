@@ -262,6 +262,69 @@ TEST(Restart, AJobWhoseBuildKillsTheServerIsFailedAfterThreeAttemptsNotReplayedF
 // Issue 11, observed 8: on SIGTERM, 4 of 6 watchers got "Cancelling all calls" instead of the
 // documented "reconnect from sequence k". Every watcher, whether it is reading or waiting for
 // the next event, must be told where to resume.
+// `crushd serve ARGS` that is expected to refuse to start: its exit code and stderr, or
+// exited == false (the process killed) if it still ran after 10 s.
+struct Refusal {
+  bool exited = false;
+  int exit_code = -1;
+  std::string stderr_text;
+};
+
+Refusal refused_serve(const std::vector<std::string>& args) {
+  const std::string stderr_file = (std::filesystem::temp_directory_path() /
+                                   ("crushd-refusal-" + std::to_string(std::random_device{}())))
+                                      .string();
+  const pid_t child = fork();
+  if (child == 0) {
+    const int fd = open(stderr_file.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    dup2(fd, 2);
+    std::vector<char*> argv = {const_cast<char*>(CRUSHD_PATH), const_cast<char*>("serve")};
+    for (const std::string& arg : args)
+      argv.push_back(const_cast<char*>(arg.c_str()));
+    argv.push_back(nullptr);
+    execv(CRUSHD_PATH, argv.data());
+    _exit(127);
+  }
+  Refusal refusal;
+  int status = 0;
+  pid_t ended = 0;
+  for (int i = 0; i < 400 && ended == 0; ++i) {  // at most 10 s
+    ended = waitpid(child, &status, WNOHANG);
+    if (ended == 0)
+      std::this_thread::sleep_for(25ms);
+  }
+  if (ended == 0) {
+    ::kill(child, SIGKILL);
+    waitpid(child, nullptr, 0);
+  } else {
+    refusal.exited = WIFEXITED(status);
+    refusal.exit_code = refusal.exited ? WEXITSTATUS(status) : -1;
+  }
+  std::ifstream file(stderr_file);
+  refusal.stderr_text.assign(std::istreambuf_iterator<char>(file), std::istreambuf_iterator<char>());
+  std::filesystem::remove(stderr_file);
+  return refusal;
+}
+
+// A port file that cannot be written used to pass in silence: a client polling for it waited
+// for ever. Now the server refuses to go on, naming the flag. (It is written whole, renamed
+// into place, so a poller never reads half a number.)
+TEST(Serve, APortFileThatCannotBeWrittenStopsTheServerNamingTheFlag) {
+  const std::string database =
+      (std::filesystem::temp_directory_path() /
+       ("crushd-portfile-" + std::to_string(std::random_device{}()) + ".sqlite"))
+          .string();
+  const Refusal refusal = refused_serve({"--listen", "127.0.0.1:0", "--db", database,
+                                         "--port-file", "/nonexistent-dir/crushd.port"});
+  ASSERT_TRUE(refusal.exited) << "crushd went on serving";
+  EXPECT_EQ(refusal.exit_code, 2);
+  EXPECT_NE(refusal.stderr_text.find("--port-file: cannot write /nonexistent-dir/crushd.port"),
+            std::string::npos)
+      << refusal.stderr_text;
+  for (const char* suffix : {"", "-wal", "-shm", ".lock"})
+    std::filesystem::remove(database + suffix);
+}
+
 TEST(Serve, ASecondServerOnTheSameDatabaseRefusesToStartNamingTheFirst) {
   const std::string database =
       (std::filesystem::temp_directory_path() /
@@ -269,31 +332,10 @@ TEST(Serve, ASecondServerOnTheSameDatabaseRefusesToStartNamingTheFirst) {
           .string();
   Crushd first(database);
   first.start();
-  const std::string stderr_file = database + ".second.stderr";
-  const pid_t second = fork();
-  if (second == 0) {
-    const int fd = open(stderr_file.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    dup2(fd, 2);
-    execl(CRUSHD_PATH, CRUSHD_PATH, "serve", "--listen", "127.0.0.1:0", "--db", database.c_str(),
-          static_cast<char*>(nullptr));
-    _exit(127);
-  }
-  int status = 0;
-  pid_t ended = 0;
-  for (int i = 0; i < 400 && ended == 0; ++i) {  // at most 10 s
-    ended = waitpid(second, &status, WNOHANG);
-    if (ended == 0)
-      std::this_thread::sleep_for(25ms);
-  }
-  if (ended == 0) {
-    ::kill(second, SIGKILL);
-    waitpid(second, nullptr, 0);
-    FAIL() << "the second crushd did not refuse to start";
-  }
-  ASSERT_TRUE(WIFEXITED(status));
-  EXPECT_EQ(WEXITSTATUS(status), 2);
-  std::ifstream file(stderr_file);
-  const std::string message((std::istreambuf_iterator<char>(file)), std::istreambuf_iterator<char>());
+  const Refusal refusal = refused_serve({"--listen", "127.0.0.1:0", "--db", database});
+  ASSERT_TRUE(refusal.exited) << "the second crushd did not refuse to start";
+  EXPECT_EQ(refusal.exit_code, 2);
+  const std::string& message = refusal.stderr_text;
   EXPECT_NE(message.find("in use by another server"), std::string::npos) << message;
   EXPECT_NE(message.find("crushd serve pid " + std::to_string(first.pid())), std::string::npos)
       << "names the holder: " << message;
@@ -307,7 +349,6 @@ TEST(Serve, ASecondServerOnTheSameDatabaseRefusesToStartNamingTheFirst) {
   Crushd after(database);  // the lock went with the first server
   after.start();
   EXPECT_EQ(after.terminate(), 0);
-  std::filesystem::remove(stderr_file);
 }
 
 TEST(Serve, OnSigtermEveryWatcherIsToldToReconnectFromItsLastSequence) {
