@@ -15,6 +15,7 @@
 #include "rpc/grpc_service.h"
 #include "storage/database_lock.h"
 #include "storage/store.h"
+#include "stop_signals.h"
 #include "token_file.h"
 
 namespace crush::server {
@@ -62,12 +63,8 @@ std::string worker_address(const std::string& listen, int port) {
 }  // namespace
 
 int serve(const ServeOptions& options, std::ostream& out, std::ostream& err) {
-  // SIGTERM and SIGINT are taken by a dedicated thread (sigwait), never by a handler.
-  sigset_t signals;
-  sigemptyset(&signals);
-  sigaddset(&signals, SIGTERM);
-  sigaddset(&signals, SIGINT);
-  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+  // SIGTERM and SIGINT are taken by this thread (sigwait below), never by a handler.
+  const sigset_t signals = block_stop_signals();
 
   rpc::ServerOptions server_options;
   server_options.listen_address = options.listen;

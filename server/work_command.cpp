@@ -12,6 +12,7 @@
 #include <unistd.h>
 
 #include "rpc/worker_client.h"
+#include "stop_signals.h"
 #include "token_file.h"
 #include "worker/worker.h"
 
@@ -41,11 +42,7 @@ std::string worker_name(const std::string& slurm) {
 
 int work(const WorkOptions& options, std::ostream& out, std::ostream& err) {
   // SIGTERM (Slurm's scancel, systemd) and SIGINT end the worker through a sigwait thread.
-  sigset_t signals;
-  sigemptyset(&signals);
-  sigaddset(&signals, SIGTERM);
-  sigaddset(&signals, SIGINT);
-  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+  const sigset_t signals = block_stop_signals();
 
   rpc::WorkerClientOptions client_options;
   client_options.server = options.server;
