@@ -5,6 +5,7 @@
 
 #include <Eigen/Eigenvalues>
 
+#include "crush/common/archive.h"
 #include "crush/geometry/plane_split.h"
 
 namespace crush::fracture {
@@ -303,43 +304,30 @@ PassSummary Fracture::apply(dynamics::World& world, const LoadState& load) {
 
 namespace crush::fracture {
 
-void Fracture::save(ByteWriter& out) const {
-  out.put(rng_.state());
-  out.put(fracture_area_);
-  out.put_vector(records_);
-  out.put_vector(events_);
-  out.put<std::uint64_t>(refusals_.size());
-  for (const auto& [reason, count] : refusals_) {
-    out.put_string(reason);
-    out.put(count);
+template <typename Archive, typename Self>
+void Fracture::checkpoint_fields(Archive& ar, Self& fracture) {
+  std::array<std::uint64_t, 4> rng_state = fracture.rng_.state();
+  ar(rng_state);
+  ar(fracture.fracture_area_);
+  ar(fracture.records_);
+  ar(fracture.events_);
+  ar(fracture.refusals_);
+  if constexpr (Archive::kLoading) {
+    fracture.rng_.set_state(rng_state);
+    fracture.record_index_.clear();
+    for (std::size_t i = 0; i < fracture.records_.size(); ++i)
+      fracture.record_index_[fracture.records_[i].id] = i;
   }
 }
 
+void Fracture::save(ByteWriter& out) const {
+  Saver ar(out);
+  checkpoint_fields(ar, *this);
+}
+
 Status Fracture::restore(ByteReader& in) {
-  const auto state = in.get<std::array<std::uint64_t, 4>>();
-  const double area = in.get<double>();
-  std::vector<FragmentRecord> records = in.get_vector<FragmentRecord>();
-  std::vector<FractureEvent> events = in.get_vector<FractureEvent>();
-  const auto refusal_count = in.get<std::uint64_t>();
-  if (!in.ok() || refusal_count > 1'000'000) {
-    return Error::invalid_argument("checkpoint: truncated fracture state");
-  }
-  std::map<std::string, int> refusals;
-  for (std::uint64_t i = 0; i < refusal_count; ++i) {
-    std::string reason = in.get_string();
-    refusals[reason] = in.get<int>();
-  }
-  if (!in.ok())
-    return Error::invalid_argument("checkpoint: truncated fracture refusals");
-  rng_.set_state(state);
-  fracture_area_ = area;
-  records_ = std::move(records);
-  events_ = std::move(events);
-  refusals_ = std::move(refusals);
-  record_index_.clear();
-  for (std::size_t i = 0; i < records_.size(); ++i)
-    record_index_[records_[i].id] = i;
-  return Status::Ok();
+  return restore_in_place(in, 0, "fracture state ",
+                          [&](auto& ar) { checkpoint_fields(ar, *this); });
 }
 
 }  // namespace crush::fracture

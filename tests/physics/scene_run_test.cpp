@@ -331,6 +331,45 @@ TEST(RunLoop, ACorruptCheckpointIsRefused) {
   EXPECT_FALSE(other->restore({}).ok());
 }
 
+// A checkpoint refused halfway (its world read, its fracture state cut off, or its last byte
+// changed) leaves the run it was given to exactly as it was: restore reads in place and walks
+// the previous state back in.
+TEST(RunLoop, ARefusedCheckpointLeavesTheRunAsItWas) {
+  const SceneSpec scene = quick("single_grain");
+  auto source = make(scene);
+  auto target = make(scene);
+  auto twin = make(scene);
+  ASSERT_TRUE(source && target && twin);
+  for (int step = 0; step < 17000; ++step)  // past the first breaks: fracture state to restore
+    ASSERT_TRUE(source->advance().ok());
+  for (int step = 0; step < 300; ++step) {
+    ASSERT_TRUE(target->advance().ok());
+    ASSERT_TRUE(twin->advance().ok());
+  }
+  const std::vector<std::uint8_t> good = source->checkpoint();
+  std::vector<std::uint8_t> cut = good;
+  cut.resize(cut.size() - 40);  // inside the series, after the world and the fracture stage
+  std::vector<std::uint8_t> longer = good;
+  longer.push_back(0);
+  for (const auto* bad : {&cut, &longer}) {
+    const Status refused = target->restore(*bad);
+    EXPECT_FALSE(refused.ok());
+    EXPECT_EQ(target->state_hash(), twin->state_hash());
+    EXPECT_EQ(target->phase(), twin->phase());
+    EXPECT_EQ(target->series().size(), twin->series().size());
+    EXPECT_EQ(target->fragment_table().size(), twin->fragment_table().size());
+    EXPECT_EQ(target->checkpoint().size(), twin->checkpoint().size());
+  }
+  EXPECT_NE(target->restore(cut).error().message.find("checkpoint: "), std::string::npos);
+  for (int step = 0; step < 300; ++step) {  // and it runs on as its twin does
+    ASSERT_TRUE(target->advance().ok());
+    ASSERT_TRUE(twin->advance().ok());
+  }
+  EXPECT_EQ(target->state_hash(), twin->state_hash());
+  ASSERT_TRUE(target->restore(good).ok());
+  EXPECT_EQ(target->state_hash(), source->state_hash());
+}
+
 TEST(RunLoop, ASceneWithoutFractureNeverEntersTheFractureStage) {
   SceneSpec scene = quick("single_grain");
   scene.fracture.reset();
@@ -362,6 +401,7 @@ TEST(RunLoop, AFrictionlessSceneNeverEntersTheConeProjection) {
     }
   }
 }
+
 
 }  // namespace
 }  // namespace crush::scene

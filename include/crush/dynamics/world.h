@@ -233,6 +233,10 @@ class World {
   Status check_solution(const SolverStats& solver) const;
   void integrate_positions();
   void fill_report(StepReport& report) const;
+  // The checkpointed state's one field list (world_checkpoint.cpp), for a Saver or a Loader;
+  // Self is World or const World.
+  template <typename Archive, typename Self>
+  static void checkpoint_fields(Archive& ar, Self& world);
 
   int wall_body(Wall wall) const { return static_cast<int>(bodies_.size()) + wall; }
   std::uint64_t id_of(int solver_body) const;

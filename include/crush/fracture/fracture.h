@@ -174,6 +174,10 @@ class Fracture {
   void register_grain(const dynamics::Body& body, std::uint64_t parent, int generation,
                       const LoadState& load);
   double failure_probability_of(std::uint64_t body_id) const;
+  // The checkpoint's one field list (fracture.cpp), for a Saver or a Loader (common/archive.h);
+  // Self is Fracture or const Fracture.
+  template <typename Archive, typename Self>
+  static void checkpoint_fields(Archive& ar, Self& fracture);
 
   FractureSettings settings_;
   Rng rng_;

@@ -182,6 +182,10 @@ class Simulation {
   double current_inertial_number() const;
   PsdSnapshot psd_now(const std::string& trigger, double target) const;
   NetworkSnapshot network_now(double target_load) const;
+  // The checkpoint's one field list (simulation_checkpoint.cpp), for a Saver or a Loader
+  // (common/archive.h); Self is Simulation or const Simulation.
+  template <typename Archive, typename Self>
+  static void checkpoint_fields(Archive& ar, Self& sim);
 
   SceneSpec scene_;
   StagePlan plan_;
