@@ -10,8 +10,9 @@ add_library(crush_access access/access.cpp)
 target_include_directories(crush_access PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 crush_target_warnings(crush_access)
 
-add_library(crush_jobs jobs/job_service.cpp jobs/job_outputs.cpp jobs/job_messages.cpp
-                       jobs/snapshot_query.cpp)
+add_library(crush_jobs jobs/job_service.cpp jobs/job_run.cpp jobs/job_publish.cpp
+                       jobs/remote_jobs.cpp jobs/job_queries.cpp jobs/study_scene.cpp
+                       jobs/job_outputs.cpp jobs/job_messages.cpp jobs/snapshot_query.cpp)
 target_include_directories(crush_jobs PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(crush_jobs PUBLIC crush_storage crush::scene_io crush::analysis crush::output
                                         crush::proto Threads::Threads spdlog::spdlog)

@@ -95,6 +95,17 @@ JobOutputs outputs_of(const crush::v1::ReportProgressRequest& report) {
   return out;
 }
 
+crush::v1::PsdSnapshot psd_message(const storage::PsdRow& row) {
+  crush::v1::PsdSnapshot snapshot;
+  snapshot.set_trigger(row.trigger);
+  snapshot.set_target(row.target);
+  snapshot.set_plate_height(row.plate_height);
+  snapshot.set_plate_force(row.plate_force);
+  snapshot.set_fragments(static_cast<int>(row.diameters.size()));
+  snapshot.set_step(row.step);
+  return snapshot;
+}
+
 crush::v1::Fragment fragment_message(const storage::FragmentRow& r) {
   crush::v1::Fragment f;
   f.set_id(r.id);

@@ -15,6 +15,9 @@ namespace crush::jobs {
 crush::v1::SeriesSample sample_message(const storage::SeriesRow& row);
 storage::SeriesRow series_row_of(const crush::v1::SeriesSample& sample);
 
+// A stored PSD snapshot as its event announces it (without the sizes).
+crush::v1::PsdSnapshot psd_message(const storage::PsdRow& row);
+
 crush::v1::Fragment fragment_message(const storage::FragmentRow& row);
 storage::FragmentRow fragment_row_of(const crush::v1::Fragment& fragment);
 

@@ -2,6 +2,22 @@
 // are persisted first and then announced, and the queries behind the API. It speaks the API's
 // protobuf messages but knows nothing of gRPC (rpc/ adapts it) or of SQL (storage/ does that).
 //
+// Its rooms, one file each:
+//   job_service.cpp  the queue and the lifecycle: submit, cancel, delete, restart, drain
+//   job_run.cpp      one job's run (JobRun) and the stages every run shares wherever it runs:
+//                    begin, build count, finish
+//   job_publish.cpp  the one way anything of a job reaches the store and the watchers:
+//                    persist (waiting out a store fault), emit, and publish (a batch of
+//                    outputs as rows and events)
+//   remote_jobs.cpp  jobs leased to `crushd work` processes and their reports
+//   job_queries.cpp  the read-only calls
+//   study_scene.cpp  a study's scene, parsed and validated once
+//
+// Store failures. Every failed store call fails the call (its error, which names what failed,
+// reaches the caller) or the job (FAILED, with the error); a write of a running job waits
+// out a store that cannot write (see persist). Where a failure is only logged, a comment
+// says why nothing is lost.
+//
 // Leases. A worker runs a job only under the job's lease in the store (storage::JobLease). The
 // in-process workers hold theirs until the job stops (no deadline: the server's database lock
 // says it is alive); a starting server ends the leases its predecessor's workers held.
@@ -35,6 +51,7 @@
 #include "crush/v1/worker_service.pb.h"
 #include "jobs/job_outputs.h"
 #include "jobs/snapshot_query.h"
+#include "jobs/study_scene.h"
 #include "storage/store.h"
 
 namespace crush::jobs {
@@ -84,6 +101,8 @@ struct ServiceStatus {
   int watchers = 0;
 };
 
+class JobRun;
+
 class JobService {
  public:
   static Result<std::unique_ptr<JobService>> start(storage::Store& store, ServiceOptions options);
@@ -120,6 +139,8 @@ class JobService {
   Result<WatchTarget> watch_target(const std::string& name);
   Result<std::vector<crush::v1::Event>> events_after(const WatchTarget& target,
                                                      std::int64_t after_sequence, int limit);
+  // A study or job that is gone reads as finished; a store that cannot answer, as not yet (the
+  // next events_after reports the failure).
   bool finished(const WatchTarget& target);
   // `notify` is called (quickly, from a worker thread) whenever events of the study were
   // persisted or its state changed; it must not block.
@@ -151,14 +172,15 @@ class JobService {
   std::optional<std::string> store_fault() const;
 
  private:
+  friend class JobRun;
   struct QueuedJob {
     std::string study_id;
     std::string job_id;
   };
   struct RunningJob {
     std::string study_id, job_id;
-    double started = 0.0;   // wall-clock s when it (re)started here
-    ResumePoint recorded;   // what its events hold so far (record_outputs advances it)
+    double started = 0.0;  // wall-clock s when it (re)started here
+    ResumePoint recorded;  // what its events hold so far (publish advances it)
     std::atomic<bool> cancel{false};
     std::atomic<bool> stop_for_drain{false};
     // Its final state is stored: status() no longer reports it, though its worker may still be
@@ -192,8 +214,11 @@ class JobService {
                            const std::string& page_token, std::int64_t token_if_empty);
   Status recover();
   void worker_loop();
-  // One job's life on an in-process worker: begin_job, build, restore, step and record, end.
-  void run_job(const QueuedJob& queued);
+  // The study's scene (study_scene.h), parsed from the stored row the first time it is asked
+  // for, then kept until the study is deleted.
+  Result<std::shared_ptr<const StudyScene>> study_scene(const storage::StudyRow& row);
+  // Queues a new study's jobs, then emits their QUEUED events.
+  Status enqueue_new(const std::string& study_id, const std::vector<storage::JobRow>& jobs);
   // Counts a build in the store; false (the job FAILED, or stopped) past kMaxBuildAttempts
   // builds that never returned.
   bool build_allowed(RunningJob& running, const storage::JobRow& job);
@@ -201,20 +226,31 @@ class JobService {
   // The stages of a job's run, wherever it runs.
   struct JobStart {
     storage::JobLease lease;
-    storage::JobRow job;        // RUNNING
-    crush::v1::Scene scene;     // its seed and sweep value applied
+    storage::JobRow job;     // RUNNING
+    crush::v1::Scene scene;  // its seed and sweep value applied
     scene::SceneSpec spec;
   };
   // Leases the job (`wanted`), resolves its scene and marks it RUNNING, and sets what it
   // recorded before (running.recorded). nullopt when it is not run: deleted, leased to another
-  // holder, cancelled, a scene that fails (the job is FAILED), drained; its lease is then
-  // released.
+  // holder, cancelled, a scene or stored record that fails (the job is FAILED), drained; its
+  // lease is then released.
   std::optional<JobStart> begin_job(RunningJob& running, storage::JobLease wanted);
-  ResumePoint resume_point(const std::string& study_id, const std::string& job_id,
-                           const scene::SceneSpec& spec);
-  // Persists a batch, announcing its events, and updates the job's row. False when the job
-  // must stop: drained or cancelled meanwhile (see persist).
-  bool record_outputs(RunningJob& running, storage::JobRow& job, const JobOutputs& outputs);
+  // The job's row and its study's, read when it starts: nullopt when it was deleted, or when
+  // the job must stop while the store cannot answer (see persist).
+  struct StartRows {
+    storage::JobRow job;
+    storage::StudyRow study;
+  };
+  std::optional<StartRows> start_rows(RunningJob& running);
+  Status resolve_scene(JobStart& start, const storage::StudyRow& study);
+  // What the job's events and snapshots hold (a failed read names itself).
+  Result<ResumePoint> resume_point(const std::string& study_id, const std::string& job_id,
+                                   const scene::SceneSpec& spec);
+  // Publishes a batch: its rows persisted, then its events announced, then the job's row.
+  // False when the job must stop: drained or cancelled meanwhile (see persist).
+  bool publish(RunningJob& running, storage::JobRow& job, const JobOutputs& outputs);
+  bool publish_samples(RunningJob& running, storage::JobRow& job, const JobOutputs& outputs);
+  bool publish_snapshots(RunningJob& running, const JobOutputs& outputs);
   // The fragment table, then SUCCEEDED.
   void succeed(RunningJob& running, storage::JobRow job,
                std::vector<storage::FragmentRow> fragments);
@@ -231,24 +267,25 @@ class JobService {
     std::string request_id;  // of the LeaseJob that granted it ('' when adopted at a start)
     JobStart start;          // start.lease.expiry_ms guarded by mutex_
     std::shared_ptr<RunningJob> running;
-    std::mutex report_mutex;    // one report of the job at a time; guards applied
-    std::int64_t applied = 0;   // the highest report sequence applied
-    bool built = false;         // a report came: its build returned (guarded by report_mutex)
+    std::mutex report_mutex;   // one report of the job at a time; guards applied
+    std::int64_t applied = 0;  // the highest report sequence applied
+    bool built = false;        // a report came: its build returned (guarded by report_mutex)
   };
   // begin_job under a remote lease, registered in remote_ and running_; null if not run.
   std::shared_ptr<RemoteJob> adopt(storage::JobLease wanted, const std::string& request_id,
                                    const std::string& slurm_job);
-  crush::v1::LeaseJobResponse lease_message(const RemoteJob& remote);
+  // kInternal naming the job when its checkpoint cannot be read.
+  Result<crush::v1::LeaseJobResponse> lease_message(const RemoteJob& remote);
   Result<std::shared_ptr<RemoteJob>> remote_job(const std::string& lease_id);  // live ones only
   void forget_remote(const RemoteJob& remote);
   void mark_built(RemoteJob& remote);
-  Result<crush::v1::ReportResponse> apply_report(const std::string& lease_id,
-                                                 std::int64_t sequence,
+  Result<crush::v1::ReportResponse> apply_report(const std::string& lease_id, std::int64_t sequence,
                                                  const std::function<bool(RemoteJob&)>& apply);
   void reap_expired_leases();
   // Runs one store write of a running job until it succeeds, retrying every
   // kStoreRetrySeconds while the store fails (and recording the fault). False when the job
-  // must stop without it: drained, or cancelled unless the write is `final`.
+  // must stop without it: drained, or cancelled unless the write is `final`. The reads a job
+  // cannot start without (start_rows) wait the same way.
   bool persist(const RunningJob& running, bool final, const std::function<Status()>& write);
   static constexpr double kStoreRetrySeconds = 0.5;
   Status emit(const std::string& study_id, const std::string& job_id, crush::v1::Event event);
@@ -268,8 +305,8 @@ class JobService {
   std::condition_variable work_available_;
   std::deque<QueuedJob> queue_;
   std::map<std::string, std::shared_ptr<RunningJob>> running_;  // "study/job"
-  std::map<std::string, std::shared_ptr<RemoteJob>> remote_;  // by lease id
-  std::map<std::string, std::string> lease_requests_;          // LeaseJob request id -> lease id
+  std::map<std::string, std::shared_ptr<RemoteJob>> remote_;    // by lease id
+  std::map<std::string, std::string> lease_requests_;           // LeaseJob request id -> lease id
   std::map<std::string, std::string> slurm_jobs_;  // "study/job" -> Slurm task of its worker
   // The leases that ended by a ReportResult (-> its sequence), so that a retried result is
   // acknowledged rather than refused as "lease lost"; the last kRememberedResults of them.
@@ -287,6 +324,8 @@ class JobService {
   mutable std::mutex fault_mutex_;
   std::optional<std::string> store_fault_;
   std::mutex emit_mutex_;  // one writer of events at a time keeps sequences in emit order
+  std::mutex scenes_mutex_;
+  std::map<std::string, std::shared_ptr<const StudyScene>> scenes_;  // by study id
 };
 
 // "studies/{s}" -> s, "studies/{s}/jobs/{j}" -> (s, j); errors name the expected form.

@@ -1,0 +1,338 @@
+// Jobs leased to `crushd work` processes (proto/crush/v1/worker_service.proto): the lease, its
+// renewals, the worker's reports, and the leases that expire.
+#include <algorithm>
+
+#include "jobs/job_messages.h"
+#include "jobs/job_service.h"
+#include "jobs/service_internal.h"
+
+namespace crush::jobs {
+
+using storage::JobState;
+using namespace detail;
+
+namespace {
+
+Error lease_lost(const std::string& lease_id) {
+  return Error{ErrorCode::kFailedPrecondition,
+               "lease lost: lease '" + shown(lease_id) +
+                   "' is not held (it expired, its job ended or was given back)"};
+}
+
+}  // namespace
+
+Result<crush::v1::LeaseJobResponse> JobService::lease_message(const RemoteJob& remote) {
+  const JobStart& start = remote.start;
+  crush::v1::LeaseJobResponse response;
+  response.set_lease_id(start.lease.lease_id);
+  response.set_job(job_label(start.job.study_id, start.job.id));
+  *response.mutable_scene() = start.scene;
+  Result<std::optional<storage::Checkpoint>> checkpoint =
+      store_.load_checkpoint(start.job.study_id, start.job.id);
+  if (!checkpoint) {
+    return Error{checkpoint.error().code,
+                 job_label(start.job.study_id, start.job.id) +
+                     ": its checkpoint cannot be read: " + checkpoint.error().message};
+  }
+  if (checkpoint->has_value())
+    response.set_checkpoint(std::string((*checkpoint)->bytes.begin(), (*checkpoint)->bytes.end()));
+  response.set_lease_seconds(options_.lease_seconds);
+  response.set_checkpoint_interval(options_.checkpoint_interval);
+  response.set_job_wall_limit(options_.job_wall_limit);
+  response.set_last_sample_step(remote.running->recorded.last_sample_step);
+  response.set_psds(remote.running->recorded.psds);
+  response.set_vtk_snapshots(remote.running->recorded.vtk_snapshots);
+  return response;
+}
+
+std::shared_ptr<JobService::RemoteJob> JobService::adopt(storage::JobLease wanted,
+                                                         const std::string& request_id,
+                                                         const std::string& slurm_job) {
+  auto running = std::make_shared<RunningJob>();
+  running->study_id = wanted.study_id;
+  running->job_id = wanted.job_id;
+  running->started = wall_seconds();
+  const std::string key = wanted.study_id + "/" + wanted.job_id;
+  {
+    std::lock_guard lock(mutex_);
+    running_[key] = running;  // a cancel finds it there
+  }
+  std::optional<JobStart> start = begin_job(*running, std::move(wanted));
+  std::lock_guard lock(mutex_);
+  if (!start) {
+    running_.erase(key);
+    return nullptr;
+  }
+  auto remote = std::make_shared<RemoteJob>();
+  remote->request_id = request_id;
+  remote->start = std::move(*start);
+  remote->running = running;
+  remote_[remote->start.lease.lease_id] = remote;
+  if (!request_id.empty())
+    lease_requests_[request_id] = remote->start.lease.lease_id;
+  if (!slurm_job.empty())
+    slurm_jobs_[key] = slurm_job;
+  return remote;
+}
+
+Result<crush::v1::LeaseJobResponse> JobService::lease_job(
+    const crush::v1::LeaseJobRequest& request) {
+  if (!options_.remote_workers) {
+    return Error{ErrorCode::kFailedPrecondition,
+                 "this server runs its jobs itself (crushd serve --executor local); start it "
+                 "with --executor workers or slurm to lease jobs to crushd work"};
+  }
+  if (request.request_id().empty() || request.request_id().size() > 128)
+    return Error::invalid_argument("request_id: required, at most 128 characters");
+  if (request.worker().empty() || request.worker().size() > 256)
+    return Error::invalid_argument("worker: required, at most 256 characters");
+  std::string only_study;  // empty: any
+  if (!request.study().empty()) {
+    Result<std::pair<std::string, std::string>> study = parse_name(request.study());
+    if (!study || !study->second.empty())
+      return Error::invalid_argument("study: must be studies/{study}, got '" +
+                                     shown(request.study()) + "'");
+    only_study = study->first;
+  }
+  if (request.slurm_job().size() > 64 ||
+      request.slurm_job().find_first_not_of("0123456789_") != std::string::npos) {
+    return Error::invalid_argument("slurm_job: digits and '_' only, at most 64 characters");
+  }
+  {
+    std::lock_guard lock(mutex_);
+    if (const auto it = lease_requests_.find(request.request_id()); it != lease_requests_.end()) {
+      if (const auto held = remote_.find(it->second); held != remote_.end())
+        return lease_message(*held->second);  // a retried LeaseJob
+      return Error{ErrorCode::kFailedPrecondition,
+                   "request_id: its lease '" + it->second + "' has ended; lease with a new id"};
+    }
+  }
+  while (!draining_) {
+    QueuedJob next;
+    {
+      std::lock_guard lock(mutex_);
+      const auto wanted = std::find_if(queue_.begin(), queue_.end(), [&](const QueuedJob& q) {
+        return only_study.empty() || q.study_id == only_study;
+      });
+      if (wanted == queue_.end())
+        return crush::v1::LeaseJobResponse();  // nothing queued now
+      next = *wanted;
+      queue_.erase(wanted);
+    }
+    const std::int64_t expiry =
+        now_ms() + static_cast<std::int64_t>(options_.lease_seconds * 1000.0);
+    std::shared_ptr<RemoteJob> remote =
+        adopt({next.study_id, next.job_id, new_lease_id(), request.worker(), true, expiry, 0},
+              request.request_id(), request.slurm_job());
+    if (!remote)
+      continue;
+    if (!build_allowed(*remote->running, remote->start.job)) {  // its builds killed workers
+      forget_remote(*remote);
+      continue;
+    }
+    Result<crush::v1::LeaseJobResponse> response = lease_message(*remote);
+    if (!response) {  // given back unbuilt: the call fails, the job is queued again
+      mark_built(*remote);
+      forget_remote(*remote);
+      requeue(next.study_id, next.job_id);
+    }
+    return response;
+  }
+  return crush::v1::LeaseJobResponse();
+}
+
+Result<std::shared_ptr<JobService::RemoteJob>> JobService::remote_job(const std::string& lease_id) {
+  std::lock_guard lock(mutex_);
+  const auto it = remote_.find(lease_id);
+  if (it == remote_.end() || it->second->start.lease.expiry_ms < now_ms())
+    return lease_lost(lease_id);
+  return it->second;
+}
+
+void JobService::forget_remote(const RemoteJob& remote) {
+  release(remote.start.lease);
+  std::lock_guard lock(mutex_);
+  remote_.erase(remote.start.lease.lease_id);
+  lease_requests_.erase(remote.request_id);
+  slurm_jobs_.erase(remote.start.job.study_id + "/" + remote.start.job.id);
+  running_.erase(remote.start.job.study_id + "/" + remote.start.job.id);
+}
+
+Result<crush::v1::RenewLeaseResponse> JobService::renew_lease(
+    const crush::v1::RenewLeaseRequest& request) {
+  Result<std::shared_ptr<RemoteJob>> remote = remote_job(request.lease_id());
+  if (!remote)
+    return remote.error();
+  const storage::JobLease& lease = (*remote)->start.lease;
+  const std::int64_t now = now_ms();
+  const std::int64_t expiry = now + static_cast<std::int64_t>(options_.lease_seconds * 1000.0);
+  if (Status renewed =
+          store_.renew_lease(lease.study_id, lease.job_id, lease.lease_id, expiry, now);
+      !renewed) {
+    return renewed.error();
+  }
+  {
+    std::lock_guard lock(mutex_);
+    (*remote)->start.lease.expiry_ms = expiry;
+  }
+  crush::v1::RenewLeaseResponse response;
+  response.set_cancel((*remote)->running->cancel);
+  return response;
+}
+
+// A worker reports first when its build has returned (built, or stopped cleanly): the build
+// attempt counted when the lease was granted (build_allowed) did not kill it.
+void JobService::mark_built(RemoteJob& remote) {
+  if (remote.built)
+    return;
+  const storage::JobRow& job = remote.start.job;
+  if (Status ended = store_.end_build(job.study_id, job.id); !ended) {
+    log_->warn("job studies/{}/jobs/{}: its build count stays: {}", job.study_id, job.id,
+               ended.error().message);
+    return;  // tried again at the next report
+  }
+  remote.built = true;
+}
+
+// A report of a live lease is applied once per sequence number: a repeated one (a retry after
+// a lost reply) is acknowledged without applying it again. `apply` returns false when the job
+// stopped meanwhile (drained: the worker reports again to the next server; cancelled: it is
+// told to stop).
+Result<crush::v1::ReportResponse> JobService::apply_report(
+    const std::string& lease_id, std::int64_t sequence,
+    const std::function<bool(RemoteJob&)>& apply) {
+  Result<std::shared_ptr<RemoteJob>> found = remote_job(lease_id);
+  if (!found)
+    return found.error();
+  RemoteJob& remote = **found;
+  std::lock_guard one_at_a_time(remote.report_mutex);
+  mark_built(remote);
+  if (sequence > remote.applied) {
+    if (!apply(remote) && !remote.running->cancel)
+      return Error{ErrorCode::kResourceExhausted, "server is shutting down; send it again"};
+    remote.applied = sequence;
+  }
+  crush::v1::ReportResponse response;
+  response.set_cancel(remote.running->cancel);
+  return response;
+}
+
+Result<crush::v1::ReportResponse> JobService::report_progress(
+    const crush::v1::ReportProgressRequest& request) {
+  return apply_report(request.lease_id(), request.sequence(), [&](RemoteJob& remote) {
+    return publish(*remote.running, remote.start.job, outputs_of(request));
+  });
+}
+
+Result<crush::v1::ReportResponse> JobService::upload_checkpoint(
+    const crush::v1::UploadCheckpointRequest& request) {
+  return apply_report(request.lease_id(), request.sequence(), [&](RemoteJob& remote) {
+    const std::vector<std::uint8_t> bytes(request.checkpoint().begin(), request.checkpoint().end());
+    return persist(*remote.running, false, [&] {
+      return store_.save_checkpoint(remote.start.job.study_id, remote.start.job.id, request.step(),
+                                    bytes);
+    });
+  });
+}
+
+Result<crush::v1::ReportResponse> JobService::report_result(
+    const crush::v1::ReportResultRequest& request) {
+  {
+    std::lock_guard lock(mutex_);
+    if (const auto it = ended_leases_.find(request.lease_id());
+        it != ended_leases_.end() && it->second == request.sequence()) {
+      return crush::v1::ReportResponse();  // a retried result, applied already
+    }
+  }
+  Result<std::shared_ptr<RemoteJob>> found = remote_job(request.lease_id());
+  if (!found)
+    return found.error();
+  RemoteJob& remote = **found;
+  std::lock_guard one_at_a_time(remote.report_mutex);
+  mark_built(remote);
+  storage::JobRow job = remote.start.job;
+  job.step = request.step();
+  job.sweep_cap_steps = request.sweep_cap_steps();
+  switch (request.state()) {
+    case crush::v1::SUCCEEDED: {
+      job.stop_reason = request.stop_reason();
+      job.warnings.assign(request.warnings().begin(), request.warnings().end());
+      std::vector<storage::FragmentRow> fragments;
+      for (const crush::v1::Fragment& f : request.fragments())
+        fragments.push_back(fragment_row_of(f));
+      succeed(*remote.running, job, std::move(fragments));
+      break;
+    }
+    case crush::v1::FAILED:
+      job.stop_reason = request.stop_reason();
+      finish(*remote.running, job, JobState::kFailed,
+             request.error().empty() ? "the worker failed without saying why" : request.error());
+      break;
+    case crush::v1::CANCELLED:
+      finish(*remote.running, job, JobState::kCancelled, "");
+      break;
+    case crush::v1::QUEUED:
+      // Given back unfinished (the worker was stopped): run it again, unless it was
+      // cancelled (scancel is how a cancel stops a Slurm task's worker).
+      if (remote.running->cancel) {
+        finish(*remote.running, job, JobState::kCancelled, "");
+        break;
+      }
+      log_->info("job studies/{}/jobs/{} given back by {} at step {}; queued again", job.study_id,
+                 job.id, remote.start.lease.holder, request.step());
+      forget_remote(remote);
+      remember_result(request.lease_id(), request.sequence());
+      requeue(job.study_id, job.id);
+      return crush::v1::ReportResponse();
+    default:
+      return Error::invalid_argument(
+          "state: must be SUCCEEDED, FAILED, CANCELLED or QUEUED (given back), got " +
+          crush::v1::JobState_Name(request.state()));
+  }
+  forget_remote(remote);
+  remember_result(request.lease_id(), request.sequence());
+  return crush::v1::ReportResponse();
+}
+
+void JobService::remember_result(const std::string& lease_id, std::int64_t sequence) {
+  std::lock_guard lock(mutex_);
+  ended_leases_[lease_id] = sequence;
+  ended_order_.push_back(lease_id);
+  if (ended_order_.size() > kRememberedResults) {
+    ended_leases_.erase(ended_order_.front());
+    ended_order_.pop_front();
+  }
+}
+
+// Leases whose deadline passed: their workers died, hung or lost the network. Their jobs are
+// queued again (a cancelled one is CANCELLED) and resume from their last checkpoint.
+void JobService::reap_expired_leases() {
+  std::unique_lock lock(mutex_);
+  while (!stopping_) {
+    work_available_.wait_for(lock, std::chrono::milliseconds(200));
+    const std::int64_t now = now_ms();
+    std::vector<std::shared_ptr<RemoteJob>> expired;
+    for (const auto& [id, remote] : remote_) {
+      if (remote->start.lease.expiry_ms < now)
+        expired.push_back(remote);
+    }
+    if (expired.empty())
+      continue;
+    lock.unlock();
+    for (const std::shared_ptr<RemoteJob>& remote : expired) {
+      std::lock_guard no_report(remote->report_mutex);
+      const storage::JobRow& job = remote->start.job;
+      log_->warn("job studies/{}/jobs/{}: the lease of {} expired; {}", job.study_id, job.id,
+                 remote->start.lease.holder,
+                 remote->running->cancel ? "CANCELLED" : "queued again, to resume");
+      forget_remote(*remote);
+      if (remote->running->cancel)
+        finish(*remote->running, job, JobState::kCancelled, "");
+      else
+        requeue(job.study_id, job.id);
+    }
+    lock.lock();
+  }
+}
+
+}  // namespace crush::jobs
