@@ -258,7 +258,12 @@ class Gateway::Impl {
 
   void add_routes() {
     server_->Get("/metrics", [this](const httplib::Request&, httplib::Response& response) {
-      response.set_content(metrics_text(service_, store_), "text/plain; version=0.0.4");
+      Result<std::string> text = metrics_text(service_, store_);
+      if (!text) {
+        send_error(response, text.error());
+        return;
+      }
+      response.set_content(*text, "text/plain; version=0.0.4");
     });
     const std::string study = "/v1/studies/([^/]+)";
     const std::string job = study + "/jobs/([^/]+)";

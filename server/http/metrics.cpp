@@ -35,7 +35,7 @@ MetricFamily per_job(std::string name, std::string help,
 
 }  // namespace
 
-std::string metrics_text(jobs::JobService& service, storage::Store& store) {
+Result<std::string> metrics_text(jobs::JobService& service, storage::Store& store) {
   const jobs::ServiceStatus status = service.status();
   const std::vector<jobs::RunningJobStatus>& running = status.running;
   std::vector<MetricFamily> families;
@@ -64,7 +64,11 @@ std::string metrics_text(jobs::JobService& service, storage::Store& store) {
   families.push_back(gauge("crush_queue_length", "Jobs waiting for a worker", status.queued));
 
   MetricFamily by_state{"crush_jobs", "Jobs of every study by state", MetricType::Gauge, {}};
-  if (Result<storage::JobCounts> counts = store.all_job_counts(); counts) {
+  Result<storage::JobCounts> counts = store.all_job_counts();
+  if (!counts)
+    return Error{counts.error().code, "crush_jobs: the job counts cannot be read: " +
+                                          counts.error().message};
+  {
     const std::pair<const char*, int> states[] = {
         {"QUEUED", counts->queued},         {"RUNNING", counts->running},
         {"SUCCEEDED", counts->succeeded},   {"FAILED", counts->failed},

@@ -16,7 +16,8 @@
 
 namespace crush::http {
 
-// The exposition text (text/plain; version=0.0.4).
-std::string metrics_text(jobs::JobService& service, storage::Store& store);
+// The exposition text (text/plain; version=0.0.4). An error naming the count when the store
+// cannot answer: a scrape fails rather than reading as no jobs.
+Result<std::string> metrics_text(jobs::JobService& service, storage::Store& store);
 
 }  // namespace crush::http
