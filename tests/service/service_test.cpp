@@ -31,6 +31,7 @@
 #include "rpc/grpc_service.h"
 #include "run_outputs.h"
 #include "service_test_support.h"
+#include "storage/sqlite_db.h"
 #include "storage/store.h"
 
 namespace crush {
@@ -986,6 +987,75 @@ TEST_F(ServiceFixture, AFullDiskPausesJobsReportsNotServingAndTheyResumeWhenSpac
   const std::string unmount = "umount " + mount_point.string();
   EXPECT_EQ(std::system(unmount.c_str()), 0);
   std::filesystem::remove(mount_point);
+}
+
+// Issue 15: a store read that fails is not taken for "nothing there". A study whose stored scene
+// no longer parses and a job whose stored events are corrupt fail with errors that name what
+// failed, instead of running from a half-read scene or resuming as if the events did not exist.
+class StoreFaultFixture : public ServiceFixture {
+ protected:
+  // Submits a slow job, stops the server once it has stepped, runs `sql` on the file (?1: the
+  // study id) and starts the server again; returns the study's id.
+  std::string interrupt_and_corrupt(const char* sql) {
+    const crush::v1::Study study = submit(kSlowScene, 1);
+    const std::string job = study.name() + "/jobs/0";
+    for (int i = 0; i < 500 && get_job(job).step() == 0; ++i)
+      std::this_thread::sleep_for(10ms);
+    EXPECT_GT(get_job(job).step(), 0);
+    stop_server();
+    const std::string study_id = study.name().substr(std::string("studies/").size());
+    {
+      auto c = storage::sql::Connection::open(database_, storage::sql::Connection::Role::kWriter);
+      EXPECT_TRUE(c.ok()) << c.error().message;
+      Result<storage::sql::Statement> corrupt = (*c)->prepare(sql);
+      EXPECT_TRUE(corrupt.ok()) << corrupt.error().message;
+      corrupt->bind_text(1, study_id);
+      const Status ran = corrupt->run();
+      EXPECT_TRUE(ran.ok()) << ran.error().message;
+    }
+    start_server();
+    return study_id;
+  }
+
+  // The job once it is final (FAILED is expected), or as it stands after 10 s.
+  crush::v1::Job final_job(const std::string& name) {
+    crush::v1::Job job = get_job(name);
+    for (int i = 0; i < 1000 && job.state() != crush::v1::FAILED &&
+                    job.state() != crush::v1::SUCCEEDED && job.state() != crush::v1::CANCELLED;
+         ++i) {
+      std::this_thread::sleep_for(10ms);
+      job = get_job(name);
+    }
+    return job;
+  }
+};
+
+TEST_F(StoreFaultFixture, AStoredSceneThatNoLongerParsesFailsTheJobAndTheCallNamingTheStudy) {
+  const std::string study_id =
+      interrupt_and_corrupt("UPDATE studies SET scene_json = '{\"grains\": ' WHERE id = ?1");
+  const crush::v1::Job job = final_job("studies/" + study_id + "/jobs/0");
+  EXPECT_EQ(job.state(), crush::v1::FAILED);
+  EXPECT_NE(job.error().find("study '" + study_id + "': its stored scene does not parse"),
+            std::string::npos)
+      << job.error();
+  crush::v1::GetStudyRequest request;
+  request.set_name("studies/" + study_id);
+  crush::v1::Study study;
+  grpc::ClientContext context;
+  const grpc::Status status = stub_->GetStudy(&context, request, &study);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::INTERNAL);
+  EXPECT_NE(status.error_message().find("its stored scene does not parse"), std::string::npos)
+      << status.error_message();
+}
+
+TEST_F(StoreFaultFixture, ACorruptStoredEventFailsTheResumeNamingTheEvent) {
+  const std::string study_id = interrupt_and_corrupt(
+      "UPDATE events SET payload = x'ff01' WHERE study_id = ?1 AND sequence = "
+      "(SELECT max(sequence) FROM events WHERE study_id = ?1)");
+  const crush::v1::Job job = final_job("studies/" + study_id + "/jobs/0");
+  EXPECT_EQ(job.state(), crush::v1::FAILED);
+  EXPECT_NE(job.error().find("resume: its stored event "), std::string::npos) << job.error();
+  EXPECT_NE(job.error().find(" is corrupt"), std::string::npos) << job.error();
 }
 
 // Issue 11, observed 5: the Bearer scheme was case-sensitive.
