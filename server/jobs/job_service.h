@@ -152,13 +152,33 @@ class JobService {
   std::map<std::string, int> queued_by_study();
 
   // --- Workers (`crushd work`; proto/crush/v1/worker_service.proto has the protocol) ---
+  // The calls after LeaseJob speak the service's types; rpc/ converts the protocol's messages.
+  // LeaseJob still answers in the protocol's message: it hands the worker its job's scene.
   Result<crush::v1::LeaseJobResponse> lease_job(const crush::v1::LeaseJobRequest& request);
-  Result<crush::v1::RenewLeaseResponse> renew_lease(const crush::v1::RenewLeaseRequest& request);
-  Result<crush::v1::ReportResponse> report_progress(
-      const crush::v1::ReportProgressRequest& request);
-  Result<crush::v1::ReportResponse> upload_checkpoint(
-      const crush::v1::UploadCheckpointRequest& request);
-  Result<crush::v1::ReportResponse> report_result(const crush::v1::ReportResultRequest& request);
+  // The answer to a worker's call: its job was cancelled, and it is to stop.
+  struct WorkerAnswer {
+    bool cancel = false;
+  };
+  // What a worker reports when its job ends (ReportResult).
+  struct WorkerResult {
+    // kSucceeded, kFailed, kCancelled, or kQueued: given back unfinished (the worker stopped).
+    storage::JobState state = storage::JobState::kSucceeded;
+    std::string error;  // of a FAILED job
+    std::string stop_reason;
+    std::int64_t step = 0;
+    std::int64_t sweep_cap_steps = 0;
+    std::vector<std::string> warnings;
+    std::vector<storage::FragmentRow> fragments;  // the table of a SUCCEEDED job
+  };
+  Result<WorkerAnswer> renew_lease(const std::string& lease_id);
+  // Each report names its lease and the worker's sequence number; a repeated sequence (a retry
+  // after a lost reply) is acknowledged without being applied again.
+  Result<WorkerAnswer> report_progress(const std::string& lease_id, std::int64_t sequence,
+                                       const JobOutputs& outputs);
+  Result<WorkerAnswer> upload_checkpoint(const std::string& lease_id, std::int64_t sequence,
+                                         std::int64_t step, std::vector<std::uint8_t> bytes);
+  Result<WorkerAnswer> report_result(const std::string& lease_id, std::int64_t sequence,
+                                     const WorkerResult& result);
 
   // Stops taking jobs, checkpoints the running ones and stops them (they stay RUNNING in the
   // store and resume on the next start), and nudges every watcher so that it ends with
@@ -279,8 +299,8 @@ class JobService {
   Result<std::shared_ptr<RemoteJob>> remote_job(const std::string& lease_id);  // live ones only
   void forget_remote(const RemoteJob& remote);
   void mark_built(RemoteJob& remote);
-  Result<crush::v1::ReportResponse> apply_report(const std::string& lease_id, std::int64_t sequence,
-                                                 const std::function<bool(RemoteJob&)>& apply);
+  Result<WorkerAnswer> apply_report(const std::string& lease_id, std::int64_t sequence,
+                                    const std::function<bool(RemoteJob&)>& apply);
   void reap_expired_leases();
   // Runs one store write of a running job until it succeeds, retrying every
   // kStoreRetrySeconds while the store fails (and recording the fault). False when the job

@@ -2,7 +2,6 @@
 // renewals, the worker's reports, and the leases that expire.
 #include <algorithm>
 
-#include "jobs/job_messages.h"
 #include "jobs/job_service.h"
 #include "jobs/service_internal.h"
 
@@ -158,9 +157,8 @@ void JobService::forget_remote(const RemoteJob& remote) {
   running_.erase(remote.start.job.study_id + "/" + remote.start.job.id);
 }
 
-Result<crush::v1::RenewLeaseResponse> JobService::renew_lease(
-    const crush::v1::RenewLeaseRequest& request) {
-  Result<std::shared_ptr<RemoteJob>> remote = remote_job(request.lease_id());
+Result<JobService::WorkerAnswer> JobService::renew_lease(const std::string& lease_id) {
+  Result<std::shared_ptr<RemoteJob>> remote = remote_job(lease_id);
   if (!remote)
     return remote.error();
   const storage::JobLease& lease = (*remote)->start.lease;
@@ -175,9 +173,7 @@ Result<crush::v1::RenewLeaseResponse> JobService::renew_lease(
     std::lock_guard lock(mutex_);
     (*remote)->start.lease.expiry_ms = expiry;
   }
-  crush::v1::RenewLeaseResponse response;
-  response.set_cancel((*remote)->running->cancel);
-  return response;
+  return WorkerAnswer{(*remote)->running->cancel};
 }
 
 // A worker reports first when its build has returned (built, or stopped cleanly): the build
@@ -198,7 +194,7 @@ void JobService::mark_built(RemoteJob& remote) {
 // a lost reply) is acknowledged without applying it again. `apply` returns false when the job
 // stopped meanwhile (drained: the worker reports again to the next server; cancelled: it is
 // told to stop).
-Result<crush::v1::ReportResponse> JobService::apply_report(
+Result<JobService::WorkerAnswer> JobService::apply_report(
     const std::string& lease_id, std::int64_t sequence,
     const std::function<bool(RemoteJob&)>& apply) {
   Result<std::shared_ptr<RemoteJob>> found = remote_job(lease_id);
@@ -212,66 +208,62 @@ Result<crush::v1::ReportResponse> JobService::apply_report(
       return Error{ErrorCode::kResourceExhausted, "server is shutting down; send it again"};
     remote.applied = sequence;
   }
-  crush::v1::ReportResponse response;
-  response.set_cancel(remote.running->cancel);
-  return response;
+  return WorkerAnswer{remote.running->cancel};
 }
 
-Result<crush::v1::ReportResponse> JobService::report_progress(
-    const crush::v1::ReportProgressRequest& request) {
-  return apply_report(request.lease_id(), request.sequence(), [&](RemoteJob& remote) {
-    return publish(*remote.running, remote.start.job, outputs_of(request));
+Result<JobService::WorkerAnswer> JobService::report_progress(const std::string& lease_id,
+                                                             std::int64_t sequence,
+                                                             const JobOutputs& outputs) {
+  return apply_report(lease_id, sequence, [&](RemoteJob& remote) {
+    return publish(*remote.running, remote.start.job, outputs);
   });
 }
 
-Result<crush::v1::ReportResponse> JobService::upload_checkpoint(
-    const crush::v1::UploadCheckpointRequest& request) {
-  return apply_report(request.lease_id(), request.sequence(), [&](RemoteJob& remote) {
-    const std::vector<std::uint8_t> bytes(request.checkpoint().begin(), request.checkpoint().end());
+Result<JobService::WorkerAnswer> JobService::upload_checkpoint(const std::string& lease_id,
+                                                               std::int64_t sequence,
+                                                               std::int64_t step,
+                                                               std::vector<std::uint8_t> bytes) {
+  return apply_report(lease_id, sequence, [&](RemoteJob& remote) {
     return persist(*remote.running, false, [&] {
-      return store_.save_checkpoint(remote.start.job.study_id, remote.start.job.id, request.step(),
-                                    bytes);
+      return store_.save_checkpoint(remote.start.job.study_id, remote.start.job.id, step, bytes);
     });
   });
 }
 
-Result<crush::v1::ReportResponse> JobService::report_result(
-    const crush::v1::ReportResultRequest& request) {
+Result<JobService::WorkerAnswer> JobService::report_result(const std::string& lease_id,
+                                                           std::int64_t sequence,
+                                                           const WorkerResult& result) {
   {
     std::lock_guard lock(mutex_);
-    if (const auto it = ended_leases_.find(request.lease_id());
-        it != ended_leases_.end() && it->second == request.sequence()) {
-      return crush::v1::ReportResponse();  // a retried result, applied already
+    if (const auto it = ended_leases_.find(lease_id);
+        it != ended_leases_.end() && it->second == sequence) {
+      return WorkerAnswer{};  // a retried result, applied already
     }
   }
-  Result<std::shared_ptr<RemoteJob>> found = remote_job(request.lease_id());
+  Result<std::shared_ptr<RemoteJob>> found = remote_job(lease_id);
   if (!found)
     return found.error();
   RemoteJob& remote = **found;
   std::lock_guard one_at_a_time(remote.report_mutex);
   mark_built(remote);
   storage::JobRow job = remote.start.job;
-  job.step = request.step();
-  job.sweep_cap_steps = request.sweep_cap_steps();
-  switch (request.state()) {
-    case crush::v1::SUCCEEDED: {
-      job.stop_reason = request.stop_reason();
-      job.warnings.assign(request.warnings().begin(), request.warnings().end());
-      std::vector<storage::FragmentRow> fragments;
-      for (const crush::v1::Fragment& f : request.fragments())
-        fragments.push_back(fragment_row_of(f));
-      succeed(*remote.running, job, std::move(fragments));
+  job.step = result.step;
+  job.sweep_cap_steps = result.sweep_cap_steps;
+  switch (result.state) {
+    case JobState::kSucceeded:
+      job.stop_reason = result.stop_reason;
+      job.warnings = result.warnings;
+      succeed(*remote.running, job, result.fragments);
       break;
-    }
-    case crush::v1::FAILED:
-      job.stop_reason = request.stop_reason();
+    case JobState::kFailed:
+      job.stop_reason = result.stop_reason;
       finish(*remote.running, job, JobState::kFailed,
-             request.error().empty() ? "the worker failed without saying why" : request.error());
+             result.error.empty() ? "the worker failed without saying why" : result.error);
       break;
-    case crush::v1::CANCELLED:
+    case JobState::kCancelled:
       finish(*remote.running, job, JobState::kCancelled, "");
       break;
-    case crush::v1::QUEUED:
+    case JobState::kQueued:
       // Given back unfinished (the worker was stopped): run it again, unless it was
       // cancelled (scancel is how a cancel stops a Slurm task's worker).
       if (remote.running->cancel) {
@@ -279,21 +271,21 @@ Result<crush::v1::ReportResponse> JobService::report_result(
         break;
       }
       log_->info("job studies/{}/jobs/{} given back by {} at step {}; queued again", job.study_id,
-                 job.id, remote.start.lease.holder, request.step());
+                 job.id, remote.start.lease.holder, result.step);
       forget_remote(remote);
-      remember_result(request.lease_id(), request.sequence());
+      remember_result(lease_id, sequence);
       requeue(job.study_id, job.id);
-      return crush::v1::ReportResponse();
-    default:
+      return WorkerAnswer{};
+    case JobState::kRunning:
+    case JobState::kCancelling:
       return Error::invalid_argument(
           "state: must be SUCCEEDED, FAILED, CANCELLED or QUEUED (given back), got " +
-          crush::v1::JobState_Name(request.state()));
+          std::to_string(static_cast<int>(result.state)));
   }
   forget_remote(remote);
-  remember_result(request.lease_id(), request.sequence());
-  return crush::v1::ReportResponse();
+  remember_result(lease_id, sequence);
+  return WorkerAnswer{};
 }
-
 void JobService::remember_result(const std::string& lease_id, std::int64_t sequence) {
   std::lock_guard lock(mutex_);
   ended_leases_[lease_id] = sequence;

@@ -12,6 +12,7 @@
 #include <spdlog/spdlog.h>
 
 #include "access/access.h"
+#include "jobs/job_messages.h"
 
 namespace crush::rpc {
 namespace {
@@ -331,6 +332,36 @@ class Server::Impl final : public ServiceBase {
   std::optional<std::string> token_;
 };
 
+// The worker protocol's messages as the job service's types and back: the one place they are
+// converted. LeaseJob's answer is the protocol's own (it carries the job's scene).
+template <typename Response>
+Result<Response> worker_answer(const Result<jobs::JobService::WorkerAnswer>& answer) {
+  if (!answer)
+    return answer.error();
+  Response response;
+  response.set_cancel(answer->cancel);
+  return response;
+}
+
+Result<jobs::JobService::WorkerResult> worker_result(const crush::v1::ReportResultRequest& r) {
+  if (r.state() != crush::v1::SUCCEEDED && r.state() != crush::v1::FAILED &&
+      r.state() != crush::v1::CANCELLED && r.state() != crush::v1::QUEUED) {
+    return Error::invalid_argument(
+        "state: must be SUCCEEDED, FAILED, CANCELLED or QUEUED (given back), got " +
+        crush::v1::JobState_Name(r.state()));
+  }
+  jobs::JobService::WorkerResult result;
+  result.state = static_cast<storage::JobState>(r.state());  // the same numbers (store.h)
+  result.error = r.error();
+  result.stop_reason = r.stop_reason();
+  result.step = r.step();
+  result.sweep_cap_steps = r.sweep_cap_steps();
+  result.warnings.assign(r.warnings().begin(), r.warnings().end());
+  for (const crush::v1::Fragment& f : r.fragments())
+    result.fragments.push_back(jobs::fragment_row_of(f));
+  return result;
+}
+
 // The worker protocol (worker_service.proto): the same token, raw requests for the same reason.
 using WorkerBase = crush::v1::WorkerService::WithRawCallbackMethod_LeaseJob<
     crush::v1::WorkerService::WithRawCallbackMethod_RenewLease<
@@ -347,33 +378,46 @@ class Server::WorkerImpl final : public WorkerBase {
   grpc::ServerUnaryReactor* LeaseJob(grpc::CallbackServerContext* c,
                                      const grpc::ByteBuffer* request,
                                      grpc::ByteBuffer* response) override {
-    return unary<crush::v1::LeaseJobRequest>(
-        token_, c, request, response, [&](const auto& r) { return service_.lease_job(r); });
+    return unary<crush::v1::LeaseJobRequest>(token_, c, request, response,
+                                             [&](const auto& r) { return service_.lease_job(r); });
   }
   grpc::ServerUnaryReactor* RenewLease(grpc::CallbackServerContext* c,
                                        const grpc::ByteBuffer* request,
                                        grpc::ByteBuffer* response) override {
-    return unary<crush::v1::RenewLeaseRequest>(
-        token_, c, request, response, [&](const auto& r) { return service_.renew_lease(r); });
+    return unary<crush::v1::RenewLeaseRequest>(token_, c, request, response, [&](const auto& r) {
+      return worker_answer<crush::v1::RenewLeaseResponse>(service_.renew_lease(r.lease_id()));
+    });
   }
   grpc::ServerUnaryReactor* ReportProgress(grpc::CallbackServerContext* c,
                                            const grpc::ByteBuffer* request,
                                            grpc::ByteBuffer* response) override {
     return unary<crush::v1::ReportProgressRequest>(
-        token_, c, request, response, [&](const auto& r) { return service_.report_progress(r); });
+        token_, c, request, response, [&](const auto& r) {
+          return worker_answer<crush::v1::ReportResponse>(
+              service_.report_progress(r.lease_id(), r.sequence(), jobs::outputs_of(r)));
+        });
   }
   grpc::ServerUnaryReactor* UploadCheckpoint(grpc::CallbackServerContext* c,
                                              const grpc::ByteBuffer* request,
                                              grpc::ByteBuffer* response) override {
     return unary<crush::v1::UploadCheckpointRequest>(
-        token_, c, request, response,
-        [&](const auto& r) { return service_.upload_checkpoint(r); });
+        token_, c, request, response, [&](const auto& r) {
+          return worker_answer<crush::v1::ReportResponse>(service_.upload_checkpoint(
+              r.lease_id(), r.sequence(), r.step(),
+              std::vector<std::uint8_t>(r.checkpoint().begin(), r.checkpoint().end())));
+        });
   }
   grpc::ServerUnaryReactor* ReportResult(grpc::CallbackServerContext* c,
                                          const grpc::ByteBuffer* request,
                                          grpc::ByteBuffer* response) override {
     return unary<crush::v1::ReportResultRequest>(
-        token_, c, request, response, [&](const auto& r) { return service_.report_result(r); });
+        token_, c, request, response, [&](const auto& r) -> Result<crush::v1::ReportResponse> {
+          Result<jobs::JobService::WorkerResult> result = worker_result(r);
+          if (!result)
+            return result.error();
+          return worker_answer<crush::v1::ReportResponse>(
+              service_.report_result(r.lease_id(), r.sequence(), *result));
+        });
   }
 
  private:
