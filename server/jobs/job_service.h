@@ -299,8 +299,13 @@ class JobService {
   Result<std::shared_ptr<RemoteJob>> remote_job(const std::string& lease_id);  // live ones only
   void forget_remote(const RemoteJob& remote);
   void mark_built(RemoteJob& remote);
+  Result<WorkerAnswer> on_report(const std::string& lease_id,
+                                 const std::function<Result<WorkerAnswer>(RemoteJob&)>& handle);
   Result<WorkerAnswer> apply_report(const std::string& lease_id, std::int64_t sequence,
                                     const std::function<bool(RemoteJob&)>& apply);
+  // A ReportResult applied: the job's final state, or queued again when given back.
+  Result<WorkerAnswer> end_remote(RemoteJob& remote, const std::string& lease_id,
+                                  std::int64_t sequence, const WorkerResult& result);
   void reap_expired_leases();
   // Runs one store write of a running job until it succeeds, retrying every
   // kStoreRetrySeconds while the store fails (and recording the fault). False when the job

@@ -190,6 +190,18 @@ void JobService::mark_built(RemoteJob& remote) {
   remote.built = true;
 }
 
+// Any report of a live lease: one at a time per job, the first saying that its build returned.
+Result<JobService::WorkerAnswer> JobService::on_report(
+    const std::string& lease_id, const std::function<Result<WorkerAnswer>(RemoteJob&)>& handle) {
+  Result<std::shared_ptr<RemoteJob>> found = remote_job(lease_id);
+  if (!found)
+    return found.error();
+  RemoteJob& remote = **found;
+  std::lock_guard one_at_a_time(remote.report_mutex);
+  mark_built(remote);
+  return handle(remote);
+}
+
 // A report of a live lease is applied once per sequence number: a repeated one (a retry after
 // a lost reply) is acknowledged without applying it again. `apply` returns false when the job
 // stopped meanwhile (drained: the worker reports again to the next server; cancelled: it is
@@ -197,18 +209,14 @@ void JobService::mark_built(RemoteJob& remote) {
 Result<JobService::WorkerAnswer> JobService::apply_report(
     const std::string& lease_id, std::int64_t sequence,
     const std::function<bool(RemoteJob&)>& apply) {
-  Result<std::shared_ptr<RemoteJob>> found = remote_job(lease_id);
-  if (!found)
-    return found.error();
-  RemoteJob& remote = **found;
-  std::lock_guard one_at_a_time(remote.report_mutex);
-  mark_built(remote);
-  if (sequence > remote.applied) {
-    if (!apply(remote) && !remote.running->cancel)
-      return Error{ErrorCode::kResourceExhausted, "server is shutting down; send it again"};
-    remote.applied = sequence;
-  }
-  return WorkerAnswer{remote.running->cancel};
+  return on_report(lease_id, [&](RemoteJob& remote) -> Result<WorkerAnswer> {
+    if (sequence > remote.applied) {
+      if (!apply(remote) && !remote.running->cancel)
+        return Error{ErrorCode::kResourceExhausted, "server is shutting down; send it again"};
+      remote.applied = sequence;
+    }
+    return WorkerAnswer{remote.running->cancel};
+  });
 }
 
 Result<JobService::WorkerAnswer> JobService::report_progress(const std::string& lease_id,
@@ -240,12 +248,14 @@ Result<JobService::WorkerAnswer> JobService::report_result(const std::string& le
       return WorkerAnswer{};  // a retried result, applied already
     }
   }
-  Result<std::shared_ptr<RemoteJob>> found = remote_job(lease_id);
-  if (!found)
-    return found.error();
-  RemoteJob& remote = **found;
-  std::lock_guard one_at_a_time(remote.report_mutex);
-  mark_built(remote);
+  return on_report(
+      lease_id, [&](RemoteJob& remote) { return end_remote(remote, lease_id, sequence, result); });
+}
+
+Result<JobService::WorkerAnswer> JobService::end_remote(RemoteJob& remote,
+                                                        const std::string& lease_id,
+                                                        std::int64_t sequence,
+                                                        const WorkerResult& result) {
   storage::JobRow job = remote.start.job;
   job.step = result.step;
   job.sweep_cap_steps = result.sweep_cap_steps;
