@@ -1,6 +1,9 @@
 // The job service: studies and jobs, a bounded worker pool that runs simulations, events that
-// are persisted first and then announced, and the queries behind the API. It speaks the API's
-// protobuf messages but knows nothing of gRPC (rpc/ adapts it) or of SQL (storage/ does that).
+// are persisted first and then announced, and the queries behind the API. It knows nothing of
+// gRPC (rpc/ adapts it) or of SQL (storage/ does that). The client API's calls and LeaseJob
+// still take and give the API's protobuf messages (they are also the HTTP gateway's JSON, and
+// events are stored as serialized crush.v1.Event); the worker's reports after LeaseJob take
+// the engine's and the store's types, and rpc/ converts them.
 //
 // Its rooms, one file each:
 //   job_service.cpp  the queue and the lifecycle: submit, cancel, delete, restart, drain
