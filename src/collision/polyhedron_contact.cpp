@@ -6,6 +6,8 @@
 #include <limits>
 #include <vector>
 
+#include "point_reduction.h"
+
 namespace crush::collision {
 namespace {
 
@@ -15,7 +17,8 @@ using geometry::Plane;
 // Preference margins, relative to the smaller bounding radius. An axis must beat the preferred
 // one by more than this to replace it (faces of A over faces of B over edge pairs; last step's
 // normal over all), which keeps resting contacts on the same reference face.
-constexpr double kAxisPreference = 1e-3;
+// The same margin decides which of two nearly equally deep points a patch keeps.
+constexpr double kAxisPreference = detail::kDepthTie;
 // Edge pairs with |u x v| < kParallelSine |u| |v| have no defined cross-product axis (the face
 // axes cover them).
 constexpr double kParallelSine = 1e-6;
@@ -235,79 +238,21 @@ void clip_polygon(const std::vector<ClipVertex>& input, const Vec3& side_normal,
   }
 }
 
-// Index maximising value(i) over [0, count); values within `tie` of the maximum count as equal
-// and the smallest id among them wins, so that a tiny perturbation of a symmetric configuration
-// (a regular octagon of equally deep points) keeps the same choice. Returns count when no value
-// exceeds `floor`.
-template <typename Value>
-std::size_t stable_argmax(const std::vector<ClipVertex>& points, Value&& value, double relative_tie,
-                          double absolute_tie, double floor) {
-  const std::size_t count = points.size();
-  double best_value = -kInfinity;
-  for (std::size_t i = 0; i < count; ++i)
-    best_value = std::max(best_value, value(i));
-  if (!(best_value > floor))
-    return count;
-  const double threshold = best_value - std::max(relative_tie * std::abs(best_value), absolute_tie);
-  std::size_t best = count;
-  for (std::size_t i = 0; i < count; ++i) {
-    if (value(i) >= threshold && (best == count || points[i].id < points[best].id))
-      best = i;
-  }
-  return best;
-}
-
-// Reduces the candidates to at most four: the deepest point, the farthest from it, then greedily
-// the point that adds the most area to the polygon kept so far (Jolt's PruneContactPoints).
+// Keeps at most four of the clipped polygon's points (point_reduction.h).
 void reduce_to_four(std::vector<ClipVertex>& points, std::vector<double>& gaps, const Vec3& normal,
                     double depth_tie) {
-  constexpr double kRelativeTie = 1e-3;
-  const std::size_t count = points.size();
-  if (count <= 4)
-    return;
-  std::array<std::size_t, 4> kept{};
-  kept[0] = stable_argmax(
-      points, [&](std::size_t i) { return -gaps[i]; }, 0.0, depth_tie, -kInfinity);
-  kept[1] = stable_argmax(
-      points,
-      [&](std::size_t i) { return (points[i].point - points[kept[0]].point).squaredNorm(); },
-      kRelativeTie, 0.0, 0.0);
-  std::size_t kept_count = 1;
-  if (kept[1] == count)
-    return;
-  kept_count = 2;
-  auto twice_area = [&](std::size_t p, std::size_t q, std::size_t r) {
-    return (points[q].point - points[p].point).cross(points[r].point - points[p].point).dot(normal);
-  };
-  // Third point: largest area on either side of the first two (sets the orientation).
-  const std::size_t third = stable_argmax(
-      points, [&](std::size_t i) { return std::abs(twice_area(kept[0], kept[1], i)); },
-      kRelativeTie, 0.0, 0.0);
-  if (third != count) {
-    if (twice_area(kept[0], kept[1], third) < 0.0)
-      std::swap(kept[0], kept[1]);
-    kept[kept_count++] = third;
-    // Fourth point: largest area added outside one edge of the triangle.
-    const std::size_t fourth = stable_argmax(
-        points,
-        [&](std::size_t i) {
-          double outside = 0.0;
-          for (std::size_t e = 0; e < 3; ++e)
-            outside = std::max(outside, -twice_area(kept[e], kept[(e + 1) % 3], i));
-          return outside;
-        },
-        kRelativeTie, 0.0, 0.0);
-    if (fourth != count)
-      kept[kept_count++] = fourth;
-  }
+  const detail::KeptPoints kept = detail::reduce_to_four(
+      points.size(), [&](std::size_t i) -> const Vec3& { return points[i].point; },
+      [&](std::size_t i) { return gaps[i]; }, [&](std::size_t i) { return points[i].id; }, normal,
+      depth_tie);
   std::array<ClipVertex, 4> kept_points{};
   std::array<double, 4> kept_gaps{};
-  for (std::size_t k = 0; k < kept_count; ++k) {
-    kept_points[k] = points[kept[k]];
-    kept_gaps[k] = gaps[kept[k]];
+  for (std::size_t k = 0; k < kept.count; ++k) {
+    kept_points[k] = points[kept.index[k]];
+    kept_gaps[k] = gaps[kept.index[k]];
   }
-  points.assign(kept_points.begin(), kept_points.begin() + std::ptrdiff_t(kept_count));
-  gaps.assign(kept_gaps.begin(), kept_gaps.begin() + std::ptrdiff_t(kept_count));
+  points.assign(kept_points.begin(), kept_points.begin() + std::ptrdiff_t(kept.count));
+  gaps.assign(kept_gaps.begin(), kept_gaps.begin() + std::ptrdiff_t(kept.count));
 }
 
 // Face contact: clip the incident face against the reference face's side planes.

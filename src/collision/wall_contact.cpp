@@ -4,53 +4,14 @@
 #include <array>
 #include <cmath>
 
+#include "point_reduction.h"
+
 namespace crush::collision {
 namespace {
 
 constexpr int kMaxCandidates = 64;
 
 }  // namespace
-
-int reduce_to_four(ContactPoint* points, int count, const Vec3& normal) {
-  if (count <= 4)
-    return count;
-  std::array<int, 4> keep{};
-  keep[0] = 0;
-  for (int i = 1; i < count; ++i) {
-    if (points[i].gap < points[keep[0]].gap)
-      keep[0] = i;
-  }
-  auto best = [&](auto&& score) {
-    int chosen = -1;
-    double best_score = -1.0;
-    for (int i = 0; i < count; ++i) {
-      const double s = score(points[i].point);
-      if (s > best_score) {
-        best_score = s;
-        chosen = i;
-      }
-    }
-    return chosen;
-  };
-  const Vec3 p0 = points[keep[0]].point;
-  keep[1] = best([&](const Vec3& p) { return (p - p0).squaredNorm(); });
-  const Vec3 p1 = points[keep[1]].point;
-  keep[2] = best([&](const Vec3& p) { return std::abs((p1 - p0).cross(p - p0).dot(normal)); });
-  const Vec3 p2 = points[keep[2]].point;
-  // The fourth point adds the triangle outside the edge it sees most of.
-  keep[3] = best([&](const Vec3& p) {
-    const double a = (p1 - p0).cross(p - p0).dot(normal);
-    const double b = (p2 - p1).cross(p - p1).dot(normal);
-    const double c = (p0 - p2).cross(p - p2).dot(normal);
-    const double orientation = (p1 - p0).cross(p2 - p0).dot(normal) >= 0.0 ? 1.0 : -1.0;
-    return std::max({-orientation * a, -orientation * b, -orientation * c});
-  });
-  std::array<ContactPoint, 4> kept;
-  for (int k = 0; k < 4; ++k)
-    kept[k] = points[keep[k]];
-  std::copy(kept.begin(), kept.end(), points);
-  return 4;
-}
 
 std::optional<ContactManifold> collide_with_plane(const geometry::Plane& wall,
                                                   const PosedPolyhedron& body,
@@ -78,10 +39,17 @@ std::optional<ContactManifold> collide_with_plane(const geometry::Plane& wall,
   }
   if (count == 0)
     return std::nullopt;
+  const detail::KeptPoints kept = detail::reduce_to_four(
+      static_cast<std::size_t>(count),
+      [&](std::size_t i) -> const Vec3& { return candidates[i].point; },
+      [&](std::size_t i) { return candidates[i].gap; },
+      [&](std::size_t i) { return candidates[i].feature_id; }, wall.normal,
+      detail::kDepthTie * body.bounding_radius);
   ContactManifold manifold;
   manifold.normal = wall.normal;
-  manifold.point_count = reduce_to_four(candidates.data(), count, wall.normal);
-  std::copy_n(candidates.begin(), manifold.point_count, manifold.points.begin());
+  manifold.point_count = static_cast<int>(kept.count);
+  for (std::size_t k = 0; k < kept.count; ++k)
+    manifold.points[k] = candidates[kept.index[k]];
   return manifold;
 }
 

@@ -279,7 +279,13 @@ TEST(RunLoop, APreparationProtocolDepositsWithItsOwnStepAndLoadsWithTheSolvers) 
 // A job interrupted under checkpoint version 2 (crushd before schema 4) resumes under this
 // build. tests/data/single_grain_checkpoint_v2.bin was written by that code at step 16000 of
 // the scene beside it (the program that wrote it: the commit that added it).
-TEST(RunLoop, AVersionTwoCheckpointStillResumesAsTheUninterruptedRun) {
+// Until 2026-12-17 this also compared the resumed run with an uninterrupted run of this build.
+// That holds only while the physics is the one that wrote the file; the plate contact's
+// tie-breaking (collision/point_reduction.h) changed it. The restored state is checked for
+// completeness on the current layout, which shares the world and fracture layouts with version
+// 2 (RunLoop.RestoreAndContinueGivesTheSameStateAsAnUninterruptedRun); here, that every field
+// of version 2 is read where it belongs and that the run resumes from it deterministically.
+TEST(RunLoop, AVersionTwoCheckpointStillResumesWithEveryFieldItHeld) {
   const std::string data = std::string(CRUSH_SOURCE_DIR) + "/tests/data/";
   Result<SceneSpec> scene = load_scene_file(data + "single_grain_checkpoint_v2.json");
   ASSERT_TRUE(scene.ok()) << scene.error().message;
@@ -288,24 +294,32 @@ TEST(RunLoop, AVersionTwoCheckpointStillResumesAsTheUninterruptedRun) {
                                         std::istreambuf_iterator<char>()};
   ASSERT_EQ(bytes.size(), 12323u);
   auto resumed = make(*scene);
-  auto uninterrupted = make(*scene);
-  ASSERT_TRUE(resumed && uninterrupted);
+  auto twin = make(*scene);
+  ASSERT_TRUE(resumed && twin);
   ASSERT_TRUE(resumed->restore(bytes).ok());
+  ASSERT_TRUE(twin->restore(bytes).ok());
   EXPECT_EQ(resumed->current().step, 16000);
+  EXPECT_EQ(resumed->world().step_count(), 16000);
+  EXPECT_EQ(resumed->phase(), Phase::kLoading);
   ASSERT_FALSE(resumed->series().empty());
   for (const Progress& p : resumed->series()) {  // version 2 recorded neither
     EXPECT_TRUE(std::isnan(p.inertial_number));
     EXPECT_EQ(p.stop_reason, "");
   }
-  for (int step = 0; step < 16000; ++step)
-    ASSERT_TRUE(uninterrupted->advance().ok());
-  EXPECT_EQ(resumed->state_hash(), uninterrupted->state_hash());
+  // The series ends within one series interval before the world's clock, and goes on from it.
+  const Progress last = resumed->series().back();
+  const std::size_t restored_samples = resumed->series().size();
+  const double interval = scene->outputs.series_interval.value_or(1000 * scene->solver.time_step);
+  EXPECT_LE(last.step, 16000);
+  EXPECT_GE(last.step, 16000 - std::llround(interval / scene->solver.time_step));
+  EXPECT_LE(static_cast<std::size_t>(last.fragments), resumed->world().bodies().size());
   for (int step = 16000; step < 32000; ++step) {
     ASSERT_TRUE(resumed->advance().ok());
-    ASSERT_TRUE(uninterrupted->advance().ok());
+    ASSERT_TRUE(twin->advance().ok());
   }
-  EXPECT_EQ(resumed->state_hash(), uninterrupted->state_hash());
-  EXPECT_EQ(resumed->series().size(), uninterrupted->series().size());
+  EXPECT_EQ(resumed->state_hash(), twin->state_hash());
+  EXPECT_GT(resumed->series().size(), restored_samples);
+  EXPECT_GT(resumed->series()[restored_samples].step, last.step);
   // And a version-3 checkpoint of the resumed run round-trips with the new fields.
   auto again = make(*scene);
   ASSERT_TRUE(again->restore(resumed->checkpoint()).ok());

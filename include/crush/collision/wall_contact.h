@@ -29,8 +29,4 @@ struct CylinderWall {
 int collide_with_cylinder(const CylinderWall& wall, const PosedPolyhedron& body,
                           double alert_distance, std::vector<ContactManifold>& out);
 
-// Keeps at most four of `count` points: the deepest (smallest gap), the farthest from it, the
-// one making the largest triangle with those, and the one adding the most area to it.
-int reduce_to_four(ContactPoint* points, int count, const Vec3& normal);
-
 }  // namespace crush::collision

@@ -1,6 +1,8 @@
 #include "crush/collision/wall_contact.h"
 
+#include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -38,6 +40,36 @@ TEST(PlaneContact, RestingBoxGivesFourCornerPointsWithTheGap) {
   }
   EXPECT_NEAR(area_x, 1.0, 1e-14);
   EXPECT_NEAR(area_y, 0.5, 1e-14);
+}
+
+// An octagonal prism lying flat: eight equally deep candidates, four kept. Tilting it by
+// round-off (1e-12 rad, either way about either axis) must not change which four, or the
+// solver loses their warm starts from one step to the next (point_reduction.h).
+TEST(PlaneContact, AFlatPatchKeepsTheSameFourPointsUnderRoundOffTilts) {
+  std::vector<Vec3> points;
+  for (int k = 0; k < 8; ++k) {
+    const double angle = k * M_PI / 4.0;
+    for (const double z : {-0.25, 0.25})
+      points.emplace_back(std::cos(angle), std::sin(angle), z);
+  }
+  const auto prism = geometry::ConvexPolyhedron::hull(points).value();
+  std::vector<std::vector<std::uint64_t>> kept;
+  for (const Vec3& axis : {Vec3(1, 0, 0), Vec3(0, 1, 0), Vec3(1, 1, 0).normalized().eval()}) {
+    for (const double tilt : {-1e-12, 0.0, 1e-12}) {
+      Eigen::Isometry3d pose = translation(0, 0, 0.25 - 1e-4);
+      pose.rotate(Eigen::AngleAxisd(tilt, axis));
+      const auto manifold = collide_with_plane({Vec3::UnitZ(), 0.0}, posed(prism, pose), 0.05);
+      ASSERT_TRUE(manifold.has_value());
+      ASSERT_EQ(manifold->point_count, 4);
+      std::vector<std::uint64_t> ids;
+      for (const ContactPoint& p : manifold->active_points())
+        ids.push_back(p.feature_id);
+      std::sort(ids.begin(), ids.end());
+      kept.push_back(ids);
+    }
+  }
+  for (const auto& ids : kept)
+    EXPECT_EQ(ids, kept.front());
 }
 
 TEST(PlaneContact, BeyondTheAlertDistanceThereIsNoContact) {
