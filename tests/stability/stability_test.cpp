@@ -223,6 +223,9 @@ INSTANTIATE_TEST_SUITE_P(Ratios, MassRatio, ::testing::Values(1e3, 1e6),
 // asks for a separating velocity and does work r_n |b| / 2; without that term the gain is
 // 1.7e-10. Both are O(h^2) per event, not a drift: the run loses its energy as before.
 // Enable with a touchdown that is energy-consistent (or a bound derived from the scheme).
+// 2026-12-17: three fixes tried and measured, none kept (docs/contact_dynamics.md, "Energy at a
+// touching contact"): the gain is the work r_n u_start / 2 of a contact held at zero end
+// velocity while it was separating, at most m (g h)^2 / 8 an event.
 TEST(Stability, DISABLED_ASliverOneHundredTimesThinnerThanWideSettlesFlatAndFinite) {
   WorldSettings settings;
   settings.time_step = kPaperTimeStep;
@@ -336,7 +339,8 @@ double energy_with_force_plate(const World& world) {
 // DISABLED (found 2026-12-16, issue 11): the tipping is fine, but once the grain has come to
 // rest between the plates the grain and plate gain energy: 4.0e-7 of F l_c in step 1162
 // (30.2384 in all, F = 10 weights), far above round-off; the resting-contact drift of the
-// sliver case above, under a load. Enable with the fix.
+// sliver case above, under a load (docs/contact_dynamics.md, "Energy at a touching contact").
+// Enable with the fix.
 TEST(Stability, DISABLED_AGrainCreatedTouchingBothPlatesStaysBetweenThemGainingNoEnergy) {
   WorldSettings settings;
   settings.time_step = kPaperTimeStep;
@@ -416,7 +420,8 @@ TEST(Stability, NearlyCoincidentExplicitVerticesAreMergedOrKeptInAValidHull) {
 // Both grains dropped tilted onto the plate rest there, finite and without gaining energy.
 // DISABLED (found 2026-12-16, issue 11): both (1e-12 and 1e-7) gain 1.7e-8 of their weight
 // times l_c in step 1072, once resting face-down on the plate (0.144079 in all): the
-// resting-contact drift of the sliver case above, on a plain box. Enable with the fix.
+// resting-contact drift of the sliver case above, on a plain box (docs/contact_dynamics.md,
+// "Energy at a touching contact"). Enable with the fix.
 TEST(Stability, DISABLED_NearlyCoincidentExplicitVerticesMakeAGrainThatRestsOnThePlate) {
   for (const double separation : {1e-12, 1e-7}) {
     SCOPED_TRACE("separation " + std::to_string(separation * 1e12) + "e-12");
