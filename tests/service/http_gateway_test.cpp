@@ -31,6 +31,7 @@ using namespace std::chrono_literals;
 using google::protobuf::util::MessageDifferencer;
 
 using test_scenes::kFastScene;
+using test_scenes::kLongLoadingScene;
 using test_scenes::kSlowScene;
 
 template <typename Message>
@@ -164,20 +165,27 @@ double metric_value(const std::string& text, const std::string& name_and_labels)
 
 TEST_F(GatewayFixture, MetricsShowTheRunningJobsTheQueueAndTheStoreWithTheCrushPrefix) {
   start_gateway();
-  const std::string slow = submit(kSlowScene, 3);  // two run on the two workers, one waits
+  // Two run on the two workers, one waits; none ends by itself while the test looks.
+  const std::string slow = submit(kLongLoadingScene, 3);
   const std::string study_id = slow.substr(std::string("studies/").size());
   std::string text;
+  std::string loaded_job;
   const auto until = std::chrono::steady_clock::now() + 60s;
-  // Wait until a running job has reported a sample with a force on the plate.
-  while (true) {
+  // Wait until a running job (either: they share the cores unevenly) has reported a sample
+  // with a force on the plate.
+  while (loaded_job.empty()) {
     auto response = client().Get("/metrics");
     ASSERT_TRUE(response);
     ASSERT_EQ(response->status, 200);
     EXPECT_EQ(response->get_header_value("Content-Type"), "text/plain; version=0.0.4");
     text = response->body;
-    const double force =
-        metric_value(text, "crush_job_plate_force_newtons{study=\"" + study_id + "\",job=\"0\"}");
-    if (force > 0.0)
+    for (const char* job : {"0", "1"}) {
+      const double force = metric_value(
+          text, "crush_job_plate_force_newtons{study=\"" + study_id + "\",job=\"" + job + "\"}");
+      if (force > 0.0 && loaded_job.empty())
+        loaded_job = job;
+    }
+    if (!loaded_job.empty())
       break;
     ASSERT_LT(std::chrono::steady_clock::now(), until) << text;
     std::this_thread::sleep_for(100ms);
@@ -188,7 +196,7 @@ TEST_F(GatewayFixture, MetricsShowTheRunningJobsTheQueueAndTheStoreWithTheCrushP
       EXPECT_EQ(line.rfind("crush_", 0), 0u) << line;
     }
   }
-  const std::string labels = "{study=\"" + study_id + "\",job=\"0\"}";
+  const std::string labels = "{study=\"" + study_id + "\",job=\"" + loaded_job + "\"}";
   for (const char* name :
        {"crush_job_progress_ratio", "crush_job_plate_displacement_meters",
         "crush_job_fracture_area_square_meters", "crush_job_fragments",

@@ -28,6 +28,17 @@ constexpr const char* kSlowScene = R"({
   "loading": {"forceRate": 20000, "plateMass": 1, "stop": {"load": 40000}},
   "outputs": {"seriesInterval": 0.01, "psdLoads": [20000, 40000]}
 })";
+// kSlowScene with a force ramp 40 times slower: its loading lasts 80 s of simulated time, so
+// no job of it ends by itself while a test looks at it running, however the machine is shared.
+constexpr const char* kLongLoadingScene = R"({
+  "grains": {"count": 20, "radius": 0.025},
+  "material": {"grainFriction": 0.4},
+  "fracture": {"generationLimit": 10, "minDiameter": 0.002},
+  "container": {"cylinderRadius": 0.1},
+  "preparation": {"deposit": true, "kineticEnergyThreshold": 1e-3, "maxTime": 2.0},
+  "loading": {"forceRate": 500, "plateMass": 1, "stop": {"load": 40000}},
+  "outputs": {"seriesInterval": 0.01, "psdLoads": [20000, 40000]}
+})";
 
 // A 12-grain bed at seed 5: seconds of running with several checkpoints, for killing a server
 // or a worker mid-job and comparing the resumed result with an uninterrupted run.
