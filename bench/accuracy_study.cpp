@@ -13,6 +13,7 @@
 
 #include "support/grain_lattice.h"
 #include "support/uniaxial_compression.h"
+#include "support/world_settings.h"
 
 namespace {
 
@@ -75,7 +76,7 @@ void tolerance_study() {
       "mean bottom-plate force error (relative) | final residual |\n");
   std::printf("| --- | --- | --- | --- | --- | --- |\n");
   // One deposition (at the default 1e-4), then each tolerance continues from the same state.
-  dynamics::WorldSettings deposition_settings;
+  dynamics::WorldSettings deposition_settings = testing::world_settings();
   deposition_settings.time_step = testing::kPaperTimeStep;
   deposition_settings.grain_friction = 0.4;
   dynamics::World deposited(

@@ -7,6 +7,7 @@
 
 #include "crush/dynamics/world.h"
 #include "support/grain_lattice.h"
+#include "support/world_settings.h"
 
 namespace crush::dynamics {
 namespace {
@@ -54,7 +55,7 @@ void BM_BedDepositionAndCompression(benchmark::State& state) {
   const int deposition_steps = static_cast<int>(state.range(1));
   const int loading_steps = static_cast<int>(state.range(2));
   for (auto _ : state) {
-    WorldSettings settings;
+    WorldSettings settings = testing::world_settings();
     settings.time_step = testing::kPaperTimeStep;
     settings.grain_friction = 0.4;
     settings.wall_friction = 0.0;

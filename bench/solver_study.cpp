@@ -25,6 +25,7 @@
 
 #include "crush/dynamics/world.h"
 #include "support/grain_lattice.h"
+#include "support/world_settings.h"
 
 namespace crush::dynamics {
 namespace {
@@ -51,7 +52,7 @@ constexpr double kCylinderRadius = 7.0;  // 0.175 m in l_c
 constexpr double kGrainFriction = 0.4;  // the paper's mu_p
 
 WorldSettings bed_settings(const SolverSettings& solver, double grain_friction) {
-  WorldSettings settings;
+  WorldSettings settings = testing::world_settings();
   settings.time_step = testing::kPaperTimeStep;
   settings.grain_friction = grain_friction;
   settings.wall_friction = 0.0;

@@ -65,6 +65,13 @@ void hash_bytes(std::uint64_t& hash, const void* data, std::size_t size) {
 }  // namespace
 
 Status validate(const WorldSettings& s) {
+  for (const auto& [name, value] :
+       {std::pair{"gravity", s.gravity.z()}, std::pair{"time_step", s.time_step},
+        std::pair{"theta", s.theta}, std::pair{"grain_friction", s.grain_friction},
+        std::pair{"wall_friction", s.wall_friction}}) {
+    if (std::isnan(value))
+      return Error::invalid_argument(std::string(name) + ": not set (the scene sets it)");
+  }
   if (!s.gravity.allFinite())
     return Error::invalid_argument("gravity: must be finite");
   if (!(s.time_step > 0.0) || !std::isfinite(s.time_step)) {

@@ -10,6 +10,7 @@
 #include "crush/common/random.h"
 #include "crush/dynamics/world.h"
 #include "crush/geometry/grain_generator.h"
+#include "support/world_settings.h"
 
 namespace crush::dynamics {
 namespace {
@@ -24,7 +25,7 @@ Body box_body(double lx, double ly, double lz, const Vec3& center, double densit
 }
 
 WorldSettings settings_with(double wall_friction, double grain_friction) {
-  WorldSettings settings;
+  WorldSettings settings = testing::world_settings();
   settings.time_step = kPaperTimeStep;
   settings.wall_friction = wall_friction;
   settings.grain_friction = grain_friction;
@@ -262,16 +263,23 @@ TEST(ContactDynamics, SameSetupAndSeedGiveTheSameStateHash) {
 }
 
 TEST(ContactDynamics, InvalidSettingsNameTheField) {
-  WorldSettings settings;
+  WorldSettings settings = testing::world_settings();
   settings.theta = 0.3;
   EXPECT_NE(validate(settings).error().message.find("theta"), std::string::npos);
-  settings = WorldSettings{};
+  settings = testing::world_settings();
   settings.time_step = -1.0;
   EXPECT_NE(validate(settings).error().message.find("time_step"), std::string::npos);
-  settings = WorldSettings{};
+  settings = testing::world_settings();
   settings.grain_friction = -0.1;
   EXPECT_NE(validate(settings).error().message.find("grain_friction"), std::string::npos);
-  EXPECT_TRUE(validate(WorldSettings{}).ok());
+  EXPECT_TRUE(validate(testing::world_settings()).ok());
+  // The physics has no defaults in the engine: a field nobody set is refused by name.
+  const Status unset = validate(WorldSettings{});
+  ASSERT_FALSE(unset.ok());
+  EXPECT_EQ(unset.error().message, "gravity: not set (the scene sets it)");
+  settings = testing::world_settings();
+  settings.wall_friction = kUnset;
+  EXPECT_EQ(validate(settings).error().message, "wall_friction: not set (the scene sets it)");
 }
 
 }  // namespace

@@ -12,6 +12,7 @@
 
 #include "support/grain_lattice.h"
 #include "support/uniaxial_compression.h"
+#include "support/world_settings.h"
 
 namespace crush::fracture {
 namespace {
@@ -35,7 +36,7 @@ double least_squares_slope(const std::vector<double>& x, const std::vector<doubl
 }
 
 TEST(Fracture, SplitsConserveVolumeMassAndMomentumAndAddTheirCutAreas) {
-  dynamics::WorldSettings settings;
+  dynamics::WorldSettings settings = testing::world_settings();
   settings.time_step = kPaperTimeStep;
   dynamics::World world(settings, dynamics::Container{});
   testing::add_lattice_of_grains(world, 1, 5.0, 4);
@@ -93,7 +94,7 @@ TEST(Fracture, SplitsConserveVolumeMassAndMomentumAndAddTheirCutAreas) {
 
 TEST(Fracture, FragmentsPastTheGenerationLimitOrBelowTheCutOffLeaveButStayRecorded) {
   for (const bool by_generation : {true, false}) {
-    dynamics::WorldSettings settings;
+    dynamics::WorldSettings settings = testing::world_settings();
     settings.time_step = kPaperTimeStep;
     dynamics::World world(settings, dynamics::Container{});
     testing::add_lattice_of_grains(world, 1, 5.0, 4);
@@ -138,7 +139,7 @@ TEST(Fracture, FragmentsPastTheGenerationLimitOrBelowTheCutOffLeaveButStayRecord
 }
 
 TEST(Fracture, DrawnFailureProbabilitiesGiveEachGrainItsOwnStrength) {
-  dynamics::WorldSettings settings;
+  dynamics::WorldSettings settings = testing::world_settings();
   dynamics::World world(settings, dynamics::Container{});
   testing::add_lattice_of_grains(world, 200, 20.0, 6);
   FractureSettings drawn = paper_fracture();
@@ -160,7 +161,7 @@ TEST(Fracture, DrawnFailureProbabilitiesGiveEachGrainItsOwnStrength) {
 // branch is the mirror image of the centroid: l = 2 (n . (x_c - x)) n, twice the normal part of
 // the centroid-to-contact lever. sigma_zz doubles; its weight balances it either way.
 TEST(Fracture, AWallContactsBranchVectorReachesTheMirrorImageOfTheCentroid) {
-  dynamics::WorldSettings settings;
+  dynamics::WorldSettings settings = testing::world_settings();
   settings.time_step = kPaperTimeStep;
   settings.wall_friction = 0.0;
   dynamics::World world(settings, dynamics::Container{});
@@ -224,7 +225,7 @@ TEST(Fracture, CriticalStressFallsAndCriticalForceGrowsLinearlyWithSize) {
 }
 
 TEST(Fracture, DisplacementControlKeepsBreakingTheGrainAsThePlateDescends) {
-  dynamics::WorldSettings settings;
+  dynamics::WorldSettings settings = testing::world_settings();
   settings.time_step = kPaperTimeStep;
   settings.grain_friction = 0.3;
   settings.wall_friction = 0.0;

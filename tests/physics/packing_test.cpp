@@ -9,6 +9,7 @@
 #include "crush/dynamics/world.h"
 #include "crush/geometry/grain_generator.h"
 #include "support/grain_lattice.h"
+#include "support/world_settings.h"
 
 namespace crush::dynamics {
 namespace {
@@ -31,7 +32,7 @@ double farthest_vertex_radius(const World& world) {
 
 TEST(Packing, PouredGrainsNeverLeaveTheCylinder) {
   const double radius = 5.0;  // the paper's single-grain cylinder, 0.125 m / l_c
-  WorldSettings settings;
+  WorldSettings settings = testing::world_settings();
   settings.time_step = kPaperTimeStep;
   settings.grain_friction = 0.4;
   World world(settings, Container{0.0, std::nullopt, collision::CylinderWall{0.0, 0.0, radius}});
@@ -54,7 +55,7 @@ TEST(Packing, PouredGrainsNeverLeaveTheCylinder) {
 
 TEST(Packing, PouringIsBitwiseReproducible) {
   auto run = [] {
-    WorldSettings settings;
+    WorldSettings settings = testing::world_settings();
     settings.time_step = kPaperTimeStep;
     World world(settings, Container{0.0, std::nullopt, collision::CylinderWall{0.0, 0.0, 4.0}});
     add_lattice_of_grains(world, 30, 4.0, 9);
@@ -73,7 +74,7 @@ namespace {
 
 TEST(Packing, ForceControlledPlateCarriesTheAppliedLoadAndNeverPassesThroughAGrain) {
   const double radius = 4.5;
-  WorldSettings settings;
+  WorldSettings settings = testing::world_settings();
   settings.time_step = kPaperTimeStep;
   settings.grain_friction = 0.4;
   World world(settings, Container{0.0, std::nullopt, collision::CylinderWall{0.0, 0.0, radius}});

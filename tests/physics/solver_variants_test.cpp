@@ -11,6 +11,7 @@
 
 #include "crush/dynamics/world.h"
 #include "support/grain_lattice.h"
+#include "support/world_settings.h"
 
 namespace crush::dynamics {
 namespace {
@@ -24,7 +25,7 @@ struct SolverPath {
 class SolverPaths : public ::testing::TestWithParam<SolverPath> {
  protected:
   WorldSettings settings(double mu) const {
-    WorldSettings s;
+    WorldSettings s = testing::world_settings();
     s.time_step = testing::kPaperTimeStep;
     s.grain_friction = mu;
     s.wall_friction = mu;
@@ -138,7 +139,7 @@ class ParallelSweep : public ::testing::TestWithParam<std::tuple<int, SweepOrder
 TEST_P(ParallelSweep, AThreadCountGivesOneStateWithOrWithoutItsTeam) {
   const auto [boxes, expected_order] = GetParam();
   auto run = [&, boxes = boxes](int threads, int contacts_per_thread, SweepOrder* order) {
-    WorldSettings s;
+    WorldSettings s = testing::world_settings();
     s.time_step = testing::kPaperTimeStep;
     s.grain_friction = 0.4;
     s.solver.threads = threads;

@@ -16,6 +16,7 @@
 #include "crush/geometry/mass_properties.h"
 #include "crush/geometry/plane_split.h"
 #include "support/grain_lattice.h"
+#include "support/world_settings.h"
 
 namespace crush::dynamics {
 namespace {
@@ -44,7 +45,7 @@ bool finite_state(const World& world) {
 }
 
 TEST(Stability, AFastImpactStaysFiniteWithPenetrationBoundedByOneStepOfTravel) {
-  WorldSettings settings;
+  WorldSettings settings = testing::world_settings();
   settings.time_step = kPaperTimeStep;
   World world(settings, Container{});
   Body body = placed(paper_grain(1.0, 3), Vec3(0, 0, 3.0));
@@ -68,7 +69,7 @@ TEST(Stability, AFastImpactStaysFiniteWithPenetrationBoundedByOneStepOfTravel) {
 }
 
 TEST(Stability, AGrainOneHundredTimesSmallerRestsOnALargeOneWithItsOwnWeight) {
-  WorldSettings settings;
+  WorldSettings settings = testing::world_settings();
   settings.time_step = kPaperTimeStep;
   World world(settings, Container{});
   const auto large = paper_grain(1.0, 5);
@@ -176,7 +177,7 @@ class MassRatio : public ::testing::TestWithParam<double> {};
 
 TEST_P(MassRatio, DISABLED_AHeavyGrainOnALightOneStaysFiniteGainsNoEnergyAndIsCarried) {
   const double ratio = GetParam();
-  WorldSettings settings;
+  WorldSettings settings = testing::world_settings();
   settings.time_step = kPaperTimeStep;
   settings.grain_friction = 0.4;
   World world(settings, Container{});
@@ -227,7 +228,7 @@ INSTANTIATE_TEST_SUITE_P(Ratios, MassRatio, ::testing::Values(1e3, 1e6),
 // touching contact"): the gain is the work r_n u_start / 2 of a contact held at zero end
 // velocity while it was separating, at most m (g h)^2 / 8 an event.
 TEST(Stability, DISABLED_ASliverOneHundredTimesThinnerThanWideSettlesFlatAndFinite) {
-  WorldSettings settings;
+  WorldSettings settings = testing::world_settings();
   settings.time_step = kPaperTimeStep;
   settings.grain_friction = 0.3;
   World world(settings, Container{});
@@ -255,7 +256,7 @@ TEST(Stability, DISABLED_ASliverOneHundredTimesThinnerThanWideSettlesFlatAndFini
 // help. Candidate fixes: cap the rotation per step (sub-steps while h |w| is large), or a
 // bounded penetration correction. Enable with the fix.
 TEST(Stability, DISABLED_AMillionFoldLoadStepNeverPushesThePlateThroughTheGrain) {
-  WorldSettings settings;
+  WorldSettings settings = testing::world_settings();
   settings.time_step = kPaperTimeStep;
   settings.grain_friction = 0.4;
   World world(settings, Container{});
@@ -286,7 +287,7 @@ TEST(Stability, DISABLED_AMillionFoldLoadStepNeverPushesThePlateThroughTheGrain)
 // push it out (penetration is never corrected by a velocity), so it gains no energy, stays
 // finite and does not move further out.
 TEST(Stability, AGrainStartedHalfwayIntoTheCylinderWallGainsNoEnergy) {
-  WorldSettings settings;
+  WorldSettings settings = testing::world_settings();
   settings.time_step = kPaperTimeStep;
   settings.grain_friction = 0.4;
   settings.wall_friction = 0.2;
@@ -342,7 +343,7 @@ double energy_with_force_plate(const World& world) {
 // sliver case above, under a load (docs/contact_dynamics.md, "Energy at a touching contact").
 // Enable with the fix.
 TEST(Stability, DISABLED_AGrainCreatedTouchingBothPlatesStaysBetweenThemGainingNoEnergy) {
-  WorldSettings settings;
+  WorldSettings settings = testing::world_settings();
   settings.time_step = kPaperTimeStep;
   settings.grain_friction = 0.4;
   World world(settings, Container{});
@@ -379,7 +380,7 @@ TEST(Stability, DISABLED_AGrainCreatedTouchingBothPlatesStaysBetweenThemGainingN
 // the checks of step_finite_without_energy_gain, and expects it at rest on the plate (within a
 // contact's one step of travel). Call it inside ASSERT_NO_FATAL_FAILURE.
 void drop_until_at_rest(Body body, double drop, double friction, int steps) {
-  WorldSettings settings;
+  WorldSettings settings = testing::world_settings();
   settings.time_step = kPaperTimeStep;
   settings.grain_friction = friction;
   World world(settings, Container{});
@@ -438,7 +439,7 @@ TEST(Stability, DISABLED_NearlyCoincidentExplicitVerticesMakeAGrainThatRestsOnTh
 TEST(Stability, TheTimeStepAtBothEdgesOfItsRangeStaysFiniteAndGainsNoEnergy) {
   const double t_c = 0.050508;  // s
   for (const double seconds : {1e-2, 1e-8}) {
-    WorldSettings settings;
+    WorldSettings settings = testing::world_settings();
     settings.time_step = seconds / t_c;
     settings.grain_friction = 0.4;
     World world(settings, Container{});
@@ -496,7 +497,7 @@ TEST(Stability, TwelveGenerationsOfSplitsGiveAFragmentThatRestsOnThePlate) {
 TEST(Stability, AHeapOf256EighthGenerationFragmentsCollapsesFiniteWithoutGainingEnergy) {
   const std::vector<geometry::ConvexPolyhedron> pieces = split_generations(paper_grain(1.0, 53), 8);
   ASSERT_EQ(pieces.size(), 256u);
-  WorldSettings settings;
+  WorldSettings settings = testing::world_settings();
   settings.time_step = kPaperTimeStep;
   settings.grain_friction = 0.4;
   World world(settings, Container{0.0, std::nullopt, collision::CylinderWall{0.0, 0.0, 2.0}});
@@ -540,7 +541,7 @@ TEST(Stability, AHeapOf256EighthGenerationFragmentsCollapsesFiniteWithoutGaining
 // (Found 2026-12-16: with no contact between the plates it fell through the bottom plate, to
 // z = -20.56 l_c after 2 000 steps. The world now has one: World::find_plate_on_bottom.)
 TEST(Stability, AForcePlateWithNothingBeneathItStopsAtTheBottomPlate) {
-  WorldSettings settings;
+  WorldSettings settings = testing::world_settings();
   settings.time_step = kPaperTimeStep;
   World world(settings, Container{});
   TopPlate plate;
@@ -560,7 +561,7 @@ TEST(Stability, AForcePlateWithNothingBeneathItStopsAtTheBottomPlate) {
 }
 
 TEST(Stability, ANonFiniteStateEndsTheStepWithAnErrorAndLeavesTheWorldAsItWas) {
-  WorldSettings settings;
+  WorldSettings settings = testing::world_settings();
   settings.time_step = kPaperTimeStep;
   World world(settings, Container{});
   world.add_body(placed(paper_grain(1.0, 12), Vec3(0, 0, 0.9)));

@@ -4,13 +4,14 @@
 #include <cmath>
 
 #include "grain_lattice.h"
+#include "support/world_settings.h"
 
 namespace crush::testing {
 
 FirstBreak compress_until_first_break(const geometry::EllipsoidGrainSpec& spec, std::uint64_t seed,
                                       const fracture::FractureSettings& fracture_settings,
                                       int ramp_steps, double time_step) {
-  dynamics::WorldSettings settings;
+  dynamics::WorldSettings settings = testing::world_settings();
   settings.time_step = time_step;
   settings.grain_friction = 0.3;
   settings.wall_friction = 0.0;

@@ -44,6 +44,7 @@
 #include <array>
 #include <cstdint>
 #include <functional>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <unordered_map>
@@ -88,12 +89,16 @@ struct Container {
   std::optional<collision::CylinderWall> side_wall;  // none: no side wall
 };
 
+// The physics has no defaults here: the scene spec holds them (scene_spec.h) and
+// Simulation::build sets every field from the scene. A field left unset is NaN, which
+// validate() refuses, naming it. (Engine tests state theirs: tests/support/world_settings.h.)
+inline constexpr double kUnset = std::numeric_limits<double>::quiet_NaN();
 struct WorldSettings {
-  Vec3 gravity = Vec3(0.0, 0.0, -1.0);  // acceleration (the paper's unit a_c = 9.8 m/s^2)
-  double time_step = 1e-3;              // h (time; paper 5e-5 s = 9.9e-4 t_c)
-  double theta = 0.5;                   // Moreau-Jean theta, [0.5, 1]
-  double grain_friction = 0.3;          // mu_p, >= 0
-  double wall_friction = 0.0;           // mu_w, >= 0
+  Vec3 gravity = Vec3::Constant(kUnset);  // acceleration (the paper's unit a_c = 9.8 m/s^2)
+  double time_step = kUnset;              // h (time; paper 5e-5 s = 9.9e-4 t_c)
+  double theta = kUnset;                  // Moreau-Jean theta, [0.5, 1]
+  double grain_friction = kUnset;         // mu_p, >= 0
+  double wall_friction = kUnset;          // mu_w, >= 0
   SolverSettings solver;
   collision::NarrowPhaseSettings narrow_phase;
 };

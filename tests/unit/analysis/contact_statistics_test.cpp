@@ -10,6 +10,7 @@
 #include <gtest/gtest.h>
 
 #include "crush/common/random.h"
+#include "support/world_settings.h"
 
 namespace crush::analysis {
 namespace {
@@ -175,7 +176,7 @@ TEST(ForceNetwork, OneEdgePerPairBetweenTheGrainCentres) {
 }
 
 TEST(WorldAdapters, ReadDiametersPositionsAndGenerationsByBodyIndex) {
-  dynamics::World world(dynamics::WorldSettings{}, dynamics::Container{});
+  dynamics::World world(testing::world_settings(), dynamics::Container{});
   for (const double d : {1.0, 0.5}) {
     auto shape = std::make_shared<dynamics::GrainShape>(
         dynamics::GrainShape{*geometry::ConvexPolyhedron::box(d, d, d)});
