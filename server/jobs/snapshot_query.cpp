@@ -109,6 +109,34 @@ struct Ask {
   std::string outputs_field;  // where a scene asks for them, e.g. outputs.network_loads
 };
 
+// The recorded target nearest the one asked for: for heights the largest at or below it, for
+// loads the smallest at or above it.
+Result<double> nearest_target(const Ask& ask, const std::set<double>& targets,
+                              const std::string& what) {
+  std::optional<double> target;
+  if (ask.at_or_below) {  // the largest target <= wanted
+    for (double t : targets) {
+      if (t <= ask.wanted)
+        target = t;
+    }
+  } else {  // the smallest target >= wanted
+    for (auto t = targets.rbegin(); t != targets.rend(); ++t) {
+      if (*t >= ask.wanted)
+        target = *t;
+    }
+  }
+  if (!target) {
+    return Error{ErrorCode::kNotFound,
+                 "no " + ask.kind + " snapshot of " + what + " at or " +
+                     (ask.at_or_below ? "below plate_height " : "above plate_load ") +
+                     number(ask.wanted) + ask.unit + ": the recorded " + ask.trigger + "s are " +
+                     list_of({targets.begin(), targets.end()}) + ask.unit + " (from " +
+                     number(*targets.begin()) + " to " + number(*targets.rbegin()) + ask.unit +
+                     ")"};
+  }
+  return *target;
+}
+
 Result<Choice> choose(const Ask& ask, const StudyJobs& study,
                       const std::vector<Candidate>& candidates) {
   Result<std::optional<double>> sweep_value = chosen_sweep_value(ask.sweep_value, study);
@@ -136,27 +164,9 @@ Result<Choice> choose(const Ask& ask, const StudyJobs& study,
     return Error{ErrorCode::kNotFound, "no " + ask.kind + " snapshot at a plate " + ask.trigger +
                                            " for " + what + " (ask for " + ask.outputs_field + ")"};
   }
-  std::optional<double> target;
-  if (ask.at_or_below) {  // the largest target <= wanted
-    for (double t : targets) {
-      if (t <= ask.wanted)
-        target = t;
-    }
-  } else {  // the smallest target >= wanted
-    for (auto t = targets.rbegin(); t != targets.rend(); ++t) {
-      if (*t >= ask.wanted)
-        target = *t;
-    }
-  }
-  if (!target) {
-    return Error{ErrorCode::kNotFound,
-                 "no " + ask.kind + " snapshot of " + what + " at or " +
-                     (ask.at_or_below ? "below plate_height " : "above plate_load ") +
-                     number(ask.wanted) + ask.unit + ": the recorded " + ask.trigger + "s are " +
-                     list_of({targets.begin(), targets.end()}) + ask.unit + " (from " +
-                     number(*targets.begin()) + " to " + number(*targets.rbegin()) + ask.unit +
-                     ")"};
-  }
+  Result<double> target = nearest_target(ask, targets, what);
+  if (!target)
+    return target.error();
   Choice choice;
   choice.sweep_value = *sweep_value;
   choice.target = *target;
@@ -196,11 +206,8 @@ Result<double> checked_load(double load) {
   return load;
 }
 
-}  // namespace
-
-Result<crush::v1::Distribution> distribution_of(const crush::v1::GetDistributionRequest& request,
-                                                const StudyJobs& study,
-                                                const std::vector<storage::PsdRow>& snapshots) {
+// What a GetDistributionRequest asks for, its fields checked.
+Result<Ask> psd_ask(const crush::v1::GetDistributionRequest& request) {
   if (request.at_case() == crush::v1::GetDistributionRequest::AT_NOT_SET) {
     return Error::invalid_argument("at: one of plate_height (m) or plate_load (N) is required");
   }
@@ -222,6 +229,52 @@ Result<crush::v1::Distribution> distribution_of(const crush::v1::GetDistribution
   ask.trigger = by_height ? "height" : "load";
   ask.unit = by_height ? " m" : " N";
   ask.outputs_field = by_height ? "outputs.psd_heights" : "outputs.psd_loads";
+  return ask;
+}
+
+// The measurement's curves and fits into the reply.
+void put_measurement(const analysis::PsdMeasurement& m, const analysis::PsdRecipe& recipe,
+                     crush::v1::Distribution& distribution) {
+  distribution.set_realizations(m.realizations);
+  distribution.set_fragments(m.fragments);
+  for (std::size_t i = 0; i < m.x.size(); ++i) {
+    distribution.add_x(m.x[i]);
+    distribution.add_cumulative_volume_fraction(m.cvf_mean[i]);
+    distribution.add_cumulative_volume_fraction_sd(m.cvf_sd[i]);
+  }
+  if (m.density) {
+    for (std::size_t b = 0; b < m.density->centres.size(); ++b) {
+      distribution.add_bin_centres(m.density->centres[b]);
+      distribution.add_number_density(m.density->number_density[b]);
+      distribution.add_volume_density(m.density->volume_density[b]);
+    }
+  }
+  if (m.log_normal) {
+    distribution.set_log_normal_mu(m.log_normal->parameters.mu);
+    distribution.set_log_normal_sigma(m.log_normal->parameters.sigma);
+  }
+  distribution.set_log_normal_fragments(m.log_normal_fragments);
+  distribution.set_log_normal_meaningful(m.log_normal_meaningful);
+  if (m.power_law) {
+    distribution.set_power_law_alpha(m.power_law->alpha);
+    distribution.set_power_law_alpha_error(m.power_law->standard_error);
+  }
+  distribution.set_power_law_fragments(m.power_law_fragments);
+  distribution.set_power_law_meaningful(m.power_law_meaningful);
+  for (const std::string& warning : analysis::fit_warnings(m, recipe))
+    distribution.add_warnings(warning);
+}
+
+}  // namespace
+
+Result<crush::v1::Distribution> distribution_of(const crush::v1::GetDistributionRequest& request,
+                                                const StudyJobs& study,
+                                                const std::vector<storage::PsdRow>& snapshots) {
+  Result<Ask> asked = psd_ask(request);
+  if (!asked)
+    return asked.error();
+  const Ask& ask = *asked;
+  const int bins = request.bins() == 0 ? 20 : request.bins();
   std::vector<Candidate> candidates;
   std::vector<const storage::PsdRow*> rows;
   for (const storage::PsdRow& row : snapshots) {
@@ -264,34 +317,7 @@ Result<crush::v1::Distribution> distribution_of(const crush::v1::GetDistribution
   Result<analysis::PsdMeasurement> m = analysis::measure_psd(realizations, recipe);
   if (!m)
     return m.error();
-  distribution.set_realizations(m->realizations);
-  distribution.set_fragments(m->fragments);
-  for (std::size_t i = 0; i < m->x.size(); ++i) {
-    distribution.add_x(m->x[i]);
-    distribution.add_cumulative_volume_fraction(m->cvf_mean[i]);
-    distribution.add_cumulative_volume_fraction_sd(m->cvf_sd[i]);
-  }
-  if (m->density) {
-    for (std::size_t b = 0; b < m->density->centres.size(); ++b) {
-      distribution.add_bin_centres(m->density->centres[b]);
-      distribution.add_number_density(m->density->number_density[b]);
-      distribution.add_volume_density(m->density->volume_density[b]);
-    }
-  }
-  if (m->log_normal) {
-    distribution.set_log_normal_mu(m->log_normal->parameters.mu);
-    distribution.set_log_normal_sigma(m->log_normal->parameters.sigma);
-  }
-  distribution.set_log_normal_fragments(m->log_normal_fragments);
-  distribution.set_log_normal_meaningful(m->log_normal_meaningful);
-  if (m->power_law) {
-    distribution.set_power_law_alpha(m->power_law->alpha);
-    distribution.set_power_law_alpha_error(m->power_law->standard_error);
-  }
-  distribution.set_power_law_fragments(m->power_law_fragments);
-  distribution.set_power_law_meaningful(m->power_law_meaningful);
-  for (const std::string& warning : analysis::fit_warnings(*m, recipe))
-    distribution.add_warnings(warning);
+  put_measurement(*m, recipe, distribution);
   return distribution;
 }
 
