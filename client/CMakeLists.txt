@@ -3,7 +3,7 @@
 # crush_client holds everything but main(), so tests and end-to-end runs can call run_cli()
 # in-process.
 add_library(crush_client
-  cli.cpp client.cpp commands.cpp connection.cpp exit_code.cpp format.cpp plot.cpp
+  cli.cpp client.cpp commands.cpp connection.cpp exit_code.cpp format.cpp format_distributions.cpp plot.cpp
   scene_overrides.cpp watch.cpp)
 target_include_directories(crush_client PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(crush_client PUBLIC crush::proto PRIVATE crush::scene_json CLI11::CLI11)
