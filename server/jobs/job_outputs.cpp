@@ -112,6 +112,7 @@ JobOutputs OutputCollector::collect(const scene::Simulation& sim) {
     out.samples.push_back(series_row(spec_, p));
     // Each split turns one record into three (the parent and two children).
     out.fracture_counts.push_back((p.fragments_ever - initial_grains_) / 2);
+    last_sample_step_ = p.step;
   }
   const double snapshot_interval = spec_.outputs.snapshot_interval.value_or(0.0);
   if (!out.samples.empty() && snapshot_interval > 0.0 &&
@@ -134,6 +135,23 @@ JobOutputs OutputCollector::collect(const scene::Simulation& sim) {
   out.step = sim.current().step;
   out.sweep_cap_steps = sim.sweep_cap_steps();
   out.progress = scene::stop_progress(spec_, sim.current());
+  return out;
+}
+
+JobOutputs OutputCollector::last_sample(const scene::Simulation& sim,
+                                        const std::string& stop_reason) {
+  JobOutputs out = collect(sim);
+  scene::Progress p = sim.current();
+  if (!out.samples.empty() && out.samples.back().step == p.step) {
+    out.samples.back().stop_reason = stop_reason;  // this step's sample is the last one
+    return out;
+  }
+  if (p.step <= std::max(last_sample_step_, resume_.last_sample_step))
+    return out;
+  p.stop_reason = stop_reason;
+  out.samples.push_back(series_row(spec_, p));
+  out.fracture_counts.push_back((p.fragments_ever - initial_grains_) / 2);
+  last_sample_step_ = p.step;
   return out;
 }
 

@@ -46,6 +46,11 @@ class OutputCollector {
   OutputCollector(const scene::SceneSpec& spec, const ResumePoint& resume);
   // What the simulation added since the last call (after its resume point).
   JobOutputs collect(const scene::Simulation& sim);
+  // collect(), then a last sample of the run's current state with `stop_reason`, for a run the
+  // service ends from outside (cancelled, or past --job-wall-limit): the series then ends
+  // where the run did. If this step has a sample of its own, that one carries the reason; none
+  // is added if the last sample, already recorded, is of this step.
+  JobOutputs last_sample(const scene::Simulation& sim, const std::string& stop_reason);
 
  private:
   const scene::SceneSpec& spec_;
@@ -55,7 +60,11 @@ class OutputCollector {
   std::size_t psds_seen_ = 0;
   std::size_t networks_seen_ = 0;
   int vtk_snapshots_ = 0;
+  std::int64_t last_sample_step_ = -1;
 };
+
+// The stop reason of the last sample of a cancelled run.
+inline constexpr const char* kCancelledStopReason = "cancelled";
 
 // A job that ran past the server's --job-wall-limit (s) on one worker, in-process or remote:
 // FAILED with this stop reason and error.

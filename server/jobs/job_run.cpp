@@ -349,11 +349,7 @@ bool JobRun::resume(scene::Simulation& sim) {
 bool JobRun::step(scene::Simulation& sim, OutputCollector& collector) {
   JobService::RunningJob& running = *running_;
   storage::JobRow& job = start_->job;
-  if (running.cancel) {
-    service_.finish(running, job, JobState::kCancelled, "");
-    return false;
-  }
-  if (running.stop_for_drain) {
+  if (running.stop_for_drain && !running.cancel) {  // a cancel wins over a drain
     // Best effort: without it the job resumes from its previous checkpoint, which is stored.
     if (Status saved = service_.store_.save_checkpoint(running.study_id, running.job_id,
                                                        sim.current().step, sim.checkpoint());
@@ -362,10 +358,6 @@ bool JobRun::step(scene::Simulation& sim, OutputCollector& collector) {
                           saved.error().message);
     }
     return false;  // stays RUNNING in the store; resumed on the next start
-  }
-  if (wall_seconds() - started_ > service_.options_.job_wall_limit) {
-    fail(sim, kWallTimeLimitStopReason, wall_limit_error(service_.options_.job_wall_limit));
-    return false;
   }
   Result<scene::Phase> phase = Error::internal("");
   try {
@@ -377,11 +369,32 @@ bool JobRun::step(scene::Simulation& sim, OutputCollector& collector) {
     fail(sim, job.stop_reason, phase.error().message);
     return false;
   }
-  if (!service_.publish(running, job, collector.collect(sim))) {
+  // A run the service ends (cancelled, or past --job-wall-limit) ends after this step, its
+  // series with a sample of it carrying why (a sample of its own if the step took one).
+  const std::optional<std::string> ended = ended_from_outside();
+  if (!service_.publish(running, job,
+                        ended ? collector.last_sample(sim, *ended) : collector.collect(sim))) {
     service_.stop_now(running, job);
     return false;
   }
-  return true;
+  if (!ended)
+    return true;
+  if (*ended == kWallTimeLimitStopReason) {
+    fail(sim, kWallTimeLimitStopReason, wall_limit_error(service_.options_.job_wall_limit));
+  } else {
+    storage::JobRow cancelled = job;
+    record_run(cancelled, sim);  // its step and steps at the sweep cap, as its last sample's
+    service_.finish(running, std::move(cancelled), JobState::kCancelled, "");
+  }
+  return false;
+}
+
+std::optional<std::string> JobRun::ended_from_outside() const {
+  if (running_->cancel)
+    return std::string(kCancelledStopReason);
+  if (wall_seconds() - started_ > service_.options_.job_wall_limit)
+    return std::string(kWallTimeLimitStopReason);
+  return std::nullopt;
 }
 
 bool JobRun::checkpoint(scene::Simulation& sim) {

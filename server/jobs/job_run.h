@@ -38,6 +38,8 @@ class JobRun {
   std::unique_ptr<scene::Simulation> build();
   bool resume(scene::Simulation& sim);
   bool step(scene::Simulation& sim, OutputCollector& collector);
+  // Why the service ends this run, if it does: "cancelled" or the wall-clock limit's reason.
+  std::optional<std::string> ended_from_outside() const;
   bool checkpoint(scene::Simulation& sim);
   void succeed(const scene::Simulation& sim);
   // Ends the job FAILED with `error`, its row recording where the run stood.

@@ -114,14 +114,8 @@ class JobRun {
     while (sim.phase() != scene::Phase::kDone) {
       if (lost_)
         return End::kLost;
-      if (cancel_)
-        return end(JobState::CANCELLED, "", &sim);
-      if (stop_)
+      if (stop_ && !cancel_)
         return give_back(&sim);
-      if (wall_seconds() - started > lease_.job_wall_limit()) {
-        stop_reason_ = jobs::kWallTimeLimitStopReason;
-        return end(JobState::FAILED, jobs::wall_limit_error(lease_.job_wall_limit()), &sim);
-      }
       Result<scene::Phase> phase = Error::internal("");
       try {
         phase = sim.advance();
@@ -130,7 +124,19 @@ class JobRun {
       }
       if (!phase)
         return end(JobState::FAILED, phase.error().message, &sim);
-      append(pending_, collector.collect(sim));
+      // A run the service ends (cancelled, or past --job-wall-limit) ends after this step, its
+      // series with a sample of it carrying why, as an in-process run's does (job_run.cpp).
+      const bool past_limit = wall_seconds() - started > lease_.job_wall_limit();
+      const char* ended = cancel_      ? jobs::kCancelledStopReason
+                          : past_limit ? jobs::kWallTimeLimitStopReason
+                                       : nullptr;
+      append(pending_, ended ? collector.last_sample(sim, ended) : collector.collect(sim));
+      if (cancel_)
+        return end(JobState::CANCELLED, "", &sim);
+      if (past_limit) {
+        stop_reason_ = jobs::kWallTimeLimitStopReason;
+        return end(JobState::FAILED, jobs::wall_limit_error(lease_.job_wall_limit()), &sim);
+      }
       const double now = wall_seconds();
       const bool snapshot = !pending_.psds.empty() || pending_.vtk_snapshot.has_value();
       if (snapshot || now - last_report > options_.report_interval) {

@@ -151,6 +151,37 @@ class ServiceFixture : public ::testing::Test {
     return {events, reader->Finish()};
   }
 
+  // Every sample of a job's series, all pages.
+  std::vector<crush::v1::SeriesSample> series_of(const std::string& job) {
+    std::vector<crush::v1::SeriesSample> samples;
+    crush::v1::GetSeriesRequest request;
+    request.set_job(job);
+    do {
+      crush::v1::GetSeriesResponse response;
+      grpc::ClientContext context;
+      const grpc::Status status = stub_->GetSeries(&context, request, &response);
+      EXPECT_TRUE(status.ok()) << status.error_message();
+      if (!status.ok())
+        break;
+      samples.insert(samples.end(), response.samples().begin(), response.samples().end());
+      request.set_page_token(response.next_page_token());
+    } while (!request.page_token().empty());
+    return samples;
+  }
+
+  // A run the service ended from outside: its series ends with a sample of the step it
+  // stopped at, carrying `stop_reason`, and no other sample has one.
+  void expect_series_ends_where_the_job_stopped(const std::string& job_name,
+                                                const std::string& stop_reason) {
+    const crush::v1::Job job = get_job(job_name);
+    const std::vector<crush::v1::SeriesSample> samples = series_of(job_name);
+    ASSERT_FALSE(samples.empty());
+    EXPECT_EQ(samples.back().stop_reason(), stop_reason);
+    EXPECT_EQ(samples.back().step(), job.step());
+    for (std::size_t i = 0; i + 1 < samples.size(); ++i)
+      EXPECT_EQ(samples[i].stop_reason(), "") << "sample " << i;
+  }
+
   crush::v1::Study get(const std::string& name) {
     crush::v1::GetStudyRequest request;
     request.set_name(name);
@@ -400,6 +431,7 @@ TEST_F(ServiceFixture, CancelMidRunEndsWithinASecondAndNothingFollows) {
   EXPECT_EQ(events.back().state(), crush::v1::CANCELLED);  // nothing after it
   std::this_thread::sleep_for(200ms);
   EXPECT_EQ(watch(study.name(), events.back().sequence()).first.size(), 0u);
+  expect_series_ends_where_the_job_stopped(study.name() + "/jobs/0", "cancelled");
   // Cancelling a finished study is a failed precondition.
   grpc::ClientContext again;
   EXPECT_EQ(stub_->CancelStudy(&again, cancel, &response).error_code(),
@@ -493,6 +525,7 @@ TEST_F(ServiceFixture, AJobPastTheWallClockLimitFailsWithItsOwnStopReason) {
   EXPECT_EQ(job.state(), crush::v1::FAILED);
   EXPECT_EQ(job.stop_reason(), "wall_time_limit");
   EXPECT_NE(job.error().find("--job-wall-limit"), std::string::npos) << job.error();
+  expect_series_ends_where_the_job_stopped(study.name() + "/jobs/0", "wall_time_limit");
 }
 
 // The Job reports the steps that ended at the sweep cap, as many as the same run counts alone
