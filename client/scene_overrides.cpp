@@ -13,14 +13,6 @@ grpc::Status invalid(std::string message) {
   return {grpc::StatusCode::INVALID_ARGUMENT, std::move(message)};
 }
 
-std::string_view trimmed(std::string_view text) {
-  const auto first = text.find_first_not_of(" \t");
-  if (first == std::string_view::npos)
-    return {};
-  const auto last = text.find_last_not_of(" \t");
-  return text.substr(first, last - first + 1);
-}
-
 }  // namespace
 
 grpc::Status parse_scene_json(std::string_view json, const std::string& origin,
@@ -42,13 +34,9 @@ grpc::Status set_scene_field(std::string_view path, std::string_view value,
 }
 
 grpc::Status apply_override(std::string_view assignment, crush::v1::Scene* scene) {
-  const std::size_t equals = assignment.find('=');
-  if (equals == std::string_view::npos || trimmed(assignment.substr(0, equals)).empty()) {
-    return invalid("--set expects FIELD=VALUE (e.g. material.grainFriction=0.4), got '" +
-                   std::string(assignment) + "'");
-  }
-  return set_scene_field(trimmed(assignment.substr(0, equals)), assignment.substr(equals + 1),
-                         scene);
+  if (Status set = scene::set_scene_assignment(*scene, assignment); !set)
+    return invalid("--set " + set.error().message);
+  return grpc::Status::OK;
 }
 
 grpc::Status load_scene(const std::string& path, const std::vector<std::string>& overrides,

@@ -241,4 +241,14 @@ Status set_scene_field(crush::v1::Scene& scene, std::string_view path, std::stri
   }
 }
 
+Status set_scene_assignment(crush::v1::Scene& scene, std::string_view assignment) {
+  const std::size_t equals = assignment.find('=');
+  if (equals == std::string_view::npos || trimmed(assignment.substr(0, equals)).empty()) {
+    return invalid("expects FIELD=VALUE (e.g. material.grainFriction=0.4), got '" +
+                   std::string(assignment) + "'");
+  }
+  return set_scene_field(scene, trimmed(assignment.substr(0, equals)),
+                         assignment.substr(equals + 1));
+}
+
 }  // namespace crush::scene

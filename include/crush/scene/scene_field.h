@@ -19,4 +19,8 @@ namespace crush::scene {
 // the scene is then unchanged up to the messages on the path, which may have been created.
 Status set_scene_field(crush::v1::Scene& scene, std::string_view path, std::string_view value);
 
+// "FIELD=VALUE" (blanks around FIELD ignored), set as set_scene_field sets it; INVALID_ARGUMENT
+// "expects FIELD=VALUE ..." when there is no '=' or no FIELD.
+Status set_scene_assignment(crush::v1::Scene& scene, std::string_view assignment);
+
 }  // namespace crush::scene
