@@ -232,6 +232,7 @@ SolverStats sweep_until_converged(ContactProblem& problem, const SweepPlan& plan
   std::vector<Vec3> direction(n);   // conjugate direction p (accelerated only)
   std::vector<double> per_contact(n);   // squared impulse change of the sweep
   std::vector<double> per_contact_error(n);  // squared velocity error (at checks)
+  std::vector<double> per_contact_size(n);   // squared impulse (at checks)
   // Each member counts into its own cache line: the counters change at every contact, and two
   // members writing one line would pass it back and forth between the cores.
   struct alignas(64) MemberStats {
@@ -259,48 +260,54 @@ SolverStats sweep_until_converged(ContactProblem& problem, const SweepPlan& plan
     SolverStats& mine = member_stats[member].stats;
     for (int sweep = 1; sweep <= settings.max_sweeps; ++sweep) {
       const bool check = sweep % settings.check_interval == 0 || sweep == settings.max_sweeps;
-      if (check || accelerated)
+      const bool measured = check || accelerated;  // this sweep's impulse change is needed
+      if (measured)
         for_my_contacts(member, [&](int c) { before[c] = contacts[c].impulse; }, false);
+      // A member whose impulse became non-finite says so before the colour's barrier, so after
+      // the last colour every member knows, whatever the timing.
       bool ok = true;
       for (int k = 0; k < plan.colours; ++k) {
         ok = ok && sweep_chunk(problem, plan, plan.begin(k, member), plan.end(k, member),
                                settings, frictionless, mine);
+        if (!ok)
+          failed.store(true, std::memory_order_relaxed);
         if (team)
           team->barrier();
       }
-      if (!ok)
-        failed.store(true, std::memory_order_relaxed);
-      if (team)
-        team->barrier();
       if (failed.load(std::memory_order_relaxed)) {
         mine.sweeps = sweep;
         return;
       }
+      // Between checks, plain sweeps need no meeting beyond the colours' barriers: the last
+      // sweep is always a check, so the stop rule below sees every run's end.
+      if (!measured)
+        continue;
       const bool residual_check =
           check && settings.criterion == ConvergenceCriterion::kVelocityResidual;
-      if (check || accelerated) {
-        for_my_contacts(
-            member,
-            [&](int c) {
-              per_contact[c] = (contacts[c].impulse - before[c]).squaredNorm();
-              if (residual_check)
-                per_contact_error[c] = std::pow(contact_velocity_error(problem, contacts[c], frictionless), 2);
-            },
-            false);
-      }
+      for_my_contacts(
+          member,
+          [&](int c) {
+            per_contact[c] = (contacts[c].impulse - before[c]).squaredNorm();
+            if (check)
+              per_contact_size[c] = contacts[c].impulse.squaredNorm();
+            if (residual_check)
+              per_contact_error[c] =
+                  std::pow(contact_velocity_error(problem, contacts[c], frictionless), 2);
+          },
+          false);
       if (team)
         team->barrier();
       if (member == 0) {
         double step_norm = 0.0;
-        if (check || accelerated) {
-          for (double x : per_contact)
-            step_norm += x;
-        }
+        for (double x : per_contact)
+          step_norm += x;
         stats.sweeps = sweep;
         if (check) {
+          // Member 0 sums what each member measured on its own contacts: reading the others'
+          // contacts here would pull their cache lines across while the others wait.
           double magnitude = 0.0;
-          for (const SolverContact& contact : contacts)
-            magnitude += contact.impulse.squaredNorm();
+          for (double x : per_contact_size)
+            magnitude += x;
           stats.change = magnitude > 0.0 ? std::sqrt(step_norm / magnitude) : 0.0;
           double measure = stats.change;
           if (residual_check) {
