@@ -14,7 +14,8 @@ crush_module(collision
   PUBLIC_DEPS crush::geometry)
 
 crush_module(dynamics
-  SOURCES dynamics/body.cpp dynamics/contact_problem.cpp dynamics/nsgs.cpp
+  SOURCES dynamics/body.cpp dynamics/contact_problem.cpp dynamics/light_body_blocks.cpp
+          dynamics/nsgs.cpp
           dynamics/sweep_plan.cpp dynamics/thread_team.cpp dynamics/world.cpp
           dynamics/world_checkpoint.cpp
   PUBLIC_DEPS crush::collision)

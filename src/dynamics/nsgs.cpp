@@ -1,6 +1,7 @@
 #include "crush/dynamics/nsgs.h"
 
 #include "crush/dynamics/sweep_plan.h"
+#include "light_body_blocks.h"
 
 #include <algorithm>
 #include <atomic>
@@ -14,18 +15,6 @@
 namespace crush::dynamics {
 namespace {
 
-// Projection onto the Coulomb cone K = {r : ||r_t|| <= mu r_n} (local coordinates).
-Vec3 project_on_cone(const Vec3& r, double mu) {
-  const double rn = r.x();
-  const double rt = std::hypot(r.y(), r.z());
-  if (rn >= 0.0 && rt <= mu * rn)
-    return r;  // inside (with mu = 0 the cone is the half-line r_t = 0, r_n >= 0)
-  if (mu * rt <= -rn)
-    return Vec3::Zero();  // inside the polar cone
-  const double normal = (rn + mu * rt) / (1.0 + mu * mu);
-  const double scale = mu * normal / rt;
-  return {normal, r.y() * scale, r.z() * scale};
-}
 
 // Alart-Curnier function Phi(r) and a generalised Jacobian, u = q + W r.
 struct AlartCurnier {
@@ -98,6 +87,18 @@ Vec3 solve_normal_only(const Mat3& W, const Vec3& q) {
 }
 
 }  // namespace
+
+Vec3 project_on_cone(const Vec3& r, double mu) {
+  const double rn = r.x();
+  const double rt = std::hypot(r.y(), r.z());
+  if (rn >= 0.0 && rt <= mu * rn)
+    return r;  // inside (with mu = 0 the cone is the half-line r_t = 0, r_n >= 0)
+  if (mu * rt <= -rn)
+    return Vec3::Zero();  // inside the polar cone
+  const double normal = (rn + mu * rt) / (1.0 + mu * mu);
+  const double scale = mu * normal / rt;
+  return {normal, r.y() * scale, r.z() * scale};
+}
 
 double natural_map_residual(const Mat3& W, const Vec3& u, double mu, const Vec3& r) {
   const double rho = 1.0 / W(0, 0);
@@ -240,6 +241,9 @@ SolverStats sweep_until_converged(ContactProblem& problem, const SweepPlan& plan
   };
   std::vector<MemberStats> member_stats(members);
   std::atomic<bool> failed{false};
+  // Light bodies between heavy ones (light_body_blocks.h): after each sweep, member 0 solves
+  // each one's contacts as one block while the others wait.
+  const std::vector<ContactBlock> blocks = light_body_blocks(problem);
   struct Shared {  // written by member 0 between barriers
     bool stop = false;
     double previous_step_norm = 0.0;  // ||g_k-1||^2
@@ -277,6 +281,14 @@ SolverStats sweep_until_converged(ContactProblem& problem, const SweepPlan& plan
       if (failed.load(std::memory_order_relaxed)) {
         mine.sweeps = sweep;
         return;
+      }
+      if (!blocks.empty()) {
+        if (member == 0) {
+          for (const ContactBlock& block : blocks)
+            mine.block_solves += solve_block(problem, block, frictionless) ? 1 : 0;
+        }
+        if (team)
+          team->barrier();
       }
       // Between checks, plain sweeps need no meeting beyond the colours' barriers: the last
       // sweep is always a check, so the stop rule below sees every run's end.
@@ -368,6 +380,7 @@ SolverStats sweep_until_converged(ContactProblem& problem, const SweepPlan& plan
     stats.contact_updates += m.contact_updates;
     stats.cone_solves += m.cone_solves;
     stats.newton_fallbacks += m.newton_fallbacks;
+    stats.block_solves += m.block_solves;
     if (m.failed_contact >= 0 &&
         (stats.failed_contact < 0 || m.failed_contact < stats.failed_contact)) {
       stats.failed_contact = m.failed_contact;

@@ -78,6 +78,7 @@ struct SolverStats {
   std::int64_t contact_updates = 0;
   std::int64_t cone_solves = 0;  // frictional local solves (zero on the frictionless path)
   std::int64_t newton_fallbacks = 0;
+  std::int64_t block_solves = 0;  // light bodies' blocks solved (light_body_blocks.h)
   int failed_contact = -1;  // index of the contact whose impulse became non-finite
 };
 
@@ -98,6 +99,9 @@ Vec3 solve_coulomb_contact(const Mat3& W, const Vec3& q, double mu, const Vec3& 
 // impulses: the velocity error the contact still has (the quantity the stop rule averages).
 double contact_velocity_error(const ContactProblem& problem, const SolverContact& contact,
                               bool frictionless);
+
+// Projection onto the Coulomb cone K = {r : ||r_t|| <= mu r_n} (local coordinates, n first).
+Vec3 project_on_cone(const Vec3& r, double mu);
 
 // ||r - P_K(r - rho (u + mu ||u_t|| n))|| for one contact; u includes the gap bias.
 double natural_map_residual(const Mat3& W, const Vec3& u, double mu, const Vec3& r);

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "crush/common/random.h"
+#include "crush/dynamics/thread_team.h"
 
 namespace crush::dynamics {
 namespace {
@@ -71,6 +72,76 @@ TEST(LocalCoulombSolver, RandomCoupledProblemsSatisfyTheContactLaws) {
   }
   EXPECT_LT(fallbacks, 20);  // the semismooth Newton method does the work
 }
+
+// A light cube between the fixed bottom and a heavy cube that falls onto it, four corner points
+// on each face (hyperstatic), friction 0.4. Gauss-Seidel alone passes the heavy cube's momentum
+// through the light one by a factor of about m / M a sweep, so it would need millions of sweeps
+// at 1:1e6; solved as one block, the light cube's contacts stop the heavy one at once.
+ContactProblem light_cube_under_a_heavy_one(double mass_ratio) {
+  auto cube = [](double mass, const Vec3& position) {
+    SolverBody body;
+    body.position = position;
+    body.inverse_mass = Vec3::Constant(1.0 / mass);
+    body.inverse_inertia = Mat3::Identity() * 6.0 / mass;  // unit cube
+    return body;
+  };
+  ContactProblem problem;
+  problem.bodies.push_back(SolverBody{});  // the bottom plate: never moves
+  problem.bodies.push_back(cube(1.0, Vec3(0, 0, 0.5)));
+  problem.bodies.push_back(cube(mass_ratio, Vec3(0, 0, 1.5)));
+  problem.bodies[2].velocity = Vec3(0.02, 0.0, -1.0);
+  Mat3 frame;
+  frame << 0, 0, 1, 1, 0, 0, 0, 1, 0;  // rows n, t1, t2
+  for (int face = 0; face < 2; ++face) {
+    for (const double x : {-0.5, 0.5}) {
+      for (const double y : {-0.5, 0.5}) {
+        SolverContact contact;
+        contact.body_a = face;
+        contact.body_b = face + 1;
+        contact.frame = frame;
+        contact.lever_a = Vec3(x, y, face == 0 ? 0.0 : 0.5);
+        contact.lever_b = Vec3(x, y, -0.5);
+        contact.friction = 0.4;
+        compute_delassus(problem, contact);
+        problem.contacts.push_back(contact);
+      }
+    }
+  }
+  return problem;
+}
+
+class LightBodyBlock : public ::testing::TestWithParam<int> {};
+
+TEST_P(LightBodyBlock, StopsAHeavyBodyOnALightOneAtAMillionToOne) {
+  const double ratio = 1e6;
+  ContactProblem problem = light_cube_under_a_heavy_one(ratio);
+  SolverSettings settings;
+  settings.tolerance = 1e-8;
+  settings.threads = GetParam();
+  settings.contacts_per_thread = 1;  // run the team on this small problem
+  ThreadTeam team(settings.threads);
+  const SolverStats stats = solve_nsgs(problem, settings, false, &team);
+  EXPECT_TRUE(stats.converged) << stats.residual;
+  EXPECT_LE(stats.sweeps, 50);
+  EXPECT_GT(stats.block_solves, 0);
+  // Everything ends at rest on the bottom plate; each face carries the heavy cube's momentum,
+  // with the friction that stops its sideways drift inside the cone.
+  EXPECT_LT(problem.bodies[2].velocity.norm(), 1e-6);
+  EXPECT_LT(problem.bodies[1].velocity.norm(), 1e-6);
+  for (int face = 0; face < 2; ++face) {
+    Vec3 sum = Vec3::Zero();
+    for (int point = 0; point < 4; ++point)
+      sum += problem.contacts[4 * face + point].impulse;
+    EXPECT_NEAR(sum.x() / ratio, 1.0, 1e-6) << "face " << face;
+    EXPECT_NEAR(sum.y() / ratio, -0.02, 1e-6) << "face " << face;
+    for (int point = 0; point < 4; ++point) {
+      const Vec3& r = problem.contacts[4 * face + point].impulse;
+      EXPECT_LE(std::hypot(r.y(), r.z()), 0.4 * r.x() * (1 + 1e-9));
+    }
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Threads, LightBodyBlock, ::testing::Values(1, 2));
 
 }  // namespace
 }  // namespace crush::dynamics

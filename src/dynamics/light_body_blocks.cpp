@@ -1,0 +1,216 @@
+#include "light_body_blocks.h"
+
+#include "crush/dynamics/nsgs.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include <Eigen/Dense>
+
+namespace crush::dynamics {
+namespace {
+
+using Matrix = Eigen::MatrixXd;
+using Vector = Eigen::VectorXd;
+
+double inverse_mass_of(const SolverBody& body) { return body.inverse_mass.maxCoeff(); }
+
+Mat3 skew(const Vec3& v) {
+  Mat3 m;
+  m << 0.0, -v.z(), v.y(), v.z(), 0.0, -v.x(), -v.y(), v.x(), 0.0;
+  return m;
+}
+
+// The velocity change at lever arm `to` of a body per unit impulse at lever arm `from`:
+// M^-1 - [to]x I^-1 [from]x (the point compliance when the two arms are the same).
+Mat3 transfer(const SolverBody& body, const Vec3& to, const Vec3& from) {
+  Mat3 k = -skew(to) * body.inverse_inertia * skew(from);
+  k.diagonal() += body.inverse_mass;
+  return k;
+}
+
+// The block's Delassus matrix: W_cd = sum over the bodies X that c and d share of
+// s_cX s_dX F_c K_X(l_cX, l_dX) F_d^T, with s = +1 for body B, -1 for body A.
+Matrix block_delassus(const ContactProblem& problem, const std::vector<int>& block) {
+  const int k = static_cast<int>(block.size());
+  Matrix W = Matrix::Zero(3 * k, 3 * k);
+  for (int i = 0; i < k; ++i) {
+    const SolverContact& c = problem.contacts[block[i]];
+    for (int j = 0; j < k; ++j) {
+      const SolverContact& d = problem.contacts[block[j]];
+      Mat3 sum = Mat3::Zero();
+      const int c_bodies[2] = {c.body_a, c.body_b};
+      const Vec3* c_levers[2] = {&c.lever_a, &c.lever_b};
+      const int d_bodies[2] = {d.body_a, d.body_b};
+      const Vec3* d_levers[2] = {&d.lever_a, &d.lever_b};
+      for (int x = 0; x < 2; ++x) {
+        for (int y = 0; y < 2; ++y) {
+          if (c_bodies[x] != d_bodies[y])
+            continue;
+          const SolverBody& body = problem.bodies[c_bodies[x]];
+          if (!moves(body))
+            continue;
+          const double sign = (x == y) ? 1.0 : -1.0;  // s_cX s_dX
+          sum += sign * transfer(body, *c_levers[x], *d_levers[y]);
+        }
+      }
+      W.block<3, 3>(3 * i, 3 * j) = c.frame * sum * d.frame.transpose();
+    }
+  }
+  return 0.5 * (W + W.transpose());
+}
+
+// Alart-Curnier's function of the whole block and a generalised Jacobian (the one-contact
+// form of nsgs.cpp with the contact's row of W replaced by the block's rows).
+struct BlockEquations {
+  const Matrix& W;
+  const Vector& q;
+  std::vector<double> mu, rho_n, rho_t;
+
+  Vector value(const Vector& r, Matrix& J) const {
+    const Eigen::Index size = r.size();
+    const Vector u = q + W * r;
+    Vector phi(size);
+    J.setZero(size, size);
+    for (Eigen::Index i = 0; i < size; i += 3) {
+      const std::size_t c = static_cast<std::size_t>(i / 3);
+      const double augmented_normal = r(i) - rho_n[c] * u(i);
+      Eigen::RowVectorXd d_radius = Eigen::RowVectorXd::Zero(size);
+      if (augmented_normal > 0.0) {
+        phi(i) = rho_n[c] * u(i);
+        J.row(i) = rho_n[c] * W.row(i);
+        d_radius = -mu[c] * rho_n[c] * W.row(i);
+        d_radius(i) += mu[c];
+      } else {
+        phi(i) = r(i);
+        J(i, i) = 1.0;
+      }
+      const double radius = mu[c] * std::max(augmented_normal, 0.0);
+      const Eigen::Vector2d tau(r(i + 1) - rho_t[c] * u(i + 1), r(i + 2) - rho_t[c] * u(i + 2));
+      const double tau_norm = tau.norm();
+      if (mu[c] == 0.0) {  // frictionless: r_t = 0
+        phi(i + 1) = r(i + 1);
+        phi(i + 2) = r(i + 2);
+        J(i + 1, i + 1) = 1.0;
+        J(i + 2, i + 2) = 1.0;
+      } else if (tau_norm <= radius) {  // sticking
+        phi(i + 1) = rho_t[c] * u(i + 1);
+        phi(i + 2) = rho_t[c] * u(i + 2);
+        J.middleRows(i + 1, 2) = rho_t[c] * W.middleRows(i + 1, 2);
+      } else {  // sliding: phi_t = r_t - radius tau / |tau|
+        const Eigen::Vector2d direction = tau / tau_norm;
+        phi(i + 1) = r(i + 1) - radius * direction.x();
+        phi(i + 2) = r(i + 2) - radius * direction.y();
+        Matrix d_tau = -rho_t[c] * W.middleRows(i + 1, 2);
+        d_tau(0, i + 1) += 1.0;
+        d_tau(1, i + 2) += 1.0;
+        const Eigen::Matrix2d tangent_projector =
+            (Eigen::Matrix2d::Identity() - direction * direction.transpose()) / tau_norm;
+        Matrix rows = -direction * d_radius - radius * tangent_projector * d_tau;
+        rows(0, i + 1) += 1.0;
+        rows(1, i + 2) += 1.0;
+        J.middleRows(i + 1, 2) = rows;
+      }
+    }
+    return phi;
+  }
+};
+
+}  // namespace
+
+std::vector<ContactBlock> light_body_blocks(const ContactProblem& problem) {
+  const std::size_t bodies = problem.bodies.size();
+  std::vector<char> light(bodies, 0);
+  for (const SolverContact& contact : problem.contacts) {
+    const SolverBody& a = problem.bodies[contact.body_a];
+    const SolverBody& b = problem.bodies[contact.body_b];
+    if (!moves(a) || !moves(b))
+      continue;
+    const double ia = inverse_mass_of(a), ib = inverse_mass_of(b);
+    if (ia >= kLightBodyRatio * ib)
+      light[contact.body_a] = 1;
+    if (ib >= kLightBodyRatio * ia)
+      light[contact.body_b] = 1;
+  }
+  std::vector<std::vector<int>> by_body(bodies);
+  for (std::size_t c = 0; c < problem.contacts.size(); ++c) {
+    const SolverContact& contact = problem.contacts[c];
+    if (light[contact.body_a])
+      by_body[contact.body_a].push_back(static_cast<int>(c));
+    if (light[contact.body_b] && contact.body_b != contact.body_a)
+      by_body[contact.body_b].push_back(static_cast<int>(c));
+  }
+  std::vector<ContactBlock> blocks;
+  for (auto& contacts : by_body) {
+    if (contacts.size() < 2 || contacts.size() > static_cast<std::size_t>(kMaxBlockContacts))
+      continue;
+    Matrix W = block_delassus(problem, contacts);
+    blocks.push_back({std::move(contacts), std::move(W)});
+  }
+  return blocks;
+}
+
+bool solve_block(ContactProblem& problem, const ContactBlock& contact_block, bool frictionless) {
+  const std::vector<int>& block = contact_block.contacts;
+  const int k = static_cast<int>(block.size());
+  const Matrix& W = contact_block.delassus;
+  Vector start(3 * k), q(3 * k);
+  BlockEquations equations{W, q, {}, {}, {}};
+  for (int i = 0; i < k; ++i) {
+    const SolverContact& contact = problem.contacts[block[i]];
+    start.segment<3>(3 * i) = contact.impulse;
+    Vec3 u = local_velocity(problem, contact);
+    u.x() += contact.gap_bias;
+    q.segment<3>(3 * i) = u;
+    equations.mu.push_back(frictionless ? 0.0 : contact.friction);
+    equations.rho_n.push_back(1.0 / W(3 * i, 3 * i));
+    equations.rho_t.push_back(2.0 / (W(3 * i + 1, 3 * i + 1) + W(3 * i + 2, 3 * i + 2)));
+  }
+  q -= W * start;  // the velocities without the block's own impulses
+  if (!q.allFinite())
+    return false;
+
+  Vector r = start;
+  Matrix J;
+  Vector phi = equations.value(r, J);
+  const double first_merit = phi.squaredNorm();
+  double merit = first_merit;
+  double scale = 1e-300;  // of the block's residual: rho_n |q| over its contacts
+  for (int i = 0; i < k; ++i)
+    scale += equations.rho_n[static_cast<std::size_t>(i)] * q.segment<3>(3 * i).norm();
+  for (int iteration = 0; iteration < 30 && std::sqrt(merit) > 1e-12 * scale; ++iteration) {
+    const Vector step = J.completeOrthogonalDecomposition().solve(-phi);
+    if (!step.allFinite())
+      break;
+    bool accepted = false;
+    double length = 1.0;
+    for (int halving = 0; halving < 20; ++halving, length *= 0.5) {
+      const Vector trial = r + length * step;
+      Matrix trial_jacobian;
+      const Vector trial_phi = equations.value(trial, trial_jacobian);
+      const double trial_merit = trial_phi.squaredNorm();
+      if (trial_merit <= (1.0 - 1e-4 * length) * merit) {
+        r = trial;
+        phi = trial_phi;
+        J = std::move(trial_jacobian);
+        merit = trial_merit;
+        accepted = true;
+        break;
+      }
+    }
+    if (!accepted)
+      break;
+  }
+  if (!(merit < first_merit) || !r.allFinite())
+    return false;
+  for (int i = 0; i < k; ++i) {
+    SolverContact& contact = problem.contacts[block[i]];
+    // Newton may end a hair outside the cone.
+    const Vec3 next = project_on_cone(r.segment<3>(3 * i), equations.mu[static_cast<std::size_t>(i)]);
+    apply_impulse(problem, contact, next - contact.impulse);
+    contact.impulse = next;
+  }
+  return true;
+}
+
+}  // namespace crush::dynamics
