@@ -1,6 +1,8 @@
 # crushd: the composition root (main.cpp) over these layers:
 #   storage/  the only sqlite3 code (crush_storage)
 #   jobs/     studies, jobs, workers, events; no gRPC, no SQL (crush_jobs)
+#   api_convert/  the API's protobuf messages to and from the job service's types, for rpc/
+#             and http/ (crush_api_convert)
 #   access/   loopback and bearer-token rules shared by both ports (crush_access)
 #   rpc/      the only grpcpp code (crush_rpc)
 #   http/     the only cpp-httplib and prometheus-cpp code: metrics, JSON, SSE (crush_http)
@@ -18,9 +20,13 @@ target_link_libraries(crush_jobs PUBLIC crush_storage crush::scene_io crush::ana
                                         crush::proto Threads::Threads spdlog::spdlog)
 crush_target_warnings(crush_jobs)
 
+add_library(crush_api_convert api_convert/api_convert.cpp)
+target_link_libraries(crush_api_convert PUBLIC crush_jobs crush::proto)
+crush_target_warnings(crush_api_convert)
+
 add_library(crush_rpc rpc/grpc_service.cpp)
 target_link_libraries(crush_rpc PUBLIC crush_jobs gRPC::grpc++ gRPC::grpc++_reflection
-                                PRIVATE crush_access)
+                                PRIVATE crush_access crush_api_convert)
 crush_target_warnings(crush_rpc)
 
 # `crushd work`: a worker that leases jobs (worker/, no gRPC) and its gRPC channel (rpc/).
@@ -56,7 +62,7 @@ crush_embed_files(OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/web_files.cpp HEADER http/w
 add_library(crush_http http/http_gateway.cpp http/metrics.cpp
                        ${CMAKE_CURRENT_BINARY_DIR}/web_files.cpp)
 target_link_libraries(crush_http PUBLIC crush_jobs
-                                 PRIVATE crush_access PkgConfig::HTTPLIB OpenSSL::SSL
+                                 PRIVATE crush_access crush_api_convert PkgConfig::HTTPLIB OpenSSL::SSL
                                          prometheus-cpp::core)
 crush_target_warnings(crush_http)
 

@@ -76,7 +76,7 @@ if(CRUSH_BUILD_SERVICE)
   # GetDistribution over a store filled by hand: which snapshot answers, and what it says.
   crush_test(distribution_tests
     SOURCES service/distribution_test.cpp
-    DEPS crush_jobs)
+    DEPS crush_jobs crush_api_convert)
 
   # crushd run's files: summary.json, plots and their log, the warnings.
   crush_test(local_run_tests
@@ -89,7 +89,7 @@ if(CRUSH_BUILD_SERVICE)
 
   crush_test(http_gateway_tests
     SOURCES service/http_gateway_test.cpp
-    DEPS crush_http PkgConfig::HTTPLIB OpenSSL::SSL)
+    DEPS crush_http crush_api_convert PkgConfig::HTTPLIB OpenSSL::SSL)
 
   # ParaView snapshots of `crushd run`, read back with VTK's reader (Debian's python3-vtk9).
   add_test(NAME VtkSnapshots.ReadBackWithVtksReader

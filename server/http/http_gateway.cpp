@@ -20,11 +20,14 @@
 #include <google/protobuf/util/json_util.h>
 
 #include "access/access.h"
+#include "api_convert/api_convert.h"
 #include "http/metrics.h"
 #include "http/web_files.h"
 
 namespace crush::http {
 namespace {
+
+namespace convert = crush::api_convert;
 
 // The HTTP status of each kind of error (Google's mapping of the gRPC codes), and the gRPC
 // code's name that the JSON error carries.
@@ -271,24 +274,30 @@ class Gateway::Impl {
       Result<v1::ListStudiesRequest> request = request_from_query<v1::ListStudiesRequest>(r);
       if (!request)
         return request.error();
-      return service_.list_studies(*request);
+      return convert::converted(service_.list_studies(convert::study_list_query(*request)),
+                                convert::study_page_message);
     });
-    json_route(study,
-               [this](const httplib::Request& r) { return service_.get_study(study_name(r)); });
+    json_route(study, [this](const httplib::Request& r) {
+      return convert::converted(service_.get_study(study_name(r)), convert::study_message);
+    });
     json_route(study + "/jobs", [this](const httplib::Request& r) -> Result<v1::ListJobsResponse> {
       Result<v1::ListJobsRequest> request = request_from_query<v1::ListJobsRequest>(r);
       if (!request)
         return request.error();
       request->set_parent(study_name(r));
-      return service_.list_jobs(*request);
+      return convert::converted(service_.list_jobs(convert::job_list_query(*request)),
+                                convert::job_list_message);
     });
-    json_route(job, [this](const httplib::Request& r) { return service_.get_job(job_name(r)); });
+    json_route(job, [this](const httplib::Request& r) {
+      return convert::converted(service_.get_job(job_name(r)), convert::job_message);
+    });
     json_route(job + "/series", [this](const httplib::Request& r) -> Result<v1::GetSeriesResponse> {
       Result<v1::GetSeriesRequest> request = request_from_query<v1::GetSeriesRequest>(r);
       if (!request)
         return request.error();
       request->set_job(job_name(r));
-      return service_.get_series(*request);
+      return convert::converted(service_.get_series(convert::series_query(*request)),
+                                convert::series_page_message);
     });
     json_route(
         job + "/fragments", [this](const httplib::Request& r) -> Result<v1::GetFragmentsResponse> {
@@ -296,7 +305,8 @@ class Gateway::Impl {
           if (!request)
             return request.error();
           request->set_job(job_name(r));
-          return service_.get_fragments(*request);
+          return convert::converted(service_.get_fragments(convert::fragment_query(*request)),
+                                    convert::fragment_page_message);
         });
     const auto distribution = [this](const std::string& name,
                                      const httplib::Request& r) -> Result<v1::Distribution> {
@@ -305,7 +315,8 @@ class Gateway::Impl {
       if (!request)
         return request.error();
       request->set_name(name);
-      return service_.get_distribution(*request);
+      return convert::converted(service_.get_distribution(convert::distribution_query(*request)),
+                                convert::distribution_message);
     };
     json_route(study + "/distribution", [distribution](const httplib::Request& r) {
       return distribution(study_name(r), r);
@@ -438,8 +449,10 @@ class Gateway::Impl {
       stream.nudged = false;  // what is announced from now on is read below or wakes the wait
     }
     const bool finished_before_read = service_.finished(stream.target);
-    Result<std::vector<v1::Event>> events =
+    Result<std::vector<storage::EventRow>> rows =
         service_.events_after(stream.target, stream.last_sent, 64);
+    Result<std::vector<v1::Event>> events =
+        rows ? convert::events(*rows) : Result<std::vector<v1::Event>>(rows.error());
     if (!events) {
       const std::string text = "event: error\ndata: " + events.error().message + "\n\n";
       if (!sink.write(text.data(), text.size()))

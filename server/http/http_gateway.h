@@ -18,7 +18,9 @@
 //
 // Query parameters are the request message's fields in their JSON names, so a bad one gets
 // protobuf's message naming it; errors come back as {"error": {"code", "status", "message"}}
-// with the HTTP status of the error's kind (one map, http_status()).
+// with the HTTP status of the error's kind (one map, http_status()). Requests and replies are
+// converted to and from the job service's types by api_convert/, as the gRPC handlers' are, so
+// a route's JSON is the gRPC reply printed.
 //
 // Events. Each SSE event is one crush.v1.Event: "id:" is the study's sequence number, "data:"
 // the event's JSON. A client resumes with the Last-Event-ID header (or ?after=K); it gets the

@@ -1,5 +1,6 @@
 #include "http/metrics.h"
 
+#include <cmath>
 #include <functional>
 #include <prometheus/metric_family.h>
 #include <prometheus/text_serializer.h>
@@ -33,6 +34,11 @@ MetricFamily per_job(std::string name, std::string help,
   return family;
 }
 
+// A plate quantity of a sample: NaN (no plate yet) reads 0, as the API's absent field does.
+double plate_value(double value) {
+  return std::isnan(value) ? 0.0 : value;
+}
+
 }  // namespace
 
 Result<std::string> metrics_text(jobs::JobService& service, storage::Store& store) {
@@ -43,31 +49,31 @@ Result<std::string> metrics_text(jobs::JobService& service, storage::Store& stor
   families.push_back(per_job("crush_job_progress_ratio", "Progress of a running job, 0 to 1",
                              running, [](const Job& j) { return j.progress; }));
   families.push_back(per_job("crush_job_plate_force_newtons", "Force on the top plate, N", running,
-                             [](const Job& j) { return j.sample.plate_force(); }));
-  families.push_back(per_job("crush_job_plate_displacement_meters",
-                             "Displacement u_z of the top plate, m", running,
-                             [](const Job& j) { return j.sample.plate_displacement(); }));
+                             [](const Job& j) { return plate_value(j.sample.plate_force); }));
+  families.push_back(
+      per_job("crush_job_plate_displacement_meters", "Displacement u_z of the top plate, m",
+              running, [](const Job& j) { return plate_value(j.sample.plate_displacement); }));
   families.push_back(per_job("crush_job_fracture_area_square_meters",
                              "Fracture area A created so far, m^2", running,
-                             [](const Job& j) { return j.sample.fracture_area(); }));
+                             [](const Job& j) { return j.sample.fracture_area; }));
   families.push_back(per_job("crush_job_fragments", "Grains in the simulation", running,
-                             [](const Job& j) { return j.sample.fragments(); }));
+                             [](const Job& j) { return static_cast<double>(j.sample.fragments); }));
   families.push_back(per_job("crush_job_steps_per_second",
                              "Time steps per second of wall clock, over the last sample interval",
-                             running, [](const Job& j) { return j.sample.steps_per_second(); }));
+                             running, [](const Job& j) { return j.sample.steps_per_second; }));
   families.push_back(per_job("crush_job_solver_sweeps",
                              "Gauss-Seidel sweeps of the last step's contact solve", running,
-                             [](const Job& j) { return j.sample.sweeps(); }));
+                             [](const Job& j) { return static_cast<double>(j.sample.sweeps); }));
   families.push_back(per_job("crush_job_solver_residual",
                              "Normalised residual of the last step's contact solve", running,
-                             [](const Job& j) { return j.sample.residual(); }));
+                             [](const Job& j) { return j.sample.residual; }));
   families.push_back(gauge("crush_queue_length", "Jobs waiting for a worker", status.queued));
 
   MetricFamily by_state{"crush_jobs", "Jobs of every study by state", MetricType::Gauge, {}};
   Result<storage::JobCounts> counts = store.all_job_counts();
   if (!counts)
-    return Error{counts.error().code, "crush_jobs: the job counts cannot be read: " +
-                                          counts.error().message};
+    return Error{counts.error().code,
+                 "crush_jobs: the job counts cannot be read: " + counts.error().message};
   {
     const std::pair<const char*, int> states[] = {
         {"QUEUED", counts->queued},         {"RUNNING", counts->running},

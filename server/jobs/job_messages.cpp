@@ -5,6 +5,10 @@
 
 namespace crush::jobs {
 
+std::string state_name(storage::JobState state) {
+  return crush::v1::JobState_Name(static_cast<crush::v1::JobState>(state));  // same numbers
+}
+
 crush::v1::SeriesSample sample_message(const storage::SeriesRow& r) {
   crush::v1::SeriesSample s;
   s.set_step(r.step);

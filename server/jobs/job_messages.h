@@ -2,6 +2,11 @@
 // messages: series samples and fragments as GetSeries, GetFragments and events show them, and a
 // JobOutputs batch as a worker reports it (worker_service.proto's ReportProgress). crushd and
 // `crushd work` both convert here, so a job's rows are the same wherever it ran.
+//
+// It lives in jobs/ and not in api_convert/ because the job service writes events in the
+// API's own format (a stored event is a serialized crush.v1.Event, docs/storage.md) and
+// `crushd work` reports in it: it is the stored format's codec, and api_convert/ uses it for
+// the same rows in replies. JobService's calls never take or give these messages.
 #pragma once
 
 #include "crush/v1/crush_service.pb.h"
@@ -10,6 +15,9 @@
 #include "storage/store.h"
 
 namespace crush::jobs {
+
+// The API's name of a state ("SUCCEEDED"), as errors and logs spell it.
+std::string state_name(storage::JobState state);
 
 // A stored sample as the API shows it: NaN (no plate yet, no progress) is an absent field.
 crush::v1::SeriesSample sample_message(const storage::SeriesRow& row);

@@ -129,7 +129,7 @@ bool JobService::publish_samples(RunningJob& running, storage::JobRow& job,
   running.recorded.fracture_count = fracture_count;
   {
     std::lock_guard lock(running.latest_mutex);
-    running.latest = sample_message(rows.back());
+    running.latest = rows.back();
     running.progress = outputs.progress;
   }
   if (running.cancel)  // a cancel has already written CANCELLING; do not undo it

@@ -5,14 +5,12 @@
 
 #include "crush/scene/stage_plan.h"
 #include "crush/scene_io/scene_proto.h"
-#include "jobs/job_messages.h"
 #include "jobs/job_service.h"
 #include "jobs/service_internal.h"
 #include "jobs/snapshot_query.h"
 
 namespace crush::jobs {
 
-using crush::v1::Event;
 using storage::JobState;
 using namespace detail;
 
@@ -37,32 +35,61 @@ Result<int> page_size_of(int requested, int default_size, int maximum) {
   return requested == 0 ? default_size : requested;
 }
 
+template <typename Item>
+std::size_t item_bytes(const ItemBytes<Item>& encoded_bytes, const Item& item) {
+  return encoded_bytes ? encoded_bytes(item) : 0;
+}
+
+// Whether one more item of `item_bytes` keeps a listing reply within `max_reply_bytes`; adds it
+// to `reply_bytes` if so. The first item always fits (a page has at least one; one item is far
+// below the limit). 16 bytes cover the item's tag and length and the page token.
+bool fits_reply(std::size_t& reply_bytes, std::size_t item_bytes, std::size_t items,
+                std::size_t max_reply_bytes) {
+  const std::size_t with_item = reply_bytes + item_bytes + 16;
+  if (items > 0 && with_item > max_reply_bytes)
+    return false;
+  reply_bytes = with_item;
+  return true;
+}
+
+// A page of a job's rows read from the store (at most page_size of them), cut where the reply
+// would be too large; the token is that of its last row when more may follow.
+template <typename Row, typename TokenOf>
+RowPage<Row> row_page(std::vector<Row> rows, int page_size, const ItemBytes<Row>& encoded_bytes,
+                      std::size_t max_reply_bytes, TokenOf token_of) {
+  RowPage<Row> page;
+  const bool more = static_cast<int>(rows.size()) == page_size;
+  std::size_t bytes = 0;
+  for (Row& row : rows) {
+    if (!fits_reply(bytes, item_bytes(encoded_bytes, row), page.rows.size(), max_reply_bytes)) {
+      page.next_page_token = token_of(page.rows.back());
+      return page;  // this row starts the next page
+    }
+    page.rows.push_back(std::move(row));
+  }
+  if (more)
+    page.next_page_token = token_of(page.rows.back());
+  return page;
+}
+
 }  // namespace
 
-Result<crush::v1::Study> JobService::study_message(const storage::StudyRow& row) {
+Result<StudyInfo> JobService::study_info(const storage::StudyRow& row) {
   Result<std::shared_ptr<const StudyScene>> scene = study_scene(row);
   if (!scene)
     return scene.error();
-  crush::v1::Study study;
-  study.set_name("studies/" + row.id);
-  *study.mutable_scene() = (*scene)->scene;
-  study.mutable_sweep()->set_field(row.sweep_field);
-  for (double v : row.sweep_values)
-    study.mutable_sweep()->add_values(v);
-  for (const std::string& line : (*scene)->stages)
-    study.add_stages(line);
-  for (const std::string& line : (*scene)->stages_by_sweep)
-    study.add_stages_by_sweep(line);
-  study.set_create_time_unix_ms(row.create_time_ms);
   Result<std::vector<storage::JobRow>> jobs = store_.list_jobs(row.id);
   if (!jobs)
     return jobs.error();
-  int queued = 0, running = 0, succeeded = 0, failed = 0, cancelled = 0;
-  std::int64_t updated = row.update_time_ms;
+  StudyInfo study;
+  study.row = row;
+  study.scene = std::move(*scene);
+  int queued = 0, running = 0;
+  study.update_time_ms = row.update_time_ms;
   std::set<std::uint64_t> seeds;
   for (const storage::JobRow& job : *jobs) {
     seeds.insert(job.seed);
-    updated = std::max(updated, job.update_time_ms);
+    study.update_time_ms = std::max(study.update_time_ms, job.update_time_ms);
     switch (job.state) {
       case JobState::kQueued:
         ++queued;
@@ -72,61 +99,41 @@ Result<crush::v1::Study> JobService::study_message(const storage::StudyRow& row)
         ++running;
         break;
       case JobState::kSucceeded:
-        ++succeeded;
+        ++study.jobs_succeeded;
         break;
       case JobState::kFailed:
-        ++failed;
+        ++study.jobs_failed;
         break;
       case JobState::kCancelled:
-        ++cancelled;
+        ++study.jobs_cancelled;
         break;
     }
   }
-  for (std::uint64_t seed : seeds)
-    study.add_seeds(seed);
-  study.set_job_count(static_cast<int>(jobs->size()));
-  study.set_jobs_succeeded(succeeded);
-  study.set_jobs_failed(failed);
-  study.set_jobs_cancelled(cancelled);
-  study.set_update_time_unix_ms(updated);
-  if (running > 0 || (queued > 0 && queued < static_cast<int>(jobs->size()))) {
-    study.set_state(crush::v1::RUNNING);
+  study.seeds.assign(seeds.begin(), seeds.end());
+  study.job_count = static_cast<int>(jobs->size());
+  if (running > 0 || (queued > 0 && queued < study.job_count)) {
+    study.state = JobState::kRunning;
   } else if (queued > 0) {
-    study.set_state(crush::v1::QUEUED);
-  } else if (failed > 0) {
-    study.set_state(crush::v1::FAILED);
-  } else if (cancelled > 0) {
-    study.set_state(crush::v1::CANCELLED);
+    study.state = JobState::kQueued;
+  } else if (study.jobs_failed > 0) {
+    study.state = JobState::kFailed;
+  } else if (study.jobs_cancelled > 0) {
+    study.state = JobState::kCancelled;
   } else {
-    study.set_state(crush::v1::SUCCEEDED);
+    study.state = JobState::kSucceeded;
   }
   return study;
 }
 
-crush::v1::Job JobService::job_message(const storage::JobRow& row) {
-  crush::v1::Job job;
-  {
-    std::lock_guard lock(mutex_);
-    if (const auto it = slurm_jobs_.find(row.study_id + "/" + row.id); it != slurm_jobs_.end())
-      job.set_slurm_job(it->second);
-  }
-  job.set_name("studies/" + row.study_id + "/jobs/" + row.id);
-  job.set_seed(row.seed);
-  job.set_sweep_value(row.sweep_value);
-  job.set_state(static_cast<crush::v1::JobState>(row.state));
-  job.set_error(row.error);
-  job.set_progress(row.progress);
-  job.set_step(row.step);
-  job.set_sweep_cap_steps(row.sweep_cap_steps);
-  job.set_stop_reason(row.stop_reason);
-  job.set_create_time_unix_ms(row.create_time_ms);
-  job.set_update_time_unix_ms(row.update_time_ms);
-  for (const std::string& warning : row.warnings)
-    job.add_warnings(warning);
+JobInfo JobService::job_info(const storage::JobRow& row) {
+  JobInfo job{row, ""};
+  std::lock_guard lock(mutex_);
+  if (const auto it = slurm_jobs_.find(row.study_id + "/" + row.id); it != slurm_jobs_.end())
+    job.slurm_job = it->second;
   return job;
 }
 
-Result<crush::v1::Study> JobService::get_study(const std::string& name) {
+Result<StudyInfo> JobService::get_study(const std::string& name) {
   Result<std::pair<std::string, std::string>> parsed = parse_name(name);
   if (!parsed)
     return parsed.error();
@@ -135,20 +142,19 @@ Result<crush::v1::Study> JobService::get_study(const std::string& name) {
   Result<storage::StudyRow> row = store_.get_study(parsed->first);
   if (!row)
     return row.error();
-  return study_message(*row);
+  return study_info(*row);
 }
 
-Result<crush::v1::ListStudiesResponse> JobService::list_studies(
-    const crush::v1::ListStudiesRequest& request) {
-  Result<int> size = page_size_of(request.page_size(), 50, 1000);
+Result<StudyPage> JobService::list_studies(const StudyListQuery& query) {
+  Result<int> size = page_size_of(query.page_size, 50, 1000);
   if (!size)
     return size.error();
   const int page_size = *size;
-  crush::v1::ListStudiesResponse response;
+  StudyPage page;
   // Page tokens are "<create time ms>:<id>" of the last study listed, a position that stays
   // valid when that study is deleted; a bare id (older servers) still works while it exists.
   std::optional<std::int64_t> after_time;
-  std::string after = request.page_token();
+  std::string after = query.page_token;
   if (const std::size_t colon = after.find(':'); colon != std::string::npos) {
     std::int64_t ms = 0;
     const auto [end, error] = std::from_chars(after.data(), after.data() + colon, ms);
@@ -157,12 +163,10 @@ Result<crush::v1::ListStudiesResponse> JobService::list_studies(
     after_time = ms;
     after = after.substr(colon + 1);
   }
-  std::string next_token;
-  // No reply may exceed the 4 MiB message limit: a page also ends when it is nearly full.
-  const std::size_t reply_budget = options_.limits.max_reply_bytes;
+  std::size_t bytes = 0;
   bool full = false;
   // Filtering by state happens after reading: keep reading pages until this one is full.
-  while (response.studies_size() < page_size && !full) {
+  while (static_cast<int>(page.studies.size()) < page_size && !full) {
     Result<std::vector<storage::StudyRow>> rows =
         after_time ? store_.list_studies_after(page_size, *after_time, after)
                    : store_.list_studies(page_size, after);
@@ -172,34 +176,32 @@ Result<crush::v1::ListStudiesResponse> JobService::list_studies(
     if (!rows)
       return rows.error();
     for (const storage::StudyRow& row : *rows) {
-      Result<crush::v1::Study> study = study_message(row);
+      Result<StudyInfo> study = study_info(row);
       if (!study)
         return study.error();
-      if (request.state_filter() == crush::v1::JOB_STATE_UNSPECIFIED ||
-          study->state() == request.state_filter()) {
-        if (response.studies_size() > 0 &&
-            response.ByteSizeLong() + study->ByteSizeLong() + 16 > reply_budget) {
+      if (!query.state_filter || study->state == *query.state_filter) {
+        if (!fits_reply(bytes, item_bytes(query.encoded_bytes, *study), page.studies.size(),
+                        options_.limits.max_reply_bytes)) {
           full = true;
           break;  // this study starts the next page
         }
-        *response.add_studies() = *study;
+        page.studies.push_back(std::move(*study));
       }
       after_time = row.create_time_ms;
       after = row.id;
-      next_token = std::to_string(row.create_time_ms) + ":" + row.id;
-      if (response.studies_size() == page_size)
+      page.next_page_token = std::to_string(row.create_time_ms) + ":" + row.id;
+      if (static_cast<int>(page.studies.size()) == page_size)
         break;
     }
     if (!full && static_cast<int>(rows->size()) < page_size) {
-      next_token.clear();
+      page.next_page_token.clear();
       break;
     }
   }
-  response.set_next_page_token(next_token);
-  return response;
+  return page;
 }
 
-Result<crush::v1::Job> JobService::get_job(const std::string& name) {
+Result<JobInfo> JobService::get_job(const std::string& name) {
   Result<std::pair<std::string, std::string>> parsed = parse_name(name);
   if (!parsed)
     return parsed.error();
@@ -208,12 +210,11 @@ Result<crush::v1::Job> JobService::get_job(const std::string& name) {
   Result<storage::JobRow> row = store_.get_job(parsed->first, parsed->second);
   if (!row)
     return row.error();
-  return job_message(*row);
+  return job_info(*row);
 }
 
-Result<crush::v1::ListJobsResponse> JobService::list_jobs(
-    const crush::v1::ListJobsRequest& request) {
-  Result<std::pair<std::string, std::string>> parsed = parse_name(request.parent());
+Result<JobList> JobService::list_jobs(const JobListQuery& query) {
+  Result<std::pair<std::string, std::string>> parsed = parse_name(query.parent);
   if (!parsed)
     return Error::invalid_argument("parent: " + parsed.error().message);
   if (!parsed->second.empty()) {
@@ -224,21 +225,21 @@ Result<crush::v1::ListJobsResponse> JobService::list_jobs(
   Result<std::vector<storage::JobRow>> rows = store_.list_jobs(parsed->first);
   if (!rows)
     return rows.error();
-  Result<int> page_size = page_size_of(request.page_size(), 1000, 10000);
+  Result<int> page_size = page_size_of(query.page_size, 1000, 10000);
   if (!page_size)
     return page_size.error();
-  Result<std::int64_t> token = parse_page_token(request.page_token(), 0);
+  Result<std::int64_t> token = parse_page_token(query.page_token, 0);
   if (!token)
     return token.error();
   const std::size_t start = static_cast<std::size_t>(*token);
-  crush::v1::ListJobsResponse response;
-  for (std::size_t i = start; i < rows->size() && response.jobs_size() < *page_size; ++i) {
-    *response.add_jobs() = job_message((*rows)[i]);
+  JobList list;
+  for (std::size_t i = start; i < rows->size() && static_cast<int>(list.jobs.size()) < *page_size;
+       ++i) {
+    list.jobs.push_back(job_info((*rows)[i]));
   }
-  if (start + static_cast<std::size_t>(response.jobs_size()) < rows->size()) {
-    response.set_next_page_token(std::to_string(start + response.jobs_size()));
-  }
-  return response;
+  if (start + list.jobs.size() < rows->size())
+    list.next_page_token = std::to_string(start + list.jobs.size());
+  return list;
 }
 
 Result<JobService::WatchTarget> JobService::watch_target(const std::string& name) {
@@ -256,23 +257,12 @@ Result<JobService::WatchTarget> JobService::watch_target(const std::string& name
   return WatchTarget{parsed->first, parsed->second};
 }
 
-Result<std::vector<Event>> JobService::events_after(const WatchTarget& target,
-                                                    std::int64_t after_sequence, int limit) {
-  Result<std::vector<storage::EventRow>> rows =
-      target.job_id.empty()
-          ? store_.events_after(target.study_id, after_sequence, limit)
-          : store_.job_events_after(target.study_id, target.job_id, after_sequence, limit);
-  if (!rows)
-    return rows.error();
-  std::vector<Event> events;
-  for (const storage::EventRow& row : *rows) {
-    Event event;
-    if (!event.ParseFromString(row.payload))
-      return Error::internal("stored event is corrupt");
-    event.set_sequence(row.sequence);
-    events.push_back(std::move(event));
-  }
-  return events;
+Result<std::vector<storage::EventRow>> JobService::events_after(const WatchTarget& target,
+                                                                std::int64_t after_sequence,
+                                                                int limit) {
+  return target.job_id.empty()
+             ? store_.events_after(target.study_id, after_sequence, limit)
+             : store_.job_events_after(target.study_id, target.job_id, after_sequence, limit);
 }
 
 bool JobService::finished(const WatchTarget& target) {
@@ -331,69 +321,32 @@ Result<storage::VtkSnapshotRow> JobService::vtk_snapshot(const std::string& job_
   return store_.vtk_snapshot(study_id, job_id, index);
 }
 
-// Whether one more item of `item_bytes` keeps a listing reply within max_reply_bytes; adds it
-// to `reply_bytes` if so. The first item always fits (a page has at least one; one item is far
-// below the limit). 16 bytes cover the item's tag and length and the page token.
-bool JobService::fits_reply(std::size_t& reply_bytes, std::size_t item_bytes, int items) const {
-  const std::size_t with_item = reply_bytes + item_bytes + 16;
-  if (items > 0 && with_item > options_.limits.max_reply_bytes)
-    return false;
-  reply_bytes = with_item;
-  return true;
-}
-
-Result<crush::v1::GetSeriesResponse> JobService::get_series(
-    const crush::v1::GetSeriesRequest& request) {
-  Result<JobPage> page = job_page(request.job(), request.page_size(), request.page_token(), -1);
+Result<SeriesPage> JobService::get_series(const SeriesQuery& query) {
+  Result<JobPage> page = job_page(query.job, query.page_size, query.page_token, -1);
   if (!page)
     return page.error();
-  const int page_size = page->page_size;
   Result<std::vector<storage::SeriesRow>> rows =
-      store_.series(page->study_id, page->job_id, page->after, page_size);
+      store_.series(page->study_id, page->job_id, page->after, page->page_size);
   if (!rows)
     return rows.error();
-  crush::v1::GetSeriesResponse response;
-  std::size_t bytes = 0;
-  for (const storage::SeriesRow& row : *rows) {
-    crush::v1::SeriesSample sample = sample_message(row);
-    if (!fits_reply(bytes, sample.ByteSizeLong(), response.samples_size())) {
-      response.set_next_page_token(std::to_string(response.samples().rbegin()->step()));
-      return response;  // this sample starts the next page
-    }
-    *response.add_samples() = std::move(sample);
-  }
-  if (static_cast<int>(rows->size()) == page_size) {
-    response.set_next_page_token(std::to_string(rows->back().step));
-  }
-  return response;
+  return row_page(std::move(*rows), page->page_size, query.encoded_bytes,
+                  options_.limits.max_reply_bytes,
+                  [](const storage::SeriesRow& row) { return std::to_string(row.step); });
 }
 
-Result<crush::v1::GetFragmentsResponse> JobService::get_fragments(
-    const crush::v1::GetFragmentsRequest& request) {
-  Result<JobPage> page = job_page(request.job(), request.page_size(), request.page_token(), 0);
+Result<FragmentPage> JobService::get_fragments(const FragmentQuery& query) {
+  Result<JobPage> page = job_page(query.job, query.page_size, query.page_token, 0);
   if (!page)
     return page.error();
   if (Status kept = fragment_table_kept(page->study_id, page->job_id); !kept)
     return kept.error();
-  const int page_size = page->page_size;
   Result<std::vector<storage::FragmentRow>> rows = store_.fragments(
-      page->study_id, page->job_id, static_cast<std::uint64_t>(page->after), page_size);
+      page->study_id, page->job_id, static_cast<std::uint64_t>(page->after), page->page_size);
   if (!rows)
     return rows.error();
-  crush::v1::GetFragmentsResponse response;
-  std::size_t bytes = 0;
-  for (const storage::FragmentRow& r : *rows) {
-    crush::v1::Fragment fragment = fragment_message(r);
-    if (!fits_reply(bytes, fragment.ByteSizeLong(), response.fragments_size())) {
-      response.set_next_page_token(std::to_string(response.fragments().rbegin()->id()));
-      return response;  // this fragment starts the next page
-    }
-    *response.add_fragments() = std::move(fragment);
-  }
-  if (static_cast<int>(rows->size()) == page_size) {
-    response.set_next_page_token(std::to_string(rows->back().id));
-  }
-  return response;
+  return row_page(std::move(*rows), page->page_size, query.encoded_bytes,
+                  options_.limits.max_reply_bytes,
+                  [](const storage::FragmentRow& row) { return std::to_string(row.id); });
 }
 
 Status JobService::fragment_table_kept(const std::string& study_id, const std::string& job_id) {
@@ -442,21 +395,20 @@ Result<StudyJobs> JobService::study_jobs(const std::string& name) {
   return jobs;
 }
 
-Result<crush::v1::Distribution> JobService::get_distribution(
-    const crush::v1::GetDistributionRequest& request) {
-  Result<StudyJobs> study = study_jobs(request.name());
+Result<DistributionAnswer> JobService::get_distribution(const DistributionQuery& query) {
+  Result<StudyJobs> study = study_jobs(query.name);
   if (!study)
     return study.error();
-  const bool whole_study = parse_name(request.name())->second.empty();
+  const bool whole_study = parse_name(query.name)->second.empty();
   Result<std::vector<storage::PsdRow>> rows =
       whole_study ? store_.study_psds(study->study_id)
                   : store_.psds(study->study_id, study->jobs.front().id);
   if (!rows)
     return rows.error();
-  return distribution_of(request, *study, *rows);
+  return distribution_of(query, *study, *rows);
 }
 
-Result<JobService::NetworkQuery> JobService::network_query(const std::string& name) {
+Result<JobService::NetworkRows> JobService::network_rows(const std::string& name) {
   Result<StudyJobs> study = study_jobs(name);
   if (!study)
     return study.error();
@@ -465,21 +417,18 @@ Result<JobService::NetworkQuery> JobService::network_query(const std::string& na
                                        : store_.networks(study->study_id, study->jobs.front().id);
   if (!rows)
     return rows.error();
-  return NetworkQuery{std::move(*study), std::move(*rows)};
+  return NetworkRows{std::move(*study), std::move(*rows)};
 }
 
-Result<crush::v1::Anisotropy> JobService::get_anisotropy(
-    const crush::v1::GetNetworkRequest& request) {
-  Result<NetworkQuery> query = network_query(request.name());
-  return query ? anisotropy_of(request, query->study, query->rows)
-               : Result<crush::v1::Anisotropy>(query.error());
+Result<NetworkAnswer> JobService::get_anisotropy(const NetworkQuery& query) {
+  Result<NetworkRows> rows = network_rows(query.name);
+  return rows ? anisotropy_of(query, rows->study, rows->rows) : Result<NetworkAnswer>(rows.error());
 }
 
-Result<crush::v1::Coordination> JobService::get_coordination(
-    const crush::v1::GetNetworkRequest& request) {
-  Result<NetworkQuery> query = network_query(request.name());
-  return query ? coordination_of(request, query->study, query->rows)
-               : Result<crush::v1::Coordination>(query.error());
+Result<NetworkAnswer> JobService::get_coordination(const NetworkQuery& query) {
+  Result<NetworkRows> rows = network_rows(query.name);
+  return rows ? coordination_of(query, rows->study, rows->rows)
+              : Result<NetworkAnswer>(rows.error());
 }
 
 }  // namespace crush::jobs

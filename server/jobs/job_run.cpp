@@ -6,6 +6,7 @@
 
 #include "crush/scene/run_report.h"
 #include "crush/scene_io/scene_proto.h"
+#include "jobs/job_messages.h"
 #include "jobs/service_internal.h"
 
 namespace crush::jobs {
@@ -56,8 +57,7 @@ void JobService::finish(RunningJob& running, storage::JobRow job, JobState state
   if (state == JobState::kFailed) {
     log_->warn("job {} FAILED after {:.1f} s at step {}: {}", label, seconds, job.step, error);
   } else {
-    log_->info("job {} {} after {:.1f} s at step {}{}", label,
-               crush::v1::JobState_Name(static_cast<crush::v1::JobState>(state)), seconds, job.step,
+    log_->info("job {} {} after {:.1f} s at step {}{}", label, state_name(state), seconds, job.step,
                job.stop_reason.empty() ? "" : ", stop reason " + job.stop_reason);
   }
   if (persist(running, true, [&] { return store_.update_job(job); }))

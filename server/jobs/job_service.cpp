@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "crush/scene_io/scene_proto.h"
+#include "jobs/job_messages.h"
 #include "jobs/job_run.h"
 #include "jobs/service_internal.h"
 
@@ -139,18 +140,18 @@ Status JobService::recover() {
 namespace {
 
 // The seeds of a new study: the request's, or realizations from the scene's seed on.
-Result<std::vector<std::uint64_t>> seeds_of(const crush::v1::CreateStudyRequest& request,
+Result<std::vector<std::uint64_t>> seeds_of(const StudyRequest& request,
                                             const ServiceLimits& limits) {
-  std::vector<std::uint64_t> seeds(request.seeds().begin(), request.seeds().end());
+  std::vector<std::uint64_t> seeds = request.seeds;
   if (seeds.empty()) {
-    const int realizations = request.realizations() == 0 ? 1 : request.realizations();
+    const int realizations = request.realizations == 0 ? 1 : request.realizations;
     if (realizations < 1 || realizations > limits.max_realizations) {
       return Error::invalid_argument("realizations: must be in [1, " +
                                      std::to_string(limits.max_realizations) + "], got " +
-                                     std::to_string(request.realizations()));
+                                     std::to_string(request.realizations));
     }
     for (int r = 0; r < realizations; ++r)
-      seeds.push_back(request.scene().seed() + r);
+      seeds.push_back(request.scene.seed() + r);
   } else if (static_cast<int>(seeds.size()) > limits.max_realizations) {
     return Error::invalid_argument("seeds: at most " + std::to_string(limits.max_realizations));
   }
@@ -187,27 +188,25 @@ std::vector<storage::JobRow> job_rows(const storage::StudyRow& study,
 
 }  // namespace
 
-Result<crush::v1::Study> JobService::create_study(const crush::v1::CreateStudyRequest& request) {
+Result<StudyInfo> JobService::create_study(const StudyRequest& request) {
   if (draining_)
     return Error{ErrorCode::kFailedPrecondition, "server is shutting down"};
   const ServiceLimits& limits = options_.limits;
   // Cheap checks first: the job count needs only the request's sizes, the scene a validation
   // (explicit grains are hulled), and every sweep value a full copy of the scene.
-  const std::size_t seed_count =
-      request.seeds_size() > 0 ? static_cast<std::size_t>(request.seeds_size())
-                               : static_cast<std::size_t>(std::max(1, request.realizations()));
-  if (Status s = check_job_count(
-          seed_count *
-              std::max<std::size_t>(1, static_cast<std::size_t>(request.sweep().values_size())),
-          limits);
+  const std::size_t seed_count = !request.seeds.empty()
+                                     ? request.seeds.size()
+                                     : static_cast<std::size_t>(std::max(1, request.realizations));
+  if (Status s = check_job_count(seed_count * std::max<std::size_t>(1, request.sweep_values.size()),
+                                 limits);
       !s) {
     return s.error();
   }
-  if (const std::size_t bytes = request.scene().ByteSizeLong(); bytes > kMaxSceneBytes) {
+  if (const std::size_t bytes = request.scene.ByteSizeLong(); bytes > kMaxSceneBytes) {
     return Error{ErrorCode::kResourceExhausted, "scene: at most " + std::to_string(kMaxSceneBytes) +
                                                     " bytes, got " + std::to_string(bytes)};
   }
-  Result<scene::SceneSpec> spec = scene::from_proto(request.scene());
+  Result<scene::SceneSpec> spec = scene::from_proto(request.scene);
   if (!spec)
     return Error{spec.error().code, "scene." + spec.error().message};
   if (spec->grains.count > limits.max_grains) {
@@ -218,12 +217,12 @@ Result<crush::v1::Study> JobService::create_study(const crush::v1::CreateStudyRe
   if (!seeds)
     return seeds.error();
   storage::StudyRow study;
-  study.sweep_field = request.sweep().field();
-  study.sweep_values.assign(request.sweep().values().begin(), request.sweep().values().end());
+  study.sweep_field = request.sweep_field;
+  study.sweep_values = request.sweep_values;
   if (!study.sweep_field.empty() && study.sweep_values.empty())
     return Error::invalid_argument("sweep.values: at least one value for sweep.field");
   Result<StudyScene> scene =
-      validated_study_scene(request.scene(), study.sweep_field, study.sweep_values);
+      validated_study_scene(request.scene, study.sweep_field, study.sweep_values);
   if (!scene)
     return scene.error();
   const std::size_t job_count = seeds->size() * std::max<std::size_t>(1, study.sweep_values.size());
@@ -237,12 +236,12 @@ Result<crush::v1::Study> JobService::create_study(const crush::v1::CreateStudyRe
                        std::to_string(queue_.size()) + " are waiting"};
     }
   }
-  Result<std::string> json = stored_scene_json(request.scene());
+  Result<std::string> json = stored_scene_json(request.scene);
   if (!json)
     return json.error();
   study.id = new_study_id();
   study.scene_json = std::move(json).value();
-  study.request_id = request.request_id();
+  study.request_id = request.request_id;
   study.create_time_ms = study.update_time_ms = now_ms();
   const std::vector<storage::JobRow> jobs = job_rows(study, *seeds);
   Result<storage::StudyRow> created = store_.create_study(study, jobs);
@@ -257,9 +256,9 @@ Result<crush::v1::Study> JobService::create_study(const crush::v1::CreateStudyRe
       return queued.error();
     log_->info("study studies/{} created: {} jobs ({} seeds x {} sweep values), scene '{}'",
                study.id, jobs.size(), seeds->size(),
-               std::max<std::size_t>(1, study.sweep_values.size()), request.scene().name());
+               std::max<std::size_t>(1, study.sweep_values.size()), request.scene.name());
   }
-  return study_message(*created);
+  return study_info(*created);
 }
 
 // The QUEUED events first (a job's RUNNING must not precede them), then the queue. The jobs
@@ -302,15 +301,14 @@ Result<std::shared_ptr<const StudyScene>> JobService::study_scene(const storage:
   return scenes_.try_emplace(row.id, std::move(scene)).first->second;
 }
 
-Result<crush::v1::Study> JobService::cancel_study(const std::string& name) {
-  Result<crush::v1::Study> study = get_study(name);
+Result<StudyInfo> JobService::cancel_study(const std::string& name) {
+  Result<StudyInfo> study = get_study(name);
   if (!study)
     return study.error();
   const std::string study_id = parse_name(name)->first;
-  if (study->state() == crush::v1::SUCCEEDED || study->state() == crush::v1::FAILED ||
-      study->state() == crush::v1::CANCELLED) {
+  if (is_final(study->state)) {
     return Error{ErrorCode::kFailedPrecondition,
-                 name + " is already finished (" + crush::v1::JobState_Name(study->state()) + ")"};
+                 name + " is already finished (" + state_name(study->state) + ")"};
   }
   Result<std::vector<storage::JobRow>> jobs = store_.list_jobs(study_id);
   if (!jobs)
@@ -352,10 +350,10 @@ Result<crush::v1::Study> JobService::cancel_study(const std::string& name) {
 }
 
 Status JobService::delete_study(const std::string& name) {
-  Result<crush::v1::Study> study = get_study(name);
+  Result<StudyInfo> study = get_study(name);
   if (!study)
     return study.error();
-  if (study->state() == crush::v1::QUEUED || study->state() == crush::v1::RUNNING) {
+  if (!is_final(study->state)) {
     return Error{ErrorCode::kFailedPrecondition, name + " is not finished; cancel it first"};
   }
   const std::string study_id = parse_name(name)->first;

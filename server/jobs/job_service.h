@@ -1,9 +1,11 @@
 // The job service: studies and jobs, a bounded worker pool that runs simulations, events that
 // are persisted first and then announced, and the queries behind the API. It knows nothing of
-// gRPC (rpc/ adapts it) or of SQL (storage/ does that). The client API's calls and LeaseJob
-// still take and give the API's protobuf messages (they are also the HTTP gateway's JSON, and
-// events are stored as serialized crush.v1.Event); the worker's reports after LeaseJob take
-// the engine's and the store's types, and rpc/ converts them.
+// gRPC (rpc/ adapts it), of the API's messages (api_convert/ converts them, for rpc/ and http/)
+// or of SQL (storage/ does that). Its calls take and give the store's rows, the engine's types
+// and the plain structs of service_types.h. Events are stored as serialized crush.v1.Event, so
+// the one protobuf code left here is that stored format (job_messages.h: the events it writes,
+// and the worker protocol's reports that `crushd work` shares); events_after hands out the
+// stored rows, and api_convert/ reads them.
 //
 // Its rooms, one file each:
 //   job_service.cpp  the queue and the lifecycle: submit, cancel, delete, restart, drain
@@ -50,12 +52,15 @@
 #include <vector>
 
 #include "crush/common/result.h"
-#include "crush/v1/crush_service.pb.h"
-#include "crush/v1/worker_service.pb.h"
 #include "jobs/job_outputs.h"
+#include "jobs/service_types.h"
 #include "jobs/snapshot_query.h"
 #include "jobs/study_scene.h"
 #include "storage/store.h"
+
+namespace crush::v1 {
+class Event;  // the stored format of an event (job_messages.h)
+}
 
 namespace crush::jobs {
 
@@ -95,8 +100,8 @@ struct ServiceOptions {
 // series sample, and the watchers (gRPC and HTTP event streams) connected.
 struct RunningJobStatus {
   std::string study_id, job_id;
-  double progress = 0.0;           // [0, 1], as the Job's progress
-  crush::v1::SeriesSample sample;  // the last sample (all zero before the first)
+  double progress = 0.0;      // [0, 1], as the Job's progress
+  storage::SeriesRow sample;  // the last sample (all zero before the first)
 };
 struct ServiceStatus {
   int queued = 0;  // jobs waiting for a worker
@@ -113,20 +118,19 @@ class JobService {
   JobService(const JobService&) = delete;
   JobService& operator=(const JobService&) = delete;
 
-  Result<crush::v1::Study> create_study(const crush::v1::CreateStudyRequest& request);
-  Result<crush::v1::Study> get_study(const std::string& name);
-  Result<crush::v1::ListStudiesResponse> list_studies(const crush::v1::ListStudiesRequest& request);
-  Result<crush::v1::Study> cancel_study(const std::string& name);
+  Result<StudyInfo> create_study(const StudyRequest& request);
+  Result<StudyInfo> get_study(const std::string& name);
+  Result<StudyPage> list_studies(const StudyListQuery& query);
+  Result<StudyInfo> cancel_study(const std::string& name);
   Status delete_study(const std::string& name);
-  Result<crush::v1::Job> get_job(const std::string& name);
-  Result<crush::v1::ListJobsResponse> list_jobs(const crush::v1::ListJobsRequest& request);
-  Result<crush::v1::GetSeriesResponse> get_series(const crush::v1::GetSeriesRequest& request);
-  Result<crush::v1::Distribution> get_distribution(
-      const crush::v1::GetDistributionRequest& request);
-  Result<crush::v1::GetFragmentsResponse> get_fragments(
-      const crush::v1::GetFragmentsRequest& request);
-  Result<crush::v1::Anisotropy> get_anisotropy(const crush::v1::GetNetworkRequest& request);
-  Result<crush::v1::Coordination> get_coordination(const crush::v1::GetNetworkRequest& request);
+  Result<JobInfo> get_job(const std::string& name);
+  Result<JobList> list_jobs(const JobListQuery& query);
+  Result<SeriesPage> get_series(const SeriesQuery& query);
+  Result<DistributionAnswer> get_distribution(const DistributionQuery& query);
+  Result<FragmentPage> get_fragments(const FragmentQuery& query);
+  // The same network snapshots measured; the two answers show different parts of it.
+  Result<NetworkAnswer> get_anisotropy(const NetworkQuery& query);
+  Result<NetworkAnswer> get_coordination(const NetworkQuery& query);
 
   // ParaView snapshots of a job (outputs.snapshot_interval), kept per job in the store: the
   // index (no documents) and one snapshot with its two VTK XML documents.
@@ -134,14 +138,15 @@ class JobService {
   Result<storage::VtkSnapshotRow> vtk_snapshot(const std::string& job_name, int index);
 
   // Watching. A watch names a study or a job; events_after returns the persisted events after a
-  // sequence number (at most `limit`); finished() says whether no more can come.
+  // sequence number (at most `limit`), as stored (api_convert/ reads them as crush.v1.Event);
+  // finished() says whether no more can come.
   struct WatchTarget {
     std::string study_id;
     std::string job_id;  // empty: the whole study
   };
   Result<WatchTarget> watch_target(const std::string& name);
-  Result<std::vector<crush::v1::Event>> events_after(const WatchTarget& target,
-                                                     std::int64_t after_sequence, int limit);
+  Result<std::vector<storage::EventRow>> events_after(const WatchTarget& target,
+                                                      std::int64_t after_sequence, int limit);
   // A study or job that is gone reads as finished; a store that cannot answer, as not yet (the
   // next events_after reports the failure).
   bool finished(const WatchTarget& target);
@@ -155,9 +160,8 @@ class JobService {
   std::map<std::string, int> queued_by_study();
 
   // --- Workers (`crushd work`; proto/crush/v1/worker_service.proto has the protocol) ---
-  // The calls after LeaseJob speak the service's types; rpc/ converts the protocol's messages.
-  // LeaseJob still answers in the protocol's message: it hands the worker its job's scene.
-  Result<crush::v1::LeaseJobResponse> lease_job(const crush::v1::LeaseJobRequest& request);
+  // rpc/ converts the protocol's messages. nullopt: no job is queued now.
+  Result<std::optional<LeaseGrant>> lease_job(const LeaseRequest& request);
   // The answer to a worker's call: its job was cancelled, and it is to stop.
   struct WorkerAnswer {
     bool cancel = false;
@@ -211,7 +215,7 @@ class JobService {
     std::atomic<bool> final{false};
     std::mutex latest_mutex;  // guards the two below (written by the job, read by status())
     double progress = 0.0;
-    crush::v1::SeriesSample latest;
+    storage::SeriesRow latest;
   };
 
   struct JobPage {
@@ -226,11 +230,11 @@ class JobService {
   // FAILED_PRECONDITION naming the scene field when the job's stage plan keeps no fragment
   // table (GetFragments would otherwise answer an empty table as if nothing broke).
   Status fragment_table_kept(const std::string& study_id, const std::string& job_id);
-  struct NetworkQuery {
+  struct NetworkRows {
     StudyJobs study;
     std::vector<storage::NetworkRow> rows;  // the network snapshots of its jobs
   };
-  Result<NetworkQuery> network_query(const std::string& name);
+  Result<NetworkRows> network_rows(const std::string& name);
   // Checks a job name, that the job exists, a page size (default 1000, at most 10000) and a
   // page token (a number from an earlier page; `token_if_empty` when absent).
   Result<JobPage> job_page(const std::string& job_name, int page_size,
@@ -298,7 +302,7 @@ class JobService {
   std::shared_ptr<RemoteJob> adopt(storage::JobLease wanted, const std::string& request_id,
                                    const std::string& slurm_job);
   // kInternal naming the job when its checkpoint cannot be read.
-  Result<crush::v1::LeaseJobResponse> lease_message(const RemoteJob& remote);
+  Result<LeaseGrant> lease_grant(const RemoteJob& remote);
   Result<std::shared_ptr<RemoteJob>> remote_job(const std::string& lease_id);  // live ones only
   void forget_remote(const RemoteJob& remote);
   void mark_built(RemoteJob& remote);
@@ -321,9 +325,8 @@ class JobService {
   Status emit_all(const std::string& study_id, const std::string& job_id,
                   std::vector<crush::v1::Event> events);
   void notify(const std::string& study_id);
-  bool fits_reply(std::size_t& reply_bytes, std::size_t item_bytes, int items) const;
-  Result<crush::v1::Study> study_message(const storage::StudyRow& row);
-  crush::v1::Job job_message(const storage::JobRow& row);
+  Result<StudyInfo> study_info(const storage::StudyRow& row);
+  JobInfo job_info(const storage::JobRow& row);
 
   storage::Store& store_;
   ServiceOptions options_;

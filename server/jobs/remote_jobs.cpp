@@ -18,14 +18,20 @@ Error lease_lost(const std::string& lease_id) {
                    "' is not held (it expired, its job ended or was given back)"};
 }
 
+Result<std::optional<LeaseGrant>> granted(Result<LeaseGrant> grant) {
+  if (!grant)
+    return grant.error();
+  return std::optional<LeaseGrant>(std::move(*grant));
+}
+
 }  // namespace
 
-Result<crush::v1::LeaseJobResponse> JobService::lease_message(const RemoteJob& remote) {
+Result<LeaseGrant> JobService::lease_grant(const RemoteJob& remote) {
   const JobStart& start = remote.start;
-  crush::v1::LeaseJobResponse response;
-  response.set_lease_id(start.lease.lease_id);
-  response.set_job(job_label(start.job.study_id, start.job.id));
-  *response.mutable_scene() = start.scene;
+  LeaseGrant grant;
+  grant.lease_id = start.lease.lease_id;
+  grant.job = job_label(start.job.study_id, start.job.id);
+  grant.scene = start.scene;
   Result<std::optional<storage::Checkpoint>> checkpoint =
       store_.load_checkpoint(start.job.study_id, start.job.id);
   if (!checkpoint) {
@@ -34,14 +40,14 @@ Result<crush::v1::LeaseJobResponse> JobService::lease_message(const RemoteJob& r
                      ": its checkpoint cannot be read: " + checkpoint.error().message};
   }
   if (checkpoint->has_value())
-    response.set_checkpoint(std::string((*checkpoint)->bytes.begin(), (*checkpoint)->bytes.end()));
-  response.set_lease_seconds(options_.lease_seconds);
-  response.set_checkpoint_interval(options_.checkpoint_interval);
-  response.set_job_wall_limit(options_.job_wall_limit);
-  response.set_last_sample_step(remote.running->recorded.last_sample_step);
-  response.set_psds(remote.running->recorded.psds);
-  response.set_vtk_snapshots(remote.running->recorded.vtk_snapshots);
-  return response;
+    grant.checkpoint = std::move((*checkpoint)->bytes);
+  grant.lease_seconds = options_.lease_seconds;
+  grant.checkpoint_interval = options_.checkpoint_interval;
+  grant.job_wall_limit = options_.job_wall_limit;
+  grant.last_sample_step = remote.running->recorded.last_sample_step;
+  grant.psds = remote.running->recorded.psds;
+  grant.vtk_snapshots = remote.running->recorded.vtk_snapshots;
+  return grant;
 }
 
 std::shared_ptr<JobService::RemoteJob> JobService::adopt(storage::JobLease wanted,
@@ -74,34 +80,33 @@ std::shared_ptr<JobService::RemoteJob> JobService::adopt(storage::JobLease wante
   return remote;
 }
 
-Result<crush::v1::LeaseJobResponse> JobService::lease_job(
-    const crush::v1::LeaseJobRequest& request) {
+Result<std::optional<LeaseGrant>> JobService::lease_job(const LeaseRequest& request) {
   if (!options_.remote_workers) {
     return Error{ErrorCode::kFailedPrecondition,
                  "this server runs its jobs itself (crushd serve --executor local); start it "
                  "with --executor workers or slurm to lease jobs to crushd work"};
   }
-  if (request.request_id().empty() || request.request_id().size() > 128)
+  if (request.request_id.empty() || request.request_id.size() > 128)
     return Error::invalid_argument("request_id: required, at most 128 characters");
-  if (request.worker().empty() || request.worker().size() > 256)
+  if (request.worker.empty() || request.worker.size() > 256)
     return Error::invalid_argument("worker: required, at most 256 characters");
   std::string only_study;  // empty: any
-  if (!request.study().empty()) {
-    Result<std::pair<std::string, std::string>> study = parse_name(request.study());
+  if (!request.study.empty()) {
+    Result<std::pair<std::string, std::string>> study = parse_name(request.study);
     if (!study || !study->second.empty())
       return Error::invalid_argument("study: must be studies/{study}, got '" +
-                                     shown(request.study()) + "'");
+                                     shown(request.study) + "'");
     only_study = study->first;
   }
-  if (request.slurm_job().size() > 64 ||
-      request.slurm_job().find_first_not_of("0123456789_") != std::string::npos) {
+  if (request.slurm_job.size() > 64 ||
+      request.slurm_job.find_first_not_of("0123456789_") != std::string::npos) {
     return Error::invalid_argument("slurm_job: digits and '_' only, at most 64 characters");
   }
   {
     std::lock_guard lock(mutex_);
-    if (const auto it = lease_requests_.find(request.request_id()); it != lease_requests_.end()) {
+    if (const auto it = lease_requests_.find(request.request_id); it != lease_requests_.end()) {
       if (const auto held = remote_.find(it->second); held != remote_.end())
-        return lease_message(*held->second);  // a retried LeaseJob
+        return granted(lease_grant(*held->second));  // a retried LeaseJob
       return Error{ErrorCode::kFailedPrecondition,
                    "request_id: its lease '" + it->second + "' has ended; lease with a new id"};
     }
@@ -114,30 +119,30 @@ Result<crush::v1::LeaseJobResponse> JobService::lease_job(
         return only_study.empty() || q.study_id == only_study;
       });
       if (wanted == queue_.end())
-        return crush::v1::LeaseJobResponse();  // nothing queued now
+        return std::optional<LeaseGrant>();  // nothing queued now
       next = *wanted;
       queue_.erase(wanted);
     }
     const std::int64_t expiry =
         now_ms() + static_cast<std::int64_t>(options_.lease_seconds * 1000.0);
     std::shared_ptr<RemoteJob> remote =
-        adopt({next.study_id, next.job_id, new_lease_id(), request.worker(), true, expiry, 0},
-              request.request_id(), request.slurm_job());
+        adopt({next.study_id, next.job_id, new_lease_id(), request.worker, true, expiry, 0},
+              request.request_id, request.slurm_job);
     if (!remote)
       continue;
     if (!build_allowed(*remote->running, remote->start.job)) {  // its builds killed workers
       forget_remote(*remote);
       continue;
     }
-    Result<crush::v1::LeaseJobResponse> response = lease_message(*remote);
-    if (!response) {  // given back unbuilt: the call fails, the job is queued again
+    Result<LeaseGrant> grant = lease_grant(*remote);
+    if (!grant) {  // given back unbuilt: the call fails, the job is queued again
       mark_built(*remote);
       forget_remote(*remote);
       requeue(next.study_id, next.job_id);
     }
-    return response;
+    return granted(std::move(grant));
   }
-  return crush::v1::LeaseJobResponse();
+  return std::optional<LeaseGrant>();
 }
 
 Result<std::shared_ptr<JobService::RemoteJob>> JobService::remote_job(const std::string& lease_id) {

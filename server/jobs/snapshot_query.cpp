@@ -206,24 +206,23 @@ Result<double> checked_load(double load) {
   return load;
 }
 
-// What a GetDistributionRequest asks for, its fields checked.
-Result<Ask> psd_ask(const crush::v1::GetDistributionRequest& request) {
-  if (request.at_case() == crush::v1::GetDistributionRequest::AT_NOT_SET) {
+// What a DistributionQuery asks for, its fields checked.
+Result<Ask> psd_ask(const DistributionQuery& query) {
+  if (!query.plate_height && !query.plate_load) {
     return Error::invalid_argument("at: one of plate_height (m) or plate_load (N) is required");
   }
-  const int bins = request.bins() == 0 ? 20 : request.bins();
+  const int bins = query.bins == 0 ? 20 : query.bins;
   if (bins < 2 || bins > 200)
     return Error::invalid_argument("bins: must be in [2, 200], got " + std::to_string(bins));
-  const bool by_height = request.at_case() == crush::v1::GetDistributionRequest::kPlateHeight;
+  const bool by_height = query.plate_height.has_value();
   Ask ask;
-  ask.wanted = by_height ? request.plate_height() : request.plate_load();
+  ask.wanted = by_height ? *query.plate_height : *query.plate_load;
   if (!std::isfinite(ask.wanted) || ask.wanted <= 0.0) {
     return Error::invalid_argument(
         std::string(by_height ? "plate_height: must be > 0 m" : "plate_load: must be > 0 N") +
         " and finite, got " + number(ask.wanted));
   }
-  if (request.has_sweep_value())
-    ask.sweep_value = request.sweep_value();
+  ask.sweep_value = query.sweep_value;
   ask.at_or_below = by_height;
   ask.kind = "PSD";
   ask.trigger = by_height ? "height" : "load";
@@ -232,49 +231,23 @@ Result<Ask> psd_ask(const crush::v1::GetDistributionRequest& request) {
   return ask;
 }
 
-// The measurement's curves and fits into the reply.
-void put_measurement(const analysis::PsdMeasurement& m, const analysis::PsdRecipe& recipe,
-                     crush::v1::Distribution& distribution) {
-  distribution.set_realizations(m.realizations);
-  distribution.set_fragments(m.fragments);
-  for (std::size_t i = 0; i < m.x.size(); ++i) {
-    distribution.add_x(m.x[i]);
-    distribution.add_cumulative_volume_fraction(m.cvf_mean[i]);
-    distribution.add_cumulative_volume_fraction_sd(m.cvf_sd[i]);
-  }
-  if (m.density) {
-    for (std::size_t b = 0; b < m.density->centres.size(); ++b) {
-      distribution.add_bin_centres(m.density->centres[b]);
-      distribution.add_number_density(m.density->number_density[b]);
-      distribution.add_volume_density(m.density->volume_density[b]);
-    }
-  }
-  if (m.log_normal) {
-    distribution.set_log_normal_mu(m.log_normal->parameters.mu);
-    distribution.set_log_normal_sigma(m.log_normal->parameters.sigma);
-  }
-  distribution.set_log_normal_fragments(m.log_normal_fragments);
-  distribution.set_log_normal_meaningful(m.log_normal_meaningful);
-  if (m.power_law) {
-    distribution.set_power_law_alpha(m.power_law->alpha);
-    distribution.set_power_law_alpha_error(m.power_law->standard_error);
-  }
-  distribution.set_power_law_fragments(m.power_law_fragments);
-  distribution.set_power_law_meaningful(m.power_law_meaningful);
-  for (const std::string& warning : analysis::fit_warnings(m, recipe))
-    distribution.add_warnings(warning);
+// The fields every answer has: its name, the pooled sweep value and the choice's warnings.
+void describe_choice(const std::string& name, const StudyJobs& study, const Choice& choice,
+                     SnapshotAnswer& answer) {
+  answer.name = name;
+  answer.sweep_field = choice.sweep_value ? study.sweep_field : "";
+  answer.sweep_value = choice.sweep_value.value_or(0.0);
+  answer.warnings = choice.warnings;
 }
 
 }  // namespace
 
-Result<crush::v1::Distribution> distribution_of(const crush::v1::GetDistributionRequest& request,
-                                                const StudyJobs& study,
-                                                const std::vector<storage::PsdRow>& snapshots) {
-  Result<Ask> asked = psd_ask(request);
+Result<DistributionAnswer> distribution_of(const DistributionQuery& query, const StudyJobs& study,
+                                           const std::vector<storage::PsdRow>& snapshots) {
+  Result<Ask> asked = psd_ask(query);
   if (!asked)
     return asked.error();
   const Ask& ask = *asked;
-  const int bins = request.bins() == 0 ? 20 : request.bins();
   std::vector<Candidate> candidates;
   std::vector<const storage::PsdRow*> rows;
   for (const storage::PsdRow& row : snapshots) {
@@ -287,10 +260,8 @@ Result<crush::v1::Distribution> distribution_of(const crush::v1::GetDistribution
   if (!choice)
     return choice.error();
 
-  crush::v1::Distribution distribution;
-  distribution.set_name(request.name());
-  distribution.set_sweep_field(choice->sweep_value ? study.sweep_field : "");
-  distribution.set_sweep_value(choice->sweep_value.value_or(0.0));
+  DistributionAnswer distribution;
+  describe_choice(query.name, study, *choice, distribution);
   std::vector<std::vector<analysis::SizeSample>> realizations;
   for (std::size_t k = 0; k < choice->chosen.size(); ++k) {
     const storage::PsdRow& row = *rows[choice->chosen[k]];
@@ -298,48 +269,44 @@ Result<crush::v1::Distribution> distribution_of(const crush::v1::GetDistribution
     for (std::size_t i = 0; i < row.diameters.size(); ++i)
       sample.push_back({row.diameters[i], row.volumes[i]});
     realizations.push_back(std::move(sample));
-    crush::v1::SnapshotUsed* used = distribution.add_snapshots();
-    used->set_job(job_name(study.study_id, row.job_id));
-    used->set_trigger(row.trigger);
-    used->set_target(row.target);
-    used->set_plate_height(row.plate_height);
-    used->set_plate_force(row.plate_force);
-    used->set_step(row.step);
-    used->set_fragments(static_cast<int>(row.diameters.size()));
-    for (double target : choice->same_step[k])
-      used->add_same_step_targets(target);
+    SnapshotUsed& used = distribution.snapshots.emplace_back();
+    used.job = job_name(study.study_id, row.job_id);
+    used.trigger = row.trigger;
+    used.target = row.target;
+    used.plate_height = row.plate_height;
+    used.plate_force = row.plate_force;
+    used.step = row.step;
+    used.fragments = static_cast<int>(row.diameters.size());
+    used.same_step_targets = choice->same_step[k];
   }
-  for (const std::string& warning : choice->warnings)
-    distribution.add_warnings(warning);
-
   analysis::PsdRecipe recipe;
-  recipe.bin_count = bins;
+  recipe.bin_count = query.bins == 0 ? 20 : query.bins;
   Result<analysis::PsdMeasurement> m = analysis::measure_psd(realizations, recipe);
   if (!m)
     return m.error();
-  put_measurement(*m, recipe, distribution);
+  for (std::string& warning : analysis::fit_warnings(*m, recipe))
+    distribution.warnings.push_back(std::move(warning));
+  distribution.measurement = std::move(*m);
   return distribution;
 }
 
 namespace {
 
-// The network snapshots that answer a GetNetworkRequest, with the answer's common fields.
-struct NetworkAnswer {
+// The network snapshots that answer a NetworkQuery, as the analysis reads them.
+struct ChosenNetwork {
   Choice choice;
   std::vector<const storage::NetworkRow*> rows;  // the chosen ones, in job order
   std::vector<analysis::NetworkSample> samples;
 };
 
-Result<NetworkAnswer> network_answer(const crush::v1::GetNetworkRequest& request,
-                                     const StudyJobs& study,
+Result<ChosenNetwork> chosen_network(const NetworkQuery& query, const StudyJobs& study,
                                      const std::vector<storage::NetworkRow>& snapshots) {
-  Result<double> load = checked_load(request.plate_load());
+  Result<double> load = checked_load(query.plate_load);
   if (!load)
     return load.error();
   Ask ask;
   ask.wanted = *load;
-  if (request.has_sweep_value())
-    ask.sweep_value = request.sweep_value();
+  ask.sweep_value = query.sweep_value;
   ask.kind = "network";
   ask.trigger = "load";
   ask.outputs_field = "outputs.network_loads";
@@ -349,10 +316,10 @@ Result<NetworkAnswer> network_answer(const crush::v1::GetNetworkRequest& request
   Result<Choice> choice = choose(ask, study, candidates);
   if (!choice)
     return choice.error();
-  NetworkAnswer answer;
+  ChosenNetwork chosen;
   for (std::size_t index : choice->chosen) {
     const storage::NetworkRow& row = snapshots[index];
-    answer.rows.push_back(&row);
+    chosen.rows.push_back(&row);
     std::vector<analysis::PointForce> points;
     for (std::size_t p = 0; p + 6 <= row.pairs.size(); p += 6) {
       points.push_back({static_cast<int>(row.pairs[p]), static_cast<int>(row.pairs[p + 1]),
@@ -364,35 +331,29 @@ Result<NetworkAnswer> network_answer(const crush::v1::GetNetworkRequest& request
     sample.diameters = row.diameters;
     for (double g : row.generations)
       sample.generations.push_back(static_cast<int>(g));
-    answer.samples.push_back(std::move(sample));
+    chosen.samples.push_back(std::move(sample));
   }
-  answer.choice = std::move(*choice);
-  return answer;
+  chosen.choice = std::move(*choice);
+  return chosen;
 }
 
-// Fills the fields every network answer has (name, realizations, sweep, snapshots, warnings).
-template <typename Message>
-void describe(const crush::v1::GetNetworkRequest& request, const StudyJobs& study,
-              const NetworkAnswer& answer, Message& message) {
-  message.set_name(request.name());
-  message.set_realizations(static_cast<int>(answer.rows.size()));
-  message.set_sweep_field(answer.choice.sweep_value ? study.sweep_field : "");
-  message.set_sweep_value(answer.choice.sweep_value.value_or(0.0));
-  for (std::size_t k = 0; k < answer.rows.size(); ++k) {
-    const storage::NetworkRow& row = *answer.rows[k];
-    crush::v1::NetworkSnapshotUsed* used = message.add_snapshots();
-    used->set_job(job_name(study.study_id, row.job_id));
-    used->set_target(row.target_load);
-    used->set_plate_height(row.plate_height);
-    used->set_plate_force(row.plate_force);
-    used->set_step(row.step);
-    used->set_contacts(static_cast<int>(answer.samples[k].pairs.size()));
-    used->set_grains(static_cast<int>(row.diameters.size()));
-    for (double target : answer.choice.same_step[k])
-      used->add_same_step_targets(target);
+// The answer's snapshots and common fields.
+void describe(const NetworkQuery& query, const StudyJobs& study, const ChosenNetwork& chosen,
+              NetworkAnswer& answer) {
+  describe_choice(query.name, study, chosen.choice, answer);
+  for (std::size_t k = 0; k < chosen.rows.size(); ++k) {
+    const storage::NetworkRow& row = *chosen.rows[k];
+    SnapshotUsed& used = answer.snapshots.emplace_back();
+    used.job = job_name(study.study_id, row.job_id);
+    used.trigger = "load";
+    used.target = row.target_load;
+    used.plate_height = row.plate_height;
+    used.plate_force = row.plate_force;
+    used.step = row.step;
+    used.contacts = static_cast<int>(chosen.samples[k].pairs.size());
+    used.grains = static_cast<int>(row.diameters.size());
+    used.same_step_targets = chosen.choice.same_step[k];
   }
-  for (const std::string& warning : answer.choice.warnings)
-    message.add_warnings(warning);
 }
 
 Result<int> network_bins(int requested, int default_bins) {
@@ -402,83 +363,46 @@ Result<int> network_bins(int requested, int default_bins) {
   return bins;
 }
 
-struct MeasuredNetwork {
-  NetworkAnswer answer;
-  analysis::NetworkMeasurement measurement;
-};
-
-// The answering snapshots measured by the recipe, with `bins` (request.bins(), checked) in the
+// The answering snapshots measured by the recipe, with `bins` (query.bins, checked) in the
 // recipe's setting `bins_setting`.
-Result<MeasuredNetwork> measured(const crush::v1::GetNetworkRequest& request,
-                                 const StudyJobs& study,
-                                 const std::vector<storage::NetworkRow>& snapshots,
-                                 int analysis::NetworkRecipe::*bins_setting) {
+Result<NetworkAnswer> measured(const NetworkQuery& query, const StudyJobs& study,
+                               const std::vector<storage::NetworkRow>& snapshots,
+                               int analysis::NetworkRecipe::*bins_setting) {
   analysis::NetworkRecipe recipe;
-  Result<int> bins = network_bins(request.bins(), recipe.*bins_setting);
+  Result<int> bins = network_bins(query.bins, recipe.*bins_setting);
   if (!bins)
     return bins.error();
   recipe.*bins_setting = *bins;
-  Result<NetworkAnswer> answer = network_answer(request, study, snapshots);
-  if (!answer)
-    return answer.error();
-  Result<analysis::NetworkMeasurement> m = analysis::measure_network(answer->samples, recipe);
+  Result<ChosenNetwork> chosen = chosen_network(query, study, snapshots);
+  if (!chosen)
+    return chosen.error();
+  Result<analysis::NetworkMeasurement> m = analysis::measure_network(chosen->samples, recipe);
   if (!m)
     return m.error();
-  return MeasuredNetwork{std::move(*answer), std::move(*m)};
+  NetworkAnswer answer;
+  describe(query, study, *chosen, answer);
+  answer.measurement = std::move(*m);
+  return answer;
 }
 
 }  // namespace
 
-Result<crush::v1::Anisotropy> anisotropy_of(const crush::v1::GetNetworkRequest& request,
-                                            const StudyJobs& study,
-                                            const std::vector<storage::NetworkRow>& snapshots) {
-  Result<MeasuredNetwork> measured_network =
-      measured(request, study, snapshots, &analysis::NetworkRecipe::angle_bins);
-  if (!measured_network)
-    return measured_network.error();
-  const analysis::NetworkMeasurement* m = &measured_network->measurement;
-  crush::v1::Anisotropy anisotropy;
-  describe(request, study, measured_network->answer, anisotropy);
-  for (std::size_t b = 0; b < m->phi_centre.size(); ++b) {
-    anisotropy.add_phi_centre(m->phi_centre[b]);
-    anisotropy.add_fn_star_all(m->fn_star_all[b]);
-    anisotropy.add_fn_star_all_sd(m->fn_star_all_sd[b]);
-    anisotropy.add_fn_star_young(m->fn_star_young[b]);
-    anisotropy.add_fn_star_young_sd(m->fn_star_young_sd[b]);
-  }
-  anisotropy.set_contacts(m->contacts);
-  anisotropy.set_young_contacts(m->young_contacts);
-  return anisotropy;
+Result<NetworkAnswer> anisotropy_of(const NetworkQuery& query, const StudyJobs& study,
+                                    const std::vector<storage::NetworkRow>& snapshots) {
+  return measured(query, study, snapshots, &analysis::NetworkRecipe::angle_bins);
 }
 
-Result<crush::v1::Coordination> coordination_of(const crush::v1::GetNetworkRequest& request,
-                                                const StudyJobs& study,
-                                                const std::vector<storage::NetworkRow>& snapshots) {
-  Result<MeasuredNetwork> measured_network =
-      measured(request, study, snapshots, &analysis::NetworkRecipe::size_bins);
-  if (!measured_network)
-    return measured_network.error();
-  const analysis::NetworkMeasurement* m = &measured_network->measurement;
-  const analysis::NetworkRecipe recipe;
-  crush::v1::Coordination coordination;
-  describe(request, study, measured_network->answer, coordination);
-  for (const analysis::SizeBin& bin : m->coordination) {
-    coordination.add_x_centre(bin.x_centre);
-    coordination.add_grains(bin.count);
-    coordination.add_mean_coordination(bin.mean);
-    coordination.add_mean_coordination_sd(bin.standard_deviation);
+Result<NetworkAnswer> coordination_of(const NetworkQuery& query, const StudyJobs& study,
+                                      const std::vector<storage::NetworkRow>& snapshots) {
+  Result<NetworkAnswer> answer =
+      measured(query, study, snapshots, &analysis::NetworkRecipe::size_bins);
+  if (answer && !answer->measurement.coordination_fit) {
+    const analysis::NetworkRecipe recipe;
+    answer->warnings.push_back("no exponential fit: fewer than 3 bins with d/d_max in [" +
+                               number(recipe.fit_x_lo) + ", " + number(recipe.fit_x_hi) +
+                               "] and a mean coordination > 0");
   }
-  if (m->coordination_fit) {
-    coordination.set_fit_amplitude(m->coordination_fit->amplitude);
-    coordination.set_fit_rate(m->coordination_fit->rate);
-    coordination.set_fit_rate_error(m->coordination_fit->rate_standard_error);
-    coordination.set_fit_bins(m->coordination_fit->count);
-  } else {
-    coordination.add_warnings("no exponential fit: fewer than 3 bins with d/d_max in [" +
-                              number(recipe.fit_x_lo) + ", " + number(recipe.fit_x_hi) +
-                              "] and a mean coordination > 0");
-  }
-  return coordination;
+  return answer;
 }
 
 }  // namespace crush::jobs

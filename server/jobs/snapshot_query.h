@@ -18,7 +18,7 @@
 #include <vector>
 
 #include "crush/common/result.h"
-#include "crush/v1/crush_service.pb.h"
+#include "jobs/service_types.h"
 #include "storage/store.h"
 
 namespace crush::jobs {
@@ -32,16 +32,15 @@ struct StudyJobs {
   std::vector<storage::JobRow> jobs;
 };
 
-// The request's sweep_value, plate_height / plate_load and bins are checked here; the message of
-// an error names the field and the allowed values.
-Result<crush::v1::Distribution> distribution_of(const crush::v1::GetDistributionRequest& request,
-                                                const StudyJobs& study,
-                                                const std::vector<storage::PsdRow>& snapshots);
-Result<crush::v1::Anisotropy> anisotropy_of(const crush::v1::GetNetworkRequest& request,
-                                            const StudyJobs& study,
-                                            const std::vector<storage::NetworkRow>& snapshots);
-Result<crush::v1::Coordination> coordination_of(const crush::v1::GetNetworkRequest& request,
-                                                const StudyJobs& study,
-                                                const std::vector<storage::NetworkRow>& snapshots);
+// The query's sweep_value, plate_height / plate_load and bins are checked here; the message of
+// an error names the field (as the API spells it) and the allowed values.
+Result<DistributionAnswer> distribution_of(const DistributionQuery& query, const StudyJobs& study,
+                                           const std::vector<storage::PsdRow>& snapshots);
+// The network measured with the query's bins as angle bins (anisotropy) or as size bins
+// (coordination, with a warning when there is no exponential fit).
+Result<NetworkAnswer> anisotropy_of(const NetworkQuery& query, const StudyJobs& study,
+                                    const std::vector<storage::NetworkRow>& snapshots);
+Result<NetworkAnswer> coordination_of(const NetworkQuery& query, const StudyJobs& study,
+                                      const std::vector<storage::NetworkRow>& snapshots);
 
 }  // namespace crush::jobs

@@ -3,21 +3,23 @@
 #include <algorithm>
 #include <atomic>
 #include <fstream>
+#include <spdlog/spdlog.h>
 #include <sstream>
 #include <type_traits>
 
 #include <google/protobuf/stubs/logging.h>
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/health_check_service_interface.h>
-#include <spdlog/spdlog.h>
 
 #include "access/access.h"
+#include "api_convert/api_convert.h"
 #include "jobs/job_messages.h"
 
 namespace crush::rpc {
 namespace {
 
 using crush::v1::CrushService;
+namespace convert = crush::api_convert;
 
 // protobuf reports a request that does not parse (a string field with invalid UTF-8) on
 // stderr, one line per request, before the handler answers INVALID_ARGUMENT: any client could
@@ -145,79 +147,96 @@ class Server::Impl final : public ServiceBase {
   grpc::ServerUnaryReactor* CreateStudy(grpc::CallbackServerContext* c,
                                         const grpc::ByteBuffer* request,
                                         grpc::ByteBuffer* response) override {
-    return unary<crush::v1::CreateStudyRequest>(
-        c, request, response, [&](const auto& r) { return service_.create_study(r); });
+    return unary<crush::v1::CreateStudyRequest>(c, request, response, [&](const auto& r) {
+      return convert::converted(service_.create_study(convert::study_request(r)),
+                                convert::study_message);
+    });
   }
   grpc::ServerUnaryReactor* GetStudy(grpc::CallbackServerContext* c,
                                      const grpc::ByteBuffer* request,
                                      grpc::ByteBuffer* response) override {
-    return unary<crush::v1::GetStudyRequest>(
-        c, request, response, [&](const auto& r) { return service_.get_study(r.name()); });
+    return unary<crush::v1::GetStudyRequest>(c, request, response, [&](const auto& r) {
+      return convert::converted(service_.get_study(r.name()), convert::study_message);
+    });
   }
   grpc::ServerUnaryReactor* ListStudies(grpc::CallbackServerContext* c,
                                         const grpc::ByteBuffer* request,
                                         grpc::ByteBuffer* response) override {
-    return unary<crush::v1::ListStudiesRequest>(
-        c, request, response, [&](const auto& r) { return service_.list_studies(r); });
+    return unary<crush::v1::ListStudiesRequest>(c, request, response, [&](const auto& r) {
+      return convert::converted(service_.list_studies(convert::study_list_query(r)),
+                                convert::study_page_message);
+    });
   }
   grpc::ServerUnaryReactor* CancelStudy(grpc::CallbackServerContext* c,
                                         const grpc::ByteBuffer* request,
                                         grpc::ByteBuffer* response) override {
-    return unary<crush::v1::CancelStudyRequest>(
-        c, request, response, [&](const auto& r) { return service_.cancel_study(r.name()); });
+    return unary<crush::v1::CancelStudyRequest>(c, request, response, [&](const auto& r) {
+      return convert::converted(service_.cancel_study(r.name()), convert::study_message);
+    });
   }
   grpc::ServerUnaryReactor* DeleteStudy(grpc::CallbackServerContext* c,
                                         const grpc::ByteBuffer* request,
                                         grpc::ByteBuffer* response) override {
     return unary<crush::v1::DeleteStudyRequest>(
-        c, request, response,
-        [&](const auto& r) -> Result<crush::v1::DeleteStudyResponse> {
+        c, request, response, [&](const auto& r) -> Result<crush::v1::DeleteStudyResponse> {
           if (Status s = service_.delete_study(r.name()); !s)
             return s.error();
           return crush::v1::DeleteStudyResponse{};
         });
   }
-  grpc::ServerUnaryReactor* GetJob(grpc::CallbackServerContext* c,
-                                   const grpc::ByteBuffer* request,
+  grpc::ServerUnaryReactor* GetJob(grpc::CallbackServerContext* c, const grpc::ByteBuffer* request,
                                    grpc::ByteBuffer* response) override {
-    return unary<crush::v1::GetJobRequest>(
-        c, request, response, [&](const auto& r) { return service_.get_job(r.name()); });
+    return unary<crush::v1::GetJobRequest>(c, request, response, [&](const auto& r) {
+      return convert::converted(service_.get_job(r.name()), convert::job_message);
+    });
   }
   grpc::ServerUnaryReactor* ListJobs(grpc::CallbackServerContext* c,
                                      const grpc::ByteBuffer* request,
                                      grpc::ByteBuffer* response) override {
-    return unary<crush::v1::ListJobsRequest>(
-        c, request, response, [&](const auto& r) { return service_.list_jobs(r); });
+    return unary<crush::v1::ListJobsRequest>(c, request, response, [&](const auto& r) {
+      return convert::converted(service_.list_jobs(convert::job_list_query(r)),
+                                convert::job_list_message);
+    });
   }
   grpc::ServerUnaryReactor* GetSeries(grpc::CallbackServerContext* c,
                                       const grpc::ByteBuffer* request,
                                       grpc::ByteBuffer* response) override {
-    return unary<crush::v1::GetSeriesRequest>(
-        c, request, response, [&](const auto& r) { return service_.get_series(r); });
+    return unary<crush::v1::GetSeriesRequest>(c, request, response, [&](const auto& r) {
+      return convert::converted(service_.get_series(convert::series_query(r)),
+                                convert::series_page_message);
+    });
   }
   grpc::ServerUnaryReactor* GetDistribution(grpc::CallbackServerContext* c,
                                             const grpc::ByteBuffer* request,
                                             grpc::ByteBuffer* response) override {
-    return unary<crush::v1::GetDistributionRequest>(
-        c, request, response, [&](const auto& r) { return service_.get_distribution(r); });
+    return unary<crush::v1::GetDistributionRequest>(c, request, response, [&](const auto& r) {
+      return convert::converted(service_.get_distribution(convert::distribution_query(r)),
+                                convert::distribution_message);
+    });
   }
   grpc::ServerUnaryReactor* GetFragments(grpc::CallbackServerContext* c,
                                          const grpc::ByteBuffer* request,
                                          grpc::ByteBuffer* response) override {
-    return unary<crush::v1::GetFragmentsRequest>(
-        c, request, response, [&](const auto& r) { return service_.get_fragments(r); });
+    return unary<crush::v1::GetFragmentsRequest>(c, request, response, [&](const auto& r) {
+      return convert::converted(service_.get_fragments(convert::fragment_query(r)),
+                                convert::fragment_page_message);
+    });
   }
   grpc::ServerUnaryReactor* GetAnisotropy(grpc::CallbackServerContext* c,
                                           const grpc::ByteBuffer* request,
                                           grpc::ByteBuffer* response) override {
-    return unary<crush::v1::GetNetworkRequest>(
-        c, request, response, [&](const auto& r) { return service_.get_anisotropy(r); });
+    return unary<crush::v1::GetNetworkRequest>(c, request, response, [&](const auto& r) {
+      return convert::converted(service_.get_anisotropy(convert::network_query(r)),
+                                convert::anisotropy_message);
+    });
   }
   grpc::ServerUnaryReactor* GetCoordination(grpc::CallbackServerContext* c,
                                             const grpc::ByteBuffer* request,
                                             grpc::ByteBuffer* response) override {
-    return unary<crush::v1::GetNetworkRequest>(
-        c, request, response, [&](const auto& r) { return service_.get_coordination(r); });
+    return unary<crush::v1::GetNetworkRequest>(c, request, response, [&](const auto& r) {
+      return convert::converted(service_.get_coordination(convert::network_query(r)),
+                                convert::coordination_message);
+    });
   }
 
   grpc::ServerWriteReactor<crush::v1::Event>* WatchStudy(
@@ -273,7 +292,9 @@ class Server::Impl final : public ServiceBase {
       if (writing_ || finished_)
         return;
       const bool done_before_read = service_.finished(target_);
-      Result<std::vector<crush::v1::Event>> events = service_.events_after(target_, last_sent_, 1);
+      Result<std::vector<storage::EventRow>> rows = service_.events_after(target_, last_sent_, 1);
+      Result<std::vector<crush::v1::Event>> events =
+          rows ? convert::events(*rows) : Result<std::vector<crush::v1::Event>>(rows.error());
       if (!events) {
         finish_locked(to_grpc(events.error()));
         return;
@@ -332,8 +353,8 @@ class Server::Impl final : public ServiceBase {
   std::optional<std::string> token_;
 };
 
-// The worker protocol's messages as the job service's types and back: the one place they are
-// converted. LeaseJob's answer is the protocol's own (it carries the job's scene).
+// The worker protocol's reports as the job service's types and back (only rpc/ speaks it;
+// LeaseJob is converted in api_convert/ with the client API).
 template <typename Response>
 Result<Response> worker_answer(const Result<jobs::JobService::WorkerAnswer>& answer) {
   if (!answer)
@@ -378,8 +399,10 @@ class Server::WorkerImpl final : public WorkerBase {
   grpc::ServerUnaryReactor* LeaseJob(grpc::CallbackServerContext* c,
                                      const grpc::ByteBuffer* request,
                                      grpc::ByteBuffer* response) override {
-    return unary<crush::v1::LeaseJobRequest>(token_, c, request, response,
-                                             [&](const auto& r) { return service_.lease_job(r); });
+    return unary<crush::v1::LeaseJobRequest>(token_, c, request, response, [&](const auto& r) {
+      return convert::converted(service_.lease_job(convert::lease_request(r)),
+                                convert::lease_message);
+    });
   }
   grpc::ServerUnaryReactor* RenewLease(grpc::CallbackServerContext* c,
                                        const grpc::ByteBuffer* request,

@@ -1,5 +1,6 @@
 // The gRPC face of the job service: every grpcpp include of the project is under rpc/.
-// Handlers are thin (check the caller, convert, call jobs::JobService, convert the status).
+// Handlers are thin: check the caller, convert the request (api_convert/), call
+// jobs::JobService, convert the answer or the status.
 // Watches are ServerWriteReactors with one write in flight: they read persisted events from the
 // store at their own pace and are only nudged by new events, so a slow or stalled watcher never
 // blocks a simulation or another watcher (after the gRPC route_guide callback example).

@@ -7,6 +7,7 @@
 
 #include <gtest/gtest.h>
 
+#include "api_convert/api_convert.h"
 #include "jobs/job_service.h"
 #include "storage/store.h"
 
@@ -94,7 +95,7 @@ class DistributionTest : public ::testing::Test {
     crush::v1::GetDistributionRequest request;
     request.set_name(name);
     request.set_plate_height(h);
-    return service_->get_distribution(request);
+    return distribution(request);
   }
   Result<crush::v1::Distribution> at_load(const std::string& name, double load,
                                           std::optional<double> sweep_value = std::nullopt) {
@@ -103,7 +104,22 @@ class DistributionTest : public ::testing::Test {
     request.set_plate_load(load);
     if (sweep_value)
       request.set_sweep_value(*sweep_value);
-    return service_->get_distribution(request);
+    return distribution(request);
+  }
+
+  // The answers as the API gives them (api_convert.h), which these tests read.
+  Result<crush::v1::Distribution> distribution(const crush::v1::GetDistributionRequest& request) {
+    return api_convert::converted(
+        service_->get_distribution(api_convert::distribution_query(request)),
+        api_convert::distribution_message);
+  }
+  Result<crush::v1::Anisotropy> anisotropy_of(const crush::v1::GetNetworkRequest& request) {
+    return api_convert::converted(service_->get_anisotropy(api_convert::network_query(request)),
+                                  api_convert::anisotropy_message);
+  }
+  Result<crush::v1::Coordination> coordination_of(const crush::v1::GetNetworkRequest& request) {
+    return api_convert::converted(service_->get_coordination(api_convert::network_query(request)),
+                                  api_convert::coordination_message);
   }
 
   std::string path_;
@@ -261,8 +277,9 @@ TEST_F(DistributionTest, ARealizationWithoutTheSnapshotIsLeftOutAndNamed) {
   ASSERT_EQ(d->snapshots_size(), 1);
   EXPECT_EQ(d->snapshots(0).job(), "studies/s/jobs/0");
   const bool named = std::any_of(d->warnings().begin(), d->warnings().end(), [](const auto& w) {
-    return w.find("studies/s/jobs/1 has no PSD snapshot at height 0.025 m (it stopped on "
-                  "'plate_at_bottom' before the target)") != std::string::npos;
+    return w.find(
+               "studies/s/jobs/1 has no PSD snapshot at height 0.025 m (it stopped on "
+               "'plate_at_bottom' before the target)") != std::string::npos;
   });
   EXPECT_TRUE(named) << (d->warnings_size() > 0 ? d->warnings(0) : "no warning");
 }
@@ -290,7 +307,7 @@ TEST_F(DistributionTest, NetworkAnswersUseTheSnapshotAtOrAboveTheLoadOfEveryReal
   crush::v1::GetNetworkRequest request;
   request.set_name("studies/s");
   request.set_plate_load(20000);
-  Result<crush::v1::Anisotropy> anisotropy = service_->get_anisotropy(request);
+  Result<crush::v1::Anisotropy> anisotropy = anisotropy_of(request);
   ASSERT_TRUE(anisotropy.ok()) << anisotropy.error().message;
   EXPECT_EQ(anisotropy->realizations(), 2);
   ASSERT_EQ(anisotropy->snapshots_size(), 2);
@@ -304,7 +321,7 @@ TEST_F(DistributionTest, NetworkAnswersUseTheSnapshotAtOrAboveTheLoadOfEveryReal
   EXPECT_DOUBLE_EQ(anisotropy->fn_star_all(17), 1.0);
   EXPECT_DOUBLE_EQ(anisotropy->fn_star_all(9), 0.0);
 
-  Result<crush::v1::Coordination> coordination = service_->get_coordination(request);
+  Result<crush::v1::Coordination> coordination = coordination_of(request);
   ASSERT_TRUE(coordination.ok()) << coordination.error().message;
   int grains = 0;
   double z_sum = 0.0;
@@ -316,13 +333,13 @@ TEST_F(DistributionTest, NetworkAnswersUseTheSnapshotAtOrAboveTheLoadOfEveryReal
   EXPECT_DOUBLE_EQ(z_sum, 2 * 4.0);  // z = 1, 2, 1, 0 in each
 
   request.set_plate_load(30000);
-  Result<crush::v1::Anisotropy> above = service_->get_anisotropy(request);
+  Result<crush::v1::Anisotropy> above = anisotropy_of(request);
   ASSERT_FALSE(above.ok());
   EXPECT_EQ(above.error().code, ErrorCode::kNotFound);
   EXPECT_NE(above.error().message.find("15000, 25000"), std::string::npos) << above.error().message;
   request.set_plate_load(20000);
   request.set_bins(1);
-  EXPECT_EQ(service_->get_coordination(request).error().code, ErrorCode::kInvalidArgument);
+  EXPECT_EQ(coordination_of(request).error().code, ErrorCode::kInvalidArgument);
 }
 
 }  // namespace
@@ -377,7 +394,9 @@ TEST(ReplyPages, SeriesAndFragmentPagesStayWithinTheByteBudgetAndLoseNothing) {
     series_request.set_page_size(10000);
     int series_pages = 0;
     do {
-      Result<crush::v1::GetSeriesResponse> page = (*service)->get_series(series_request);
+      Result<crush::v1::GetSeriesResponse> page =
+          api_convert::converted((*service)->get_series(api_convert::series_query(series_request)),
+                                 api_convert::series_page_message);
       ASSERT_TRUE(page.ok()) << page.error().message;
       EXPECT_LE(page->ByteSizeLong(), options.limits.max_reply_bytes);
       ASSERT_GT(page->samples_size(), 0);
@@ -397,7 +416,9 @@ TEST(ReplyPages, SeriesAndFragmentPagesStayWithinTheByteBudgetAndLoseNothing) {
     fragments_request.set_page_size(10000);
     int fragment_pages = 0;
     do {
-      Result<crush::v1::GetFragmentsResponse> page = (*service)->get_fragments(fragments_request);
+      Result<crush::v1::GetFragmentsResponse> page = api_convert::converted(
+          (*service)->get_fragments(api_convert::fragment_query(fragments_request)),
+          api_convert::fragment_page_message);
       ASSERT_TRUE(page.ok()) << page.error().message;
       EXPECT_LE(page->ByteSizeLong(), options.limits.max_reply_bytes);
       ASSERT_GT(page->fragments_size(), 0);

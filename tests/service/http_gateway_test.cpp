@@ -20,6 +20,7 @@
 #include <google/protobuf/util/message_differencer.h>
 #include <gtest/gtest.h>
 
+#include "api_convert/api_convert.h"
 #include "jobs/job_service.h"
 #include "service_test_support.h"
 #include "storage/store.h"
@@ -117,9 +118,9 @@ class GatewayFixture : public ::testing::Test {
     crush::v1::CreateStudyRequest request;
     *request.mutable_scene() = from_json<crush::v1::Scene>(scene_json);
     request.set_realizations(realizations);
-    Result<crush::v1::Study> study = service_->create_study(request);
+    Result<jobs::StudyInfo> study = service_->create_study(api_convert::study_request(request));
     EXPECT_TRUE(study.ok()) << study.error().message;
-    return study->name();
+    return "studies/" + study->row.id;
   }
 
   void wait_until_finished(const std::string& name, std::chrono::seconds limit = 120s) {
@@ -235,7 +236,7 @@ TEST_F(GatewayFixture, JsonRoutesAnswerInTheProto3JsonMappingAndErrorsNameTheFie
   EXPECT_EQ(got->get_header_value("Content-Type"), "application/json");
   EXPECT_NE(got->body.find("\"jobsSucceeded\":2"), std::string::npos) << "lowerCamelCase names";
   EXPECT_TRUE(MessageDifferencer::Equals(from_json<crush::v1::Study>(got->body),
-                                         *service_->get_study(study)));
+                                         api_convert::study_message(*service_->get_study(study))));
 
   auto listed = c.Get("/v1/studies?pageSize=10&stateFilter=SUCCEEDED");
   ASSERT_TRUE(listed);
@@ -251,7 +252,9 @@ TEST_F(GatewayFixture, JsonRoutesAnswerInTheProto3JsonMappingAndErrorsNameTheFie
   ASSERT_EQ(series->status, 200) << series->body;
   crush::v1::GetSeriesRequest series_request;
   series_request.set_job(study + "/jobs/1");
-  const auto expected_series = service_->get_series(series_request);
+  const auto expected_series =
+      api_convert::converted(service_->get_series(api_convert::series_query(series_request)),
+                             api_convert::series_page_message);
   const auto served_series = from_json<crush::v1::GetSeriesResponse>(series->body);
   EXPECT_GT(served_series.samples_size(), 10);
   EXPECT_TRUE(MessageDifferencer::Equals(served_series, *expected_series));
@@ -276,7 +279,9 @@ TEST_F(GatewayFixture, JsonRoutesAnswerInTheProto3JsonMappingAndErrorsNameTheFie
   distribution_request.set_plate_height(0.029);
   EXPECT_TRUE(MessageDifferencer::ApproximatelyEquals(
       from_json<crush::v1::Distribution>(distribution->body),
-      *service_->get_distribution(distribution_request)));
+      *api_convert::converted(
+          service_->get_distribution(api_convert::distribution_query(distribution_request)),
+          api_convert::distribution_message)));
   EXPECT_EQ(from_json<crush::v1::Distribution>(distribution->body).realizations(), 2);
 
   struct Refusal {
@@ -317,7 +322,9 @@ TEST_F(GatewayFixture, EventsAreWatchStudysEventsAndResumeFromLastEventId) {
   ASSERT_GE(events.size(), 3u) << text;
   EXPECT_EQ(events.back().type, "end") << "a finished study's stream ends with an end event";
   const auto target = service_->watch_target(study);
-  const auto stored = service_->events_after(*target, 0, 100000);
+  const auto stored_rows = service_->events_after(*target, 0, 100000);
+  ASSERT_TRUE(stored_rows.ok());
+  const auto stored = api_convert::events(*stored_rows);
   ASSERT_TRUE(stored.ok());
   ASSERT_EQ(events.size(), stored->size() + 1) << "every event once, then end";
   for (std::size_t i = 0; i < stored->size(); ++i) {
@@ -367,7 +374,7 @@ TEST_F(GatewayFixture, AJobsParaViewSnapshotsAreKeptAndServedUnderTheSeriesFileN
   scene.replace(scene.find("\"seriesInterval\""), 0, "\"snapshotInterval\": 0.1, ");
   const std::string study = submit(scene.c_str(), 1);
   wait_until_finished(study);
-  ASSERT_EQ(service_->get_study(study)->state(), crush::v1::SUCCEEDED);
+  ASSERT_EQ(service_->get_study(study)->state, storage::JobState::kSucceeded);
   httplib::Client c = client();
   const std::string base = "/v1/" + study + "/jobs/0/snapshots";
   auto listing = c.Get(base.c_str());
@@ -462,7 +469,7 @@ TEST_F(GatewayFixture, AStalledEventReaderHoldsUpNoJobAndNoOtherClientAndIsDropp
   const std::vector<SseEvent> live = parse_sse(read_events("/v1/" + fast + "/events"));
   ASSERT_FALSE(live.empty());
   EXPECT_EQ(live.back().type, "end");
-  EXPECT_EQ(service_->get_study(fast)->state(), crush::v1::SUCCEEDED);
+  EXPECT_EQ(service_->get_study(fast)->state, storage::JobState::kSucceeded);
   EXPECT_LT(std::chrono::steady_clock::now() - started, 60s);
   for (int scrape = 0; scrape < 5; ++scrape) {
     const auto asked = std::chrono::steady_clock::now();
