@@ -229,6 +229,45 @@ TEST(Worker, AStudyRunByWorkersEndsSucceededWithTheResultsOfALocalRun) {
   }
 }
 
+// A job a worker runs, cancelled mid-run: the worker learns it at its next lease renewal,
+// ends after its current step and sends a last sample of that step carrying why, as an
+// in-process run does (service_test.cpp, CancelMidRun...).
+TEST(Worker, ACancelledJobEndsItsSeriesWhereTheWorkerStoppedWithWhy) {
+  InProcessServer server(true, std::nullopt, 1.5);  // renewed every 0.5 s
+  const crush::v1::Study study = submit(server.stub(), test_scenes::kLongLoadingScene, 1);
+  const std::string job = study.name() + "/jobs/0";
+  rpc::WorkerClient client({server.address(), std::nullopt, std::nullopt, 30.0, 10.0});
+  worker::WorkerOptions options;
+  options.name = "cancel test";
+  options.max_jobs = 1;
+  options.idle_exit = 60.0;  // bounds the test if the job never comes
+  options.poll_interval = 0.05;
+  options.report_interval = 0.1;
+  std::atomic<bool> stop{false};
+  Result<worker::WorkerSummary> summary = Error::internal("not run");
+  std::thread worker_thread([&] { summary = worker::run_worker(client, options, stop); });
+  for (int i = 0; i < 600 && get_job(server.stub(), job).step() == 0; ++i)
+    std::this_thread::sleep_for(25ms);
+  ASSERT_GT(get_job(server.stub(), job).step(), 0);
+  crush::v1::CancelStudyRequest cancel;
+  cancel.set_name(study.name());
+  crush::v1::Study cancelled;
+  grpc::ClientContext context;
+  ASSERT_TRUE(server.stub().CancelStudy(&context, cancel, &cancelled).ok());
+  const std::vector<crush::v1::Job> jobs = wait_final(server.stub(), study, 30s);
+  stop = true;
+  worker_thread.join();
+  ASSERT_TRUE(summary.ok()) << summary.error().message;
+  ASSERT_EQ(jobs.size(), 1u);
+  EXPECT_EQ(jobs[0].state(), crush::v1::CANCELLED) << jobs[0].error();
+  const JobResult result = job_result(server.stub(), job);
+  ASSERT_FALSE(result.series.empty());
+  EXPECT_EQ(result.series.back().stop_reason(), "cancelled");
+  EXPECT_EQ(result.series.back().step(), result.step);
+  for (std::size_t i = 0; i + 1 < result.series.size(); ++i)
+    EXPECT_EQ(result.series[i].stop_reason(), "") << "sample " << i;
+}
+
 TEST(Worker, ARetriedCallMeansTheSameAndIsAppliedOnce) {
   InProcessServer server(true);
   const crush::v1::Study study = submit(server.stub(), test_scenes::kFastScene, 1);
