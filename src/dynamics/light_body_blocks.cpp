@@ -114,7 +114,43 @@ struct BlockEquations {
     }
     return phi;
   }
+  double merit(const Vector& r) const {
+    Matrix unused;
+    return value(r, unused).squaredNorm();
+  }
 };
+
+// Semismooth Newton on the block's equations from r, each step the minimum-norm least-squares
+// solution of J s = -phi, with an Armijo search on ||phi||^2; stops below `tolerance` or where
+// no step lowers the merit. r is left at the last accepted iterate.
+void newton(const BlockEquations& equations, Vector& r, double tolerance) {
+  Matrix J;
+  Vector phi = equations.value(r, J);
+  double merit = phi.squaredNorm();
+  for (int iteration = 0; iteration < 30 && std::sqrt(merit) > tolerance; ++iteration) {
+    const Vector step = J.completeOrthogonalDecomposition().solve(-phi);
+    if (!step.allFinite())
+      return;
+    bool accepted = false;
+    double length = 1.0;
+    for (int halving = 0; halving < 20; ++halving, length *= 0.5) {
+      const Vector trial = r + length * step;
+      Matrix trial_jacobian;
+      const Vector trial_phi = equations.value(trial, trial_jacobian);
+      const double trial_merit = trial_phi.squaredNorm();
+      if (trial_merit <= (1.0 - 1e-4 * length) * merit) {
+        r = trial;
+        phi = trial_phi;
+        J = std::move(trial_jacobian);
+        merit = trial_merit;
+        accepted = true;
+        break;
+      }
+    }
+    if (!accepted)
+      return;
+  }
+}
 
 }  // namespace
 
@@ -170,36 +206,32 @@ bool solve_block(ContactProblem& problem, const ContactBlock& contact_block, boo
   if (!q.allFinite())
     return false;
 
-  Vector r = start;
-  Matrix J;
-  Vector phi = equations.value(r, J);
-  const double first_merit = phi.squaredNorm();
-  double merit = first_merit;
   double scale = 1e-300;  // of the block's residual: rho_n |q| over its contacts
   for (int i = 0; i < k; ++i)
     scale += equations.rho_n[static_cast<std::size_t>(i)] * q.segment<3>(3 * i).norm();
-  for (int iteration = 0; iteration < 30 && std::sqrt(merit) > 1e-12 * scale; ++iteration) {
-    const Vector step = J.completeOrthogonalDecomposition().solve(-phi);
-    if (!step.allFinite())
+  const double tolerance = 1e-12 * scale;
+  Vector r = start;
+  const double first_merit = equations.merit(r);
+  double merit = first_merit;
+  // Semismooth Newton can stall at a local minimum of ||phi|| that is not a solution (a
+  // five-contact block of MassRatio stopped at 0.146 from 0.164, on a scale of 45.7, and the
+  // sweeps and the block then undid each other every sweep). The equations' zeros do not
+  // depend on rho, their merit landscape does: a stalled start is tried again with rho scaled.
+  for (const double factor : {1.0, 0.1, 10.0}) {
+    if (std::sqrt(merit) <= tolerance)
       break;
-    bool accepted = false;
-    double length = 1.0;
-    for (int halving = 0; halving < 20; ++halving, length *= 0.5) {
-      const Vector trial = r + length * step;
-      Matrix trial_jacobian;
-      const Vector trial_phi = equations.value(trial, trial_jacobian);
-      const double trial_merit = trial_phi.squaredNorm();
-      if (trial_merit <= (1.0 - 1e-4 * length) * merit) {
-        r = trial;
-        phi = trial_phi;
-        J = std::move(trial_jacobian);
-        merit = trial_merit;
-        accepted = true;
-        break;
-      }
+    BlockEquations scaled = equations;
+    for (std::size_t c = 0; c < scaled.mu.size(); ++c) {
+      scaled.rho_n[c] *= factor;
+      scaled.rho_t[c] *= factor;
     }
-    if (!accepted)
-      break;
+    Vector trial = r;
+    newton(scaled, trial, tolerance * std::max(1.0, factor));
+    const double trial_merit = equations.merit(trial);
+    if (trial.allFinite() && trial_merit < merit) {
+      r = trial;
+      merit = trial_merit;
+    }
   }
   if (!(merit < first_merit) || !r.allFinite())
     return false;
