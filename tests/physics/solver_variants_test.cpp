@@ -36,11 +36,11 @@ class SolverPaths : public ::testing::TestWithParam<SolverPath> {
   }
 };
 
-Body box_body(double lx, double ly, double lz, const Vec3& center) {
+Body box_body(double lx, double ly, double lz, const Vec3& center, double density = 1.0) {
   auto box = geometry::ConvexPolyhedron::box(lx, ly, lz).value();
   Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
   pose.translation() = center;
-  return make_grain(box.transformed(pose), 1.0).value();
+  return make_grain(box.transformed(pose), density).value();
 }
 
 // Eight boxes: tall enough for the parallel sweep to cut the column into four slabs.
@@ -64,6 +64,41 @@ TEST_P(SolverPaths, ColumnOfBoxesCarriesTheWeightAboveEachInterface) {
   }
   for (int k = 0; k < kBoxes; ++k)
     EXPECT_NEAR(carried[k] / (weight * (kBoxes - k)), 1.0, 1e-4) << "interface below box " << k;
+}
+
+// The same column with its fourth box a thousand times lighter than the others: its contacts
+// are solved as one block (light_body_blocks.h), and every interface still carries exactly
+// the weight above it. Steps at the sweep cap are recorded, not asserted (2026-12-17, 3 000
+// steps): plain Gauss-Seidel 923 with the blocks and 2 965 without; NNCG 1 and 1 213; NNCG at
+// 2 threads 1 and 1 056.
+TEST_P(SolverPaths, AColumnWithABoxAThousandTimesLighterCarriesTheWeightAboveEachInterface) {
+  constexpr int kBoxes = 8;
+  constexpr int kLight = 3;
+  World world(settings(0.3), Container{});
+  for (int k = 0; k < kBoxes; ++k) {
+    world.add_body(box_body(1.0, 1.0, 1.0, Vec3(0, 0, 0.5 + k * (1.0 + 1e-4) + 1e-4),
+                            k == kLight ? 1e-3 : 1.0));
+  }
+  std::int64_t block_solves = 0;
+  int capped = 0;
+  for (int step = 0; step < 3000; ++step) {
+    Result<StepReport> report = world.step();
+    ASSERT_TRUE(report.ok());
+    block_solves += report->solver.block_solves;
+    capped += !report->solver.converged;
+  }
+  EXPECT_GT(block_solves, 0);
+  RecordProperty("capped_steps", std::to_string(capped));
+  std::vector<double> carried(kBoxes, 0.0);
+  for (const ContactRecord& c : world.contacts()) {
+    if (c.normal.z() > 0.5)
+      carried[c.body_b] += c.impulse.z() / world.settings().time_step;
+  }
+  double above = 0.0;
+  for (int k = kBoxes - 1; k >= 0; --k) {
+    above += world.bodies()[k].mass;
+    EXPECT_NEAR(carried[k] / above, 1.0, 1e-4) << "interface below box " << k;
+  }
 }
 
 TEST_P(SolverPaths, FrictionHoldsBelowMuMgAndSlidesAboveIt) {
