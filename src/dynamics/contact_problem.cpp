@@ -9,14 +9,13 @@ Mat3 skew(const Vec3& v) {
   return m;
 }
 
-Mat3 point_compliance(const SolverBody& body, const Vec3& lever) {
-  const Mat3 arm = skew(lever);
-  Mat3 k = -arm * body.inverse_inertia * arm;
+}  // namespace
+
+Mat3 lever_compliance(const SolverBody& body, const Vec3& to, const Vec3& from) {
+  Mat3 k = -skew(to) * body.inverse_inertia * skew(from);
   k.diagonal() += body.inverse_mass;
   return k;
 }
-
-}  // namespace
 
 Vec3 local_velocity(const ContactProblem& problem, const SolverContact& contact) {
   const SolverBody& a = problem.bodies[contact.body_a];
@@ -27,8 +26,10 @@ Vec3 local_velocity(const ContactProblem& problem, const SolverContact& contact)
 }
 
 void compute_delassus(const ContactProblem& problem, SolverContact& contact) {
-  const Mat3 k = point_compliance(problem.bodies[contact.body_a], contact.lever_a) +
-                 point_compliance(problem.bodies[contact.body_b], contact.lever_b);
+  const SolverBody& a = problem.bodies[contact.body_a];
+  const SolverBody& b = problem.bodies[contact.body_b];
+  const Mat3 k = lever_compliance(a, contact.lever_a, contact.lever_a) +
+                 lever_compliance(b, contact.lever_b, contact.lever_b);
   contact.delassus = contact.frame * k * contact.frame.transpose();
   contact.delassus = 0.5 * (contact.delassus + contact.delassus.transpose()).eval();
 }

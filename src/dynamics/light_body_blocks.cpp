@@ -15,20 +15,6 @@ using Vector = Eigen::VectorXd;
 
 double inverse_mass_of(const SolverBody& body) { return body.inverse_mass.maxCoeff(); }
 
-Mat3 skew(const Vec3& v) {
-  Mat3 m;
-  m << 0.0, -v.z(), v.y(), v.z(), 0.0, -v.x(), -v.y(), v.x(), 0.0;
-  return m;
-}
-
-// The velocity change at lever arm `to` of a body per unit impulse at lever arm `from`:
-// M^-1 - [to]x I^-1 [from]x (the point compliance when the two arms are the same).
-Mat3 transfer(const SolverBody& body, const Vec3& to, const Vec3& from) {
-  Mat3 k = -skew(to) * body.inverse_inertia * skew(from);
-  k.diagonal() += body.inverse_mass;
-  return k;
-}
-
 // The block's Delassus matrix: W_cd = sum over the bodies X that c and d share of
 // s_cX s_dX F_c K_X(l_cX, l_dX) F_d^T, with s = +1 for body B, -1 for body A.
 Matrix block_delassus(const ContactProblem& problem, const std::vector<int>& block) {
@@ -51,7 +37,7 @@ Matrix block_delassus(const ContactProblem& problem, const std::vector<int>& blo
           if (!moves(body))
             continue;
           const double sign = (x == y) ? 1.0 : -1.0;  // s_cX s_dX
-          sum += sign * transfer(body, *c_levers[x], *d_levers[y]);
+          sum += sign * lever_compliance(body, *c_levers[x], *d_levers[y]);
         }
       }
       W.block<3, 3>(3 * i, 3 * j) = c.frame * sum * d.frame.transpose();

@@ -67,6 +67,11 @@ inline bool moves(const SolverBody& body) {
 // Local relative velocity of contact c for the current body velocities.
 Vec3 local_velocity(const ContactProblem& problem, const SolverContact& contact);
 
+// The velocity change at lever arm `to` of a body per unit impulse at lever arm `from` (world
+// frame): M^-1 - [to]x I^-1 [from]x. With to = from it is the point's compliance K below; the
+// solver's light-body blocks couple two contacts of one body through it.
+Mat3 lever_compliance(const SolverBody& body, const Vec3& to, const Vec3& from);
+
 // Fills lever arms' Delassus block W_cc = F (K_a + K_b) F^T,
 // K = M^-1 - [l]x I^-1 [l]x, for the bodies already in the problem.
 void compute_delassus(const ContactProblem& problem, SolverContact& contact);
