@@ -207,16 +207,23 @@ std::vector<JobResult> local_results(const char* scene_json, int realizations) {
   return results;
 }
 
+// A worker run inside the test's process: it polls often and gives up after a minute idle,
+// which bounds the test if a job never comes.
+worker::WorkerOptions in_test_worker_options(const std::string& name, int max_jobs) {
+  worker::WorkerOptions options;
+  options.name = name;
+  options.max_jobs = max_jobs;
+  options.idle_exit = 60.0;
+  options.poll_interval = 0.05;
+  return options;
+}
+
 TEST(Worker, AStudyRunByWorkersEndsSucceededWithTheResultsOfALocalRun) {
   const std::vector<JobResult> expected = local_results(test_scenes::kFastScene, 3);
   InProcessServer server(true);
   const crush::v1::Study study = submit(server.stub(), test_scenes::kFastScene, 3);
   rpc::WorkerClient client({server.address(), std::nullopt, std::nullopt, 30.0, 10.0});
-  worker::WorkerOptions options;
-  options.name = "worker test";
-  options.max_jobs = 3;
-  options.idle_exit = 60.0;  // bounds the test if a job never comes
-  options.poll_interval = 0.05;
+  const worker::WorkerOptions options = in_test_worker_options("worker test", 3);
   std::atomic<bool> stop{false};
   Result<worker::WorkerSummary> summary = worker::run_worker(client, options, stop);
   ASSERT_TRUE(summary.ok()) << summary.error().message;
@@ -237,11 +244,7 @@ TEST(Worker, ACancelledJobEndsItsSeriesWhereTheWorkerStoppedWithWhy) {
   const crush::v1::Study study = submit(server.stub(), test_scenes::kLongLoadingScene, 1);
   const std::string job = study.name() + "/jobs/0";
   rpc::WorkerClient client({server.address(), std::nullopt, std::nullopt, 30.0, 10.0});
-  worker::WorkerOptions options;
-  options.name = "cancel test";
-  options.max_jobs = 1;
-  options.idle_exit = 60.0;  // bounds the test if the job never comes
-  options.poll_interval = 0.05;
+  worker::WorkerOptions options = in_test_worker_options("cancel test", 1);
   options.report_interval = 0.1;
   std::atomic<bool> stop{false};
   Result<worker::WorkerSummary> summary = Error::internal("not run");
