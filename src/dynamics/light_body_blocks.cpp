@@ -154,6 +154,8 @@ std::vector<ContactBlock> light_body_blocks(const ContactProblem& problem) {
     if (ib >= kLightBodyRatio * ia)
       light[contact.body_b] = 1;
   }
+  if (std::find(light.begin(), light.end(), 1) == light.end())
+    return {};  // the usual case: nothing more to allocate on every step
   std::vector<std::vector<int>> by_body(bodies);
   for (std::size_t c = 0; c < problem.contacts.size(); ++c) {
     const SolverContact& contact = problem.contacts[c];
