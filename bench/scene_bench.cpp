@@ -79,6 +79,9 @@ int main(int argc, char** argv) {
     // Step rate by fragment count: buckets 1, 2-3, 4-7, ... (powers of two).
     std::map<int, std::pair<double, std::int64_t>> by_fragments;  // bucket -> (seconds, steps)
     std::int64_t sweeps = 0, steps = 0;
+    // Steps that ended at the cap, by the decade of the residual they reached (how far from
+    // converged: just above the tolerance, or a jam).
+    std::map<int, std::int64_t> capped_by_decade;
     dynamics::StageTimes stages;  // summed over the steps
     double last_report = 0.0;
     while (simulation.phase() != scene::Phase::kDone) {
@@ -96,6 +99,10 @@ int main(int argc, char** argv) {
       by_fragments[bucket].first += step_seconds;
       ++by_fragments[bucket].second;
       sweeps += simulation.last_report().solver.sweeps;
+      if (const dynamics::SolverStats& solver = simulation.last_report().solver;
+          !solver.converged && solver.residual > 0.0) {
+        ++capped_by_decade[static_cast<int>(std::floor(std::log10(solver.residual)))];
+      }
       stages += simulation.last_report().times;
       ++steps;
       const double elapsed = seconds_since(start);
@@ -132,6 +139,11 @@ int main(int argc, char** argv) {
                 stages.pose_shapes, stages.wall_contacts, stages.broad_phase, stages.narrow_phase,
                 stages.free_velocities, stages.assemble_problem, stages.solve_contacts,
                 stages.integrate_positions);
+    std::printf(", \"capped_steps_by_residual_decade\": {");
+    for (auto it = capped_by_decade.begin(); it != capped_by_decade.end(); ++it)
+      std::printf("%s\"1e%d\": %lld", it == capped_by_decade.begin() ? "" : ", ", it->first,
+                  static_cast<long long>(it->second));
+    std::printf("}");
     std::printf(", \"steps_per_s_by_pieces\": {");
     bool first = true;
     for (const auto& [bucket, totals] : by_fragments) {

@@ -6,6 +6,13 @@
 //   ./build/bench/bench/solver_study [grains=500] [steps=30] [cache=out/solver_study_bed.bin]
 //   ./build/bench/bench/solver_study 500 30 CACHE convergence [gs|nncg|all] [mu=0.4] [relaxation=1]
 //   ./build/bench/bench/solver_study 500 30 CACHE threads   # GS and NNCG at 1 and 2 threads
+//   ./build/bench/bench/solver_study 500 100 CACHE accuracy  # what the cap and tolerance change
+//   ./build/bench/bench/solver_study 500 1000 CACHE accuracy against-default  # longer, fewer rules
+//
+// The accuracy form runs each stop rule for `steps` steps and compares what the fracture
+// criterion and the plate read with a reference solved 30 times longer: each grain's contact
+// load (sum of |F| over its contacts), the walls' forces, the plate's height, positions and the
+// deepest overlap.
 //
 // The second form solves one step of the cached bed at sweep caps from 10 to 3 000 and prints
 // the residual reached at each, then (on stderr) where the error sits at 1 000 sweeps: by
@@ -15,6 +22,7 @@
 // The first run deposits the bed (time-consuming) and stores it in `cache`; later runs load it.
 // Prints a table and writes JSON (one object per configuration) to stdout after the table.
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -43,6 +51,9 @@ struct Outcome {
   double mean_residual = 0.0;
   int capped_steps = 0;
   std::vector<Vec3> positions;
+  std::vector<double> grain_loads;  // per grain: sum of |impulse| over its contacts, last step
+  std::array<Vec3, 3> wall_force{};  // last step
+  double deepest_overlap = 0.0;       // max over the last step's contacts of -gap
   double plate_height = 0.0;
   SweepOrder order = SweepOrder::kSequential;
 };
@@ -50,6 +61,22 @@ struct Outcome {
 constexpr double kCylinderRadius = 7.0;  // 0.175 m in l_c
 
 constexpr double kGrainFriction = 0.4;  // the paper's mu_p
+
+constexpr int kSceneSweepCap = 1000;  // the scene default of solver.maxSweeps
+
+SolverSettings solver_settings(double tolerance, int max_sweeps, SolverAcceleration acceleration,
+                               double relaxation = 1.0, int threads = 1,
+                               ConvergenceCriterion criterion =
+                                   ConvergenceCriterion::kVelocityResidual) {
+  SolverSettings s;
+  s.tolerance = tolerance;
+  s.max_sweeps = max_sweeps;
+  s.acceleration = acceleration;
+  s.relaxation = relaxation;
+  s.threads = threads;
+  s.criterion = criterion;
+  return s;
+}
 
 WorldSettings bed_settings(const SolverSettings& solver, double grain_friction) {
   WorldSettings settings = testing::world_settings();
@@ -124,6 +151,7 @@ Outcome run(const Configuration& configuration, const std::vector<std::uint8_t>&
   Outcome outcome;
   double seconds = 0.0;
   std::int64_t sweeps = 0, contacts = 0, updates = 0;
+  std::array<Vec3, 3> last_wall_force{};
   for (int step = 0; step < steps; ++step) {
     Result<StepReport> report = world.step();
     if (!report) {
@@ -137,6 +165,7 @@ Outcome run(const Configuration& configuration, const std::vector<std::uint8_t>&
     outcome.mean_residual += report->solver.residual / steps;
     outcome.capped_steps += !report->solver.converged;
     outcome.order = report->solver.order;
+    last_wall_force = report->wall_force;
   }
   outcome.sweeps_per_step = static_cast<double>(sweeps) / steps;
   outcome.ms_per_step = 1e3 * seconds / steps;
@@ -144,8 +173,92 @@ Outcome run(const Configuration& configuration, const std::vector<std::uint8_t>&
   outcome.updates_per_second = static_cast<double>(updates) / seconds;
   for (const Body& body : world.bodies())
     outcome.positions.push_back(body.position);
+  outcome.grain_loads.assign(world.bodies().size(), 0.0);
+  for (const ContactRecord& record : world.contacts()) {
+    const double load = record.impulse.norm();
+    outcome.grain_loads[static_cast<std::size_t>(record.body_b)] += load;
+    if (record.body_a >= 0)
+      outcome.grain_loads[static_cast<std::size_t>(record.body_a)] += load;
+    outcome.deepest_overlap = std::max(outcome.deepest_overlap, -record.gap);
+  }
+  outcome.wall_force = last_wall_force;
   outcome.plate_height = world.top_plate_height();
   return outcome;
+}
+
+// What a stop rule changes in what the later stages read, against a reference: the rms and
+// largest relative error of the grains' contact loads (the fracture criterion reads these),
+// the bottom wall's force, the plate's height and the grains' positions.
+void accuracy_study(const std::vector<std::uint8_t>& bed, int steps, bool against_default) {
+  const auto rule = [](double tolerance, int cap, SolverAcceleration acceleration) {
+    return solver_settings(tolerance, cap, acceleration);
+  };
+  const auto gs = SolverAcceleration::kNone;
+  const auto nncg = SolverAcceleration::kNonsmoothConjugateGradient;
+  std::vector<Configuration> configurations = {
+      {"reference: NNCG, tol 1e-7, cap 10 000", rule(1e-7, 10000, nncg)},
+      {"NNCG, tol 1e-7, cap 3 000", rule(1e-7, 3000, nncg)},
+      {"NNCG, tol 1e-4, cap 1 000 (scene default)", rule(1e-4, 1000, nncg)},
+      {"NNCG, tol 1e-3, cap 1 000", rule(1e-3, 1000, nncg)},
+      {"NNCG, tol 1e-4, cap 300", rule(1e-4, 300, nncg)},
+      {"NNCG, tol 1e-4, cap 100", rule(1e-4, 100, nncg)},
+      {"NNCG, tol 1e-4, cap 30", rule(1e-4, 30, nncg)},
+      {"NNCG, tol 1e-4, cap 10", rule(1e-4, 10, nncg)},
+      {"GS, tol 1e-4, cap 100", rule(1e-4, 100, gs)},
+  };
+  if (against_default) {  // longer runs: the scene default is the reference
+    configurations = {{"reference: NNCG, tol 1e-4, cap 1 000 (scene default)", rule(1e-4, 1000, nncg)},
+                       {"NNCG, tol 1e-4, cap 100", rule(1e-4, 100, nncg)},
+                       {"NNCG, tol 1e-4, cap 30", rule(1e-4, 30, nncg)},
+                       {"NNCG, tol 1e-4, cap 10", rule(1e-4, 10, nncg)}};
+  }
+  std::vector<Outcome> outcomes;
+  for (const Configuration& c : configurations) {
+    outcomes.push_back(run(c, bed, steps));
+    std::fprintf(stderr, "%s: %.1f sweeps/step, %.1f ms/step\n", c.name.c_str(),
+                 outcomes.back().sweeps_per_step, outcomes.back().ms_per_step);
+  }
+  const Outcome& reference = outcomes.front();
+  double mean_load = 0.0;
+  for (double load : reference.grain_loads)
+    mean_load += load / static_cast<double>(reference.grain_loads.size());
+  const double bottom = reference.wall_force[kBottomPlate].z();
+  std::printf("| stop rule | sweeps/step | ms/step (solve) | residual | capped | grain load error, rms "
+              "(max) | bottom force error | plate height error [l_c] | position error, mean "
+              "(max) [l_c] | deepest overlap [l_c] |\n| --- | --- | --- | --- | --- | --- | --- | "
+              "--- | --- | --- |\n");
+  std::string json = "[";
+  for (std::size_t i = 0; i < configurations.size(); ++i) {
+    const Outcome& o = outcomes[i];
+    double load_square = 0.0, load_max = 0.0, position_mean = 0.0, position_max = 0.0;
+    const std::size_t grains = o.grain_loads.size();
+    for (std::size_t b = 0; b < grains; ++b) {
+      const double e = std::abs(o.grain_loads[b] - reference.grain_loads[b]) / mean_load;
+      load_square += e * e / static_cast<double>(grains);
+      load_max = std::max(load_max, e);
+      const double d = (o.positions[b] - reference.positions[b]).norm();
+      position_mean += d / static_cast<double>(grains);
+      position_max = std::max(position_max, d);
+    }
+    const double bottom_error = std::abs(o.wall_force[kBottomPlate].z() - bottom) / std::abs(bottom);
+    const double plate_error = std::abs(o.plate_height - reference.plate_height);
+    std::printf("| %s | %.1f | %.2f | %.1e | %d | %.1e (%.1e) | %.1e | %.1e | %.1e (%.1e) | %.2e |\n",
+                configurations[i].name.c_str(), o.sweeps_per_step, o.ms_per_step, o.mean_residual,
+                o.capped_steps, std::sqrt(load_square), load_max, bottom_error, plate_error,
+                position_mean, position_max, o.deepest_overlap);
+    char line[640];
+    std::snprintf(line, sizeof line,
+                  "%s{\"name\": \"%s\", \"sweeps_per_step\": %.3f, \"ms_solve_per_step\": %.4f, "
+                  "\"mean_residual\": %.3g, \"capped_steps\": %d, \"grain_load_error_rms\": %.3g, "
+                  "\"grain_load_error_max\": %.3g, \"bottom_force_error\": %.3g, "
+                  "\"plate_height_error\": %.3g, \"position_error_mean\": %.3g, "
+                  "\"position_error_max\": %.3g, \"deepest_overlap\": %.3g}",
+                  i ? ", " : "", configurations[i].name.c_str(), o.sweeps_per_step, o.ms_per_step,
+                  o.mean_residual, o.capped_steps, std::sqrt(load_square), load_max, bottom_error,
+                  plate_error, position_mean, position_max, o.deepest_overlap);
+    json += line;
+  }
+  std::printf("\n%s]\n", json.c_str());
 }
 
 
@@ -240,18 +353,16 @@ int main(int argc, char** argv) {
 
     return 0;
   }
+  if (argc > 4 && std::string(argv[4]) == "accuracy") {
+    accuracy_study(bed, steps, argc > 5 && std::string(argv[5]) == "against-default");
+    return 0;
+  }
 
   auto settings = [](double tolerance, double relaxation, SolverAcceleration acceleration,
                      int threads = 1, ConvergenceCriterion criterion =
                                           ConvergenceCriterion::kVelocityResidual) {
-    SolverSettings s;
-    s.threads = threads;
-    s.criterion = criterion;
-    s.tolerance = tolerance;
-    s.max_sweeps = 1000;  // the scene default
-    s.relaxation = relaxation;
-    s.acceleration = acceleration;
-    return s;
+    return solver_settings(tolerance, kSceneSweepCap, acceleration, relaxation, threads,
+                           criterion);
   };
   const auto none = SolverAcceleration::kNone;
   const auto nncg = SolverAcceleration::kNonsmoothConjugateGradient;

@@ -124,6 +124,45 @@ TEST_P(SolverPaths, FrictionHoldsBelowMuMgAndSlidesAboveIt) {
   }
 }
 
+// Coulomb's law through a light body's block (light_body_blocks.h): a box pinched between the
+// floor and a box a thousand times heavier. Pushed below mu M g, nothing moves. Pushed above it,
+// the heavy box slides over the light one at (F - mu M g) / M, and the light box, which its
+// floor holds up to mu (M + m) g, stays where it is.
+TEST_P(SolverPaths, ALightBoxUnderAHeavyOneHoldsBelowMuMgAndTheHeavyOneSlidesAboveIt) {
+  const double mu = 0.3;
+  for (const double load : {0.2, 0.5}) {
+    SCOPED_TRACE("load " + std::to_string(load) + " M g");
+    World world(settings(mu), Container{});
+    const int light = world.add_body(
+        box_body(1.2, 1.2, 0.1, Vec3(0, 0, 0.05 + 1e-4), 5e-4 / (1.2 * 1.2 * 0.1)));
+    const int heavy = world.add_body(box_body(1.0, 1.0, 0.5, Vec3(0, 0, 0.35 + 2e-4)));
+    ASSERT_NEAR(world.bodies()[light].mass / world.bodies()[heavy].mass, 1e-3, 1e-9);
+    for (int step = 0; step < 200; ++step)
+      ASSERT_TRUE(world.step().ok());
+    const double mass = world.bodies()[heavy].mass;
+    world.bodies()[heavy].applied_force = Vec3(load * mass, 0, 0);  // g = 1
+    const Vec3 heavy_start = world.bodies()[heavy].position;
+    const Vec3 light_start = world.bodies()[light].position;
+    const double v0 = world.bodies()[heavy].velocity.x();
+    std::int64_t block_solves = 0;
+    const int steps = 2000;
+    for (int step = 0; step < steps; ++step) {
+      Result<StepReport> report = world.step();
+      ASSERT_TRUE(report.ok());
+      block_solves += report->solver.block_solves;
+    }
+    EXPECT_GT(block_solves, 0);
+    EXPECT_LT((world.bodies()[light].position - light_start).norm(), 1e-9);
+    if (load < mu) {
+      EXPECT_LT((world.bodies()[heavy].position - heavy_start).norm(), 1e-9);
+    } else {
+      const double acceleration =
+          (world.bodies()[heavy].velocity.x() - v0) / (steps * world.settings().time_step);
+      EXPECT_NEAR(acceleration / (load - mu), 1.0, 0.01);
+    }
+  }
+}
+
 // A pour of 60 grains, three layers in the paper's cylinder: the energy (kinetic + potential)
 // never grows, the grains land and lose their energy, and every step converges.
 TEST_P(SolverPaths, PouredGrainsNeverGainEnergyAndEveryStepConverges) {
