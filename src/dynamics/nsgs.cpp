@@ -415,19 +415,41 @@ SolverStats solve_nsgs(ContactProblem& problem, const SolverSettings& settings, 
   const SweepPlan plan = parallel_plan(problem, team ? team->size() : 1, settings.threads);
   // The members' contacts laid out one after another in memory, in the plan's order, so that
   // no two members write the same cache line (in the problem's own order the slabs interleave
-  // and the members would fight over every line); put back in the problem's order afterwards.
+  // and the members would fight over every line), and the bodies likewise, in the order the
+  // plan first touches them: a member's bodies then lie together, and only those on a cut
+  // between two members' slabs share lines. Both are put back in the problem's order after.
+  const std::size_t body_count = problem.bodies.size();
+  std::vector<int> new_index(body_count, -1);
+  int next = 0;
+  for (const int c : plan.order) {
+    for (const int b : {problem.contacts[c].body_a, problem.contacts[c].body_b}) {
+      if (new_index[b] < 0)
+        new_index[b] = next++;
+    }
+  }
+  for (int& index : new_index) {
+    if (index < 0)
+      index = next++;
+  }
   ContactProblem laid_out;
-  laid_out.bodies = std::move(problem.bodies);
   laid_out.velocity_scale = problem.velocity_scale;
+  laid_out.bodies.resize(body_count);
+  for (std::size_t b = 0; b < body_count; ++b)
+    laid_out.bodies[new_index[b]] = problem.bodies[b];
   laid_out.contacts.reserve(n);
-  for (const int c : plan.order)
+  for (const int c : plan.order) {
     laid_out.contacts.push_back(problem.contacts[c]);
+    SolverContact& contact = laid_out.contacts.back();
+    contact.body_a = new_index[contact.body_a];
+    contact.body_b = new_index[contact.body_b];
+  }
   SweepPlan in_memory_order = plan;
   for (std::size_t i = 0; i < n; ++i)
     in_memory_order.order[i] = static_cast<int>(i);
   SolverStats stats =
       sweep_until_converged(laid_out, in_memory_order, settings, frictionless, team);
-  problem.bodies = std::move(laid_out.bodies);
+  for (std::size_t b = 0; b < body_count; ++b)
+    problem.bodies[b] = laid_out.bodies[new_index[b]];
   for (std::size_t i = 0; i < n; ++i)
     problem.contacts[plan.order[i]].impulse = laid_out.contacts[i].impulse;
   if (stats.failed_contact >= 0)
