@@ -72,6 +72,30 @@ class PythonClientTest(unittest.TestCase):
         rest = list(self.client.watch(self.study, after=10))
         self.assertEqual([e["sequence"] for e in rest], sequences[10:])
 
+    def test_watch_reconnects_by_itself_across_a_server_restart(self):
+        server = CrushdServer(self.crushd, os.path.join(self.work, "restarted"))
+        server.start()
+        try:
+            with crush.connect(server.grpc_address) as client:
+                study = client.submit(self.scene, realizations=3)
+                events = client.watch(study, first_backoff=0.2)
+                first = next(events)
+                self.assertEqual(client.study(study)["state"], "RUNNING")
+                server.restart()  # the jobs resume from their checkpoints on the new process
+                rest = list(events)
+                sequences = [first["sequence"]] + [e["sequence"] for e in rest]
+                self.assertEqual(sequences, list(range(1, len(sequences) + 1)))  # no gap, no twice
+                finals = [e for e in rest if e["kind"] == "state" and e["state"] == "SUCCEEDED"]
+                self.assertEqual(len(finals), 3)
+                self.assertEqual(client.study(study)["state"], "SUCCEEDED")
+                # Without reconnections the watch fails at once, naming the status.
+                server.stop()
+                with self.assertRaises(crush.CrushError) as refused:
+                    list(client.watch(study, reconnects=0))
+                self.assertEqual(refused.exception.code, "UNAVAILABLE")
+        finally:
+            server.stop()
+
     def test_series_and_fragments_equal_the_clis(self):
         for job in self.client.jobs(self.study):
             self.assertEqual(job["state"], "SUCCEEDED")

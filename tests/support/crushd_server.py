@@ -1,6 +1,7 @@
 """A real `crushd serve` on loopback for the Python tests: a fresh SQLite file in a work
 directory, ports chosen by the kernel (port 0) and read back from --port-file, stopped with
-SIGTERM (SIGKILL after a grace period) so that a test never leaves it behind.
+SIGTERM (SIGKILL after a grace period) so that a test never leaves it behind. restart() stops
+it and starts it again on the same database and the same ports, as an operator's restart.
 
     with CrushdServer(crushd, work_dir, token="secret") as server:
         server.grpc_address       # "127.0.0.1:PORT"
@@ -41,23 +42,32 @@ class CrushdServer:
     def __exit__(self, *exc):
         self.stop()
 
-    def start(self):
-        shutil.rmtree(self.work_dir, ignore_errors=True)
-        os.makedirs(self.work_dir)
+    def restart(self):
+        self.stop()
+        self.start(fresh=False)
+
+    def start(self, fresh=True):
+        if fresh:
+            shutil.rmtree(self.work_dir, ignore_errors=True)
+            os.makedirs(self.work_dir)
+            self.grpc_port = self.http_port = 0
         port_file = os.path.join(self.work_dir, "grpc.port")
         http_port_file = os.path.join(self.work_dir, "http.port")
-        command = [self.crushd, "serve", "--listen", "127.0.0.1:0",
+        for path in (port_file, http_port_file):
+            if os.path.exists(path):
+                os.remove(path)
+        command = [self.crushd, "serve", "--listen", f"127.0.0.1:{self.grpc_port}",
                    "--db", os.path.join(self.work_dir, "crushd.sqlite"),
                    "--workers", str(self.workers), "--port-file", port_file,
-                   "--http-listen", "127.0.0.1:0", "--http-port-file", http_port_file,
-                   "--log-level", "warn"]
+                   "--http-listen", f"127.0.0.1:{self.http_port}",
+                   "--http-port-file", http_port_file, "--log-level", "warn"]
         if self.token is not None:
             token_file = os.path.join(self.work_dir, "token.txt")
             with open(token_file, "w") as f:
                 f.write(self.token + "\n")
             command += ["--token-file", token_file]
         command += self.extra_arguments
-        self.log = open(os.path.join(self.work_dir, "crushd.log"), "w")
+        self.log = open(os.path.join(self.work_dir, "crushd.log"), "a")
         self.process = subprocess.Popen(command, stdout=self.log, stderr=subprocess.STDOUT)
         deadline = time.monotonic() + self.start_timeout
         # The HTTP port file is written before the gRPC one: both are there once the second is.

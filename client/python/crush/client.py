@@ -10,6 +10,7 @@ message (which names the field at fault).
 """
 import json
 import os
+import time
 
 import grpc
 from google.protobuf import json_format
@@ -113,31 +114,48 @@ class Client:
 
     # --- Events -------------------------------------------------------------------------------
 
-    def watch(self, target, after=0):
+    def watch(self, target, after=0, reconnects=5, first_backoff=0.5, max_backoff=8.0):
         """The events of a study or a job, as an iterator of dicts, from sequence after + 1 on:
         first the stored ones, then live ones; it ends when the study (or job) is finished.
 
         Each event has "sequence", "job", "time_unix_ms", "kind" (state, sample, psd,
         fracture_count or error) and that member, e.g. {"kind": "sample", "sample": {"step":
-        120, "plate_force": 812.5, ...}}. After a dropped connection, watch again with after=
-        the last sequence seen: nothing is missed and nothing comes twice.
+        120, "plate_force": 812.5, ...}}. When the server goes away (UNAVAILABLE: a restart,
+        a dropped connection) the watch reconnects by itself from the last sequence it gave,
+        as `crush watch` does, so nothing is missed and nothing comes twice: up to
+        `reconnects` times in a row without an event in between, waiting first_backoff
+        seconds and doubling up to max_backoff. reconnects=0 raises at once.
         """
         name = _name(target)
-        if "/jobs/" in name:
-            stream = self._stub.WatchJob(pb.WatchJobRequest(name=name, after_sequence=after),
-                                         metadata=self._metadata)
-        else:
-            stream = self._stub.WatchStudy(pb.WatchStudyRequest(name=name, after_sequence=after),
-                                           metadata=self._metadata)
-        try:
-            for event in stream:
-                out = to_python(event)
-                out["kind"] = event.WhichOneof("payload")
-                yield out
-        except grpc.RpcError as error:
-            raise CrushError(error.code().name, error.details()) from None
-        finally:
-            stream.cancel()
+        last = after
+        failures = 0
+        backoff = first_backoff
+        while True:
+            if "/jobs/" in name:
+                stream = self._stub.WatchJob(pb.WatchJobRequest(name=name, after_sequence=last),
+                                             metadata=self._metadata)
+            else:
+                stream = self._stub.WatchStudy(
+                    pb.WatchStudyRequest(name=name, after_sequence=last), metadata=self._metadata)
+            try:
+                for event in stream:
+                    if event.sequence <= last:
+                        continue  # a replay after a reconnection
+                    last = event.sequence
+                    failures = 0
+                    backoff = first_backoff
+                    out = to_python(event)
+                    out["kind"] = event.WhichOneof("payload")
+                    yield out
+                return
+            except grpc.RpcError as error:
+                if error.code() != grpc.StatusCode.UNAVAILABLE or failures >= reconnects:
+                    raise CrushError(error.code().name, error.details()) from None
+            finally:
+                stream.cancel()
+            failures += 1
+            time.sleep(backoff)
+            backoff = min(2 * backoff, max_backoff)
 
     def wait(self, study):
         """Watches the study to its end and returns the finished study."""
