@@ -8,6 +8,7 @@
 //   ./build/bench/bench/solver_study 500 30 CACHE threads   # GS and NNCG at 1 and 2 threads
 //   ./build/bench/bench/solver_study 500 100 CACHE accuracy  # what the cap and tolerance change
 //   ./build/bench/bench/solver_study 500 1000 CACHE accuracy against-default  # longer, fewer rules
+//   ./build/bench/bench/solver_study 500 1000 CACHE accuracy time-steps  # larger steps, same time
 //
 // The accuracy form runs each stop rule for `steps` steps and compares what the fracture
 // criterion and the plate read with a reference solved 30 times longer: each grain's contact
@@ -41,6 +42,7 @@ namespace {
 struct Configuration {
   std::string name;
   SolverSettings solver;
+  double time_step_factor = 1.0;  // of the paper's step; the run covers the same simulated time
 };
 
 struct Outcome {
@@ -51,7 +53,7 @@ struct Outcome {
   double mean_residual = 0.0;
   int capped_steps = 0;
   std::vector<Vec3> positions;
-  std::vector<double> grain_loads;  // per grain: sum of |impulse| over its contacts, last step
+  std::vector<double> grain_loads;  // per grain: sum of |force| over its contacts, last step
   std::array<Vec3, 3> wall_force{};  // last step
   double deepest_overlap = 0.0;       // max over the last step's contacts of -gap
   double plate_height = 0.0;
@@ -148,6 +150,15 @@ Outcome run(const Configuration& configuration, const std::vector<std::uint8_t>&
   ByteReader in(bed);
   if (!world.restore(in).ok())
     std::exit(1);
+  if (configuration.time_step_factor != 1.0) {
+    const SolverSettings& solver = configuration.solver;
+    if (!world.set_stepping(world.settings().time_step * configuration.time_step_factor,
+                            solver.tolerance, solver.max_sweeps)
+             .ok()) {
+      std::exit(1);
+    }
+    steps = static_cast<int>(std::lround(steps / configuration.time_step_factor));
+  }
   Outcome outcome;
   double seconds = 0.0;
   std::int64_t sweeps = 0, contacts = 0, updates = 0;
@@ -175,7 +186,7 @@ Outcome run(const Configuration& configuration, const std::vector<std::uint8_t>&
     outcome.positions.push_back(body.position);
   outcome.grain_loads.assign(world.bodies().size(), 0.0);
   for (const ContactRecord& record : world.contacts()) {
-    const double load = record.impulse.norm();
+    const double load = record.impulse.norm() / world.settings().time_step;  // a force
     outcome.grain_loads[static_cast<std::size_t>(record.body_b)] += load;
     if (record.body_a >= 0)
       outcome.grain_loads[static_cast<std::size_t>(record.body_a)] += load;
@@ -189,7 +200,9 @@ Outcome run(const Configuration& configuration, const std::vector<std::uint8_t>&
 // What a stop rule changes in what the later stages read, against a reference: the rms and
 // largest relative error of the grains' contact loads (the fracture criterion reads these),
 // the bottom wall's force, the plate's height and the grains' positions.
-void accuracy_study(const std::vector<std::uint8_t>& bed, int steps, bool against_default) {
+enum class AccuracyReference { kLongSweeps, kSceneDefault, kTimeSteps };
+
+void accuracy_study(const std::vector<std::uint8_t>& bed, int steps, AccuracyReference mode) {
   const auto rule = [](double tolerance, int cap, SolverAcceleration acceleration) {
     return solver_settings(tolerance, cap, acceleration);
   };
@@ -206,7 +219,15 @@ void accuracy_study(const std::vector<std::uint8_t>& bed, int steps, bool agains
       {"NNCG, tol 1e-4, cap 10", rule(1e-4, 10, nncg)},
       {"GS, tol 1e-4, cap 100", rule(1e-4, 100, gs)},
   };
-  if (against_default) {  // longer runs: the scene default is the reference
+  if (mode == AccuracyReference::kTimeSteps) {  // the same simulated time at larger steps
+    configurations = {
+        {"reference: NNCG, tol 1e-4, cap 1 000, the paper's step", rule(1e-4, 1000, nncg)},
+        {"NNCG, cap 100, the paper's step", rule(1e-4, 100, nncg)},
+        {"NNCG, cap 100, 2 x the paper's step", rule(1e-4, 100, nncg), 2.0},
+        {"NNCG, cap 100, 4 x the paper's step", rule(1e-4, 100, nncg), 4.0},
+        {"NNCG, cap 1 000, 4 x the paper's step", rule(1e-4, 1000, nncg), 4.0}};
+  }
+  if (mode == AccuracyReference::kSceneDefault) {  // longer runs: the scene default is the reference
     configurations = {{"reference: NNCG, tol 1e-4, cap 1 000 (scene default)", rule(1e-4, 1000, nncg)},
                        {"NNCG, tol 1e-4, cap 100", rule(1e-4, 100, nncg)},
                        {"NNCG, tol 1e-4, cap 30", rule(1e-4, 30, nncg)},
@@ -354,7 +375,11 @@ int main(int argc, char** argv) {
     return 0;
   }
   if (argc > 4 && std::string(argv[4]) == "accuracy") {
-    accuracy_study(bed, steps, argc > 5 && std::string(argv[5]) == "against-default");
+    const std::string reference = argc > 5 ? argv[5] : "";
+    accuracy_study(bed, steps,
+                   reference == "against-default" ? AccuracyReference::kSceneDefault
+                   : reference == "time-steps"    ? AccuracyReference::kTimeSteps
+                                                  : AccuracyReference::kLongSweeps);
     return 0;
   }
 
