@@ -24,6 +24,16 @@ scenarios() {
   # Solver settings and threads on the 500-grain bed under the force ramp (deposits the bed
   # into out/solver_study_bed.bin on the first run).
   ./build/bench/bench/solver_study 500 30 out/solver_study_bed.bin | tee out/bench/solver_study.md
+  # What the sweep cap and the time step change in what later stages read (docs/benchmarks.md,
+  # "What the sweep cap changes on the bed").
+  ./build/bench/bench/solver_study 500 100 out/solver_study_bed.bin accuracy \
+    > out/bench/solver_accuracy.md
+  for reference in against-default time-steps; do
+    ./build/bench/bench/solver_study 500 1000 out/solver_study_bed.bin accuracy "$reference"
+  done > out/bench/solver_accuracy_long.md
+  # Two threads against one on that bed.
+  ./build/bench/bench/solver_study 500 30 out/solver_study_bed.bin threads \
+    > out/bench/solver_threads.md
   # Where the sweeps stall: one step of that bed at caps 10 to 10 000, with and without friction.
   for mu in 0.4 0; do
     ./build/bench/bench/solver_study 500 30 out/solver_study_bed.bin convergence all "$mu"
