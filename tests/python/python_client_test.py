@@ -80,7 +80,8 @@ class PythonClientTest(unittest.TestCase):
                 study = client.submit(self.scene, realizations=3)
                 events = client.watch(study, first_backoff=0.2)
                 first = next(events)
-                self.assertEqual(client.study(study)["state"], "RUNNING")
+                # Not finished: what follows the restart must come from the new process.
+                self.assertIn(client.study(study)["state"], ("QUEUED", "RUNNING"))
                 server.restart()  # the jobs resume from their checkpoints on the new process
                 rest = list(events)
                 sequences = [first["sequence"]] + [e["sequence"] for e in rest]
