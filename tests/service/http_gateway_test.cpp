@@ -478,6 +478,11 @@ TEST_F(GatewayFixture, AStalledEventReaderHoldsUpNoJobAndNoOtherClientAndIsDropp
     EXPECT_EQ(response->status, 200);
     EXPECT_LT(std::chrono::steady_clock::now() - asked, 1s);
   }
+  // The live stream's handler leaves the count a moment after its client read "end"; on a
+  // loaded machine that moment is visible here (a clean-clone CI run saw 2).
+  const auto live_gone = std::chrono::steady_clock::now() + 2s;
+  while (service_->status().watchers > 1 && std::chrono::steady_clock::now() < live_gone)
+    std::this_thread::sleep_for(10ms);
   EXPECT_EQ(service_->status().watchers, 1) << "the replay fit in the socket buffers: no stall";
   // The stalled stream's writes time out and it is dropped: no watcher is left.
   const auto until = std::chrono::steady_clock::now() + 20s;
