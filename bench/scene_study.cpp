@@ -42,6 +42,7 @@ int main(int argc, char** argv) {
     double mean_height = 0;
     std::vector<std::vector<double>> curves;  // CVF of d / d0 (d0: the initial largest grain)
     std::vector<double> pooled_x;             // d / d_max of every fragment
+    std::vector<analysis::CollapseSnapshot> collapse;  // the sizes themselves, for gamma
   };
   std::map<std::pair<std::string, double>, Target> targets;
   std::vector<double> coordination_slopes;
@@ -85,6 +86,7 @@ int main(int argc, char** argv) {
       t.mean_height += psd.at.plate_height / realizations;
       t.curves.push_back(analysis::resample_cvf(cvf->x, cvf->fraction, grid).value());
       t.pooled_x.insert(t.pooled_x.end(), x->begin(), x->end());
+      t.collapse.push_back({r, psd.at.plate_height, sample});
     }
     for (const scene::NetworkSnapshot& network : (*simulation)->network_snapshots()) {
       std::vector<analysis::PairForce> pairs;
@@ -114,7 +116,7 @@ int main(int argc, char** argv) {
       "| snapshot | mean h [cm] | fragments (all runs) | log-normal CDF of d/d0: mu, sigma (rms) | "
       "power law alpha above 0.2 d_max (se) |\n");
   std::printf("| --- | --- | --- | --- | --- |\n");
-  std::vector<analysis::CollapseCurve> collapse;
+  std::vector<std::vector<analysis::CollapseSnapshot>> collapse;
   for (const auto& [key, t] : targets) {
     auto mean = analysis::pointwise_statistics(t.curves).value().mean;
     auto lognormal = analysis::fit_log_normal_cdf(grid, mean);
@@ -133,12 +135,15 @@ int main(int argc, char** argv) {
       std::printf("- |\n");
     }
     if (t.trigger == "height")
-      collapse.push_back({t.mean_height, grid, mean});
+      collapse.push_back(t.collapse);
   }
   if (collapse.size() >= 2) {
-    auto gamma = analysis::fit_collapse_exponent(collapse);
+    auto gamma = analysis::measure_collapse(collapse, realizations);
     if (gamma) {
-      std::printf("\ndata collapse: gamma = %.3f (paper: 0.7)\n", gamma->gamma);
+      std::printf("\ndata collapse: gamma = %.3f (paper: 0.7); per realization %.3f (sd %.3f, %d "
+                  "realizations)\n",
+                  gamma->pooled.gamma, gamma->gamma_mean, gamma->gamma_sd,
+                  gamma->realizations_fitted);
     } else {
       std::printf("\ndata collapse: %s\n", gamma.error().message.c_str());
     }

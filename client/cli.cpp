@@ -141,6 +141,23 @@ int run_cli(int argc, char** argv, std::ostream& out, std::ostream& err) {
                           "(required with more than one value)");
   add_format_option(psd_command, &psd_format);
 
+  CollapseArgs collapse_args;
+  std::string collapse_format = "table";
+  CLI::App* collapse_command = app.add_subcommand(
+      "collapse",
+      "data collapse of the PSDs over plate heights: gamma pooled and per realization");
+  collapse_command->add_option("name", collapse_args.name, "studies/S or studies/S/jobs/J")
+      ->required();
+  collapse_command
+      ->add_option("--heights", collapse_args.heights,
+                   "plate heights, m, each choosing the snapshot at or just below it (default: "
+                   "every recorded outputs.psdHeights target)")
+      ->delimiter(',');
+  collapse_command->add_option("--sweep-value", collapse_args.sweep_value,
+                               "of a study with a sweep: pool the realizations of this value "
+                               "(required with more than one value)");
+  add_format_option(collapse_command, &collapse_format);
+
   NetworkArgs anisotropy_args;
   std::string anisotropy_format = "table";
   CLI::App* anisotropy_command = app.add_subcommand(
@@ -224,6 +241,7 @@ int run_cli(int argc, char** argv, std::ostream& out, std::ostream& err) {
   list_args.format = output_format(list_format);
   series_args.format = output_format(series_format);
   psd_args.format = output_format(psd_format);
+  collapse_args.format = output_format(collapse_format);
   fragments_args.format = output_format(fragments_format);
   anisotropy_args.format = output_format(anisotropy_format);
   coordination_args.format = output_format(coordination_format);
@@ -244,6 +262,8 @@ int run_cli(int argc, char** argv, std::ostream& out, std::ostream& err) {
     return series(client, series_args, io);
   if (psd_command->parsed())
     return psd(client, psd_args, io);
+  if (collapse_command->parsed())
+    return collapse(client, collapse_args, io);
   if (anisotropy_command->parsed())
     return anisotropy(client, anisotropy_args, io);
   if (coordination_command->parsed())

@@ -138,6 +138,12 @@ grpc::Status Client::get_distribution(const v1::GetDistributionRequest& request,
   return stub_->GetDistribution(&context, request, distribution);
 }
 
+grpc::Status Client::get_collapse(const v1::GetCollapseRequest& request, v1::Collapse* collapse) {
+  grpc::ClientContext context;
+  prepare_unary(&context);
+  return stub_->GetCollapse(&context, request, collapse);
+}
+
 grpc::Status Client::get_anisotropy(const v1::GetNetworkRequest& request,
                                     v1::Anisotropy* anisotropy) {
   grpc::ClientContext context;

@@ -52,6 +52,8 @@ class Client {
   grpc::Status get_fragments(const std::string& job, crush::v1::GetFragmentsResponse* fragments);
   grpc::Status get_distribution(const crush::v1::GetDistributionRequest& request,
                                 crush::v1::Distribution* distribution);
+  grpc::Status get_collapse(const crush::v1::GetCollapseRequest& request,
+                            crush::v1::Collapse* collapse);
   grpc::Status get_anisotropy(const crush::v1::GetNetworkRequest& request,
                               crush::v1::Anisotropy* anisotropy);
   grpc::Status get_coordination(const crush::v1::GetNetworkRequest& request,

@@ -284,6 +284,22 @@ bool distribution_request(const std::string& name, const std::optional<double>& 
 
 }  // namespace
 
+int collapse(Client& client, const CollapseArgs& args, const Io& io) {
+  const std::string name = expand_name(args.name);
+  if (!check_name(name, true, true, io))
+    return kExitUsage;
+  v1::GetCollapseRequest request;
+  request.set_name(name);
+  request.mutable_plate_heights()->Add(args.heights.begin(), args.heights.end());
+  if (args.sweep_value)
+    request.set_sweep_value(*args.sweep_value);
+  v1::Collapse answer;
+  if (grpc::Status status = client.get_collapse(request, &answer); !status.ok())
+    return report(status, io.err);
+  write_collapse(answer, args.format, io.out);
+  return kExitOk;
+}
+
 int psd(Client& client, const DistributionArgs& args, const Io& io) {
   const std::string name = expand_name(args.name);
   if (!check_name(name, true, true, io))

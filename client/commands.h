@@ -59,6 +59,13 @@ struct DistributionArgs {
   OutputFormat format = OutputFormat::kTable;
 };
 
+struct CollapseArgs {
+  std::string name;                  // a study (pooled) or a job
+  std::vector<double> heights;       // m; empty: every recorded height target
+  std::optional<double> sweep_value;
+  OutputFormat format = OutputFormat::kTable;
+};
+
 struct NetworkArgs {
   std::string name;   // a study (over its realizations) or a job
   double load = 0.0;  // N
@@ -87,6 +94,7 @@ int remove(Client& client, const NameArgs& args, const Io& io);
 int series(Client& client, const NameArgs& args, const Io& io);
 int fragments(Client& client, const NameArgs& args, const Io& io);
 int psd(Client& client, const DistributionArgs& args, const Io& io);
+int collapse(Client& client, const CollapseArgs& args, const Io& io);
 int anisotropy(Client& client, const NetworkArgs& args, const Io& io);
 int coordination(Client& client, const NetworkArgs& args, const Io& io);
 int plot(Client& client, const PlotArgs& args, const Io& io);

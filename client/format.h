@@ -59,6 +59,10 @@ void write_fragments(const crush::v1::GetFragmentsResponse& fragments, OutputFor
 // non-empty density bins as aligned tables.
 void write_distribution(const crush::v1::Distribution& distribution, OutputFormat format,
                         std::ostream& out);
+// table: gamma pooled and per realization (mean, sd), the targets with their mean heights, each
+// realization's own gamma, the warnings; csv: name, heights, gamma for the pooled collapse, then
+// one row per realization; json: the message.
+void write_collapse(const crush::v1::Collapse& collapse, OutputFormat format, std::ostream& out);
 // table: a summary (sweep value, realizations, contacts), the snapshot each realization
 // contributed, the warnings, then the data; csv: the data columns; json: the message.
 // Anisotropy rows: phi and <f_n>* (mean, sd) for all pairs and for generation < 4.

@@ -196,7 +196,55 @@ Table coordination_table(const v1::Coordination& c, bool csv_precise) {
   return table;
 }
 
+// The first row is the pooled collapse under the name asked for, then one per realization.
+Table realizations_table(const v1::Collapse& c, bool csv_precise) {
+  Table table;
+  table.columns = {{"name", "name", false}, {"heights", "heights"}, {"gamma", "gamma"}};
+  table.rows.push_back(
+      {c.name() + " (pooled)", integer(c.targets_size()), format_number(c.gamma(), csv_precise)});
+  for (const v1::RealizationCollapse& r : c.per_realization()) {
+    table.rows.push_back({r.job(), integer(r.heights()),
+                          r.has_gamma() ? format_number(r.gamma(), csv_precise) : ""});
+  }
+  return table;
+}
+
 }  // namespace
+
+void write_collapse(const v1::Collapse& c, OutputFormat format, std::ostream& out) {
+  if (format == OutputFormat::kJson)
+    return write_json(c, out);
+  if (format == OutputFormat::kCsv)
+    return write_csv(realizations_table(c, true), out);
+  const auto number = [](double value) { return format_number(value, false); };
+  std::vector<std::pair<std::string, std::string>> lines = {{"name", c.name()}};
+  if (!c.sweep_field().empty())
+    lines.push_back({"sweep value", c.sweep_field() + " = " + number(c.sweep_value())});
+  lines.push_back({"realizations", integer(c.realizations())});
+  lines.push_back({"gamma", number(c.gamma()) + "  (of the mean CVFs; spread " +
+                                number(c.spread()) + "; the paper: about 0.7)"});
+  lines.push_back({"per realization", number(c.gamma_mean()) + " +- " + number(c.gamma_sd()) +
+                                          "  (mean and sd of " + integer(c.realizations_fitted()) +
+                                          " realizations' own gammas)"});
+  write_key_values(lines, out);
+  Table targets;
+  targets.columns = {{"target", "target h [m]"}, {"mean_h", "mean h [m]"}};
+  for (int t = 0; t < c.targets_size(); ++t) {
+    targets.rows.push_back({number(c.targets(t)), t < c.mean_plate_heights_size()
+                                                      ? number(c.mean_plate_heights(t))
+                                                      : ""});
+  }
+  out << '\n';
+  write_aligned(targets, out);
+  out << '\n';
+  write_aligned(realizations_table(c, false), out);
+  if (c.warnings_size() > 0) {
+    out << '\n';
+    for (const std::string& warning : c.warnings())
+      out << "warning: " << warning << '\n';
+  }
+}
+
 
 void write_anisotropy(const v1::Anisotropy& a, OutputFormat format, std::ostream& out) {
   if (format == OutputFormat::kJson)

@@ -26,7 +26,7 @@ crush_module(fracture
 
 crush_module(analysis
   SOURCES analysis/psd.cpp analysis/fits.cpp analysis/contact_statistics.cpp
-          analysis/averages.cpp analysis/psd_recipe.cpp
+          analysis/averages.cpp analysis/psd_recipe.cpp analysis/collapse_recipe.cpp
           analysis/network_recipe.cpp
   PUBLIC_DEPS crush::fracture)
 

@@ -42,6 +42,7 @@ crush_test(analysis_tests
   SOURCES unit/analysis/psd_test.cpp unit/analysis/fits_test.cpp
           unit/analysis/contact_statistics_test.cpp unit/analysis/averages_test.cpp
           unit/analysis/psd_recipe_test.cpp unit/analysis/network_recipe_test.cpp
+          unit/analysis/collapse_recipe_test.cpp
   DEPS crush::analysis crush_test_support)
 
 crush_test(scene_tests

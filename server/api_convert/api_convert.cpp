@@ -118,6 +118,15 @@ jobs::DistributionQuery distribution_query(const crush::v1::GetDistributionReque
   return query;
 }
 
+jobs::CollapseQuery collapse_query(const crush::v1::GetCollapseRequest& request) {
+  jobs::CollapseQuery query;
+  query.name = request.name();
+  query.plate_heights.assign(request.plate_heights().begin(), request.plate_heights().end());
+  if (request.has_sweep_value())
+    query.sweep_value = request.sweep_value();
+  return query;
+}
+
 jobs::NetworkQuery network_query(const crush::v1::GetNetworkRequest& request) {
   jobs::NetworkQuery query;
   query.name = request.name();
@@ -235,6 +244,31 @@ crush::v1::Distribution distribution_message(const jobs::DistributionAnswer& ans
   }
   message.set_power_law_fragments(m.power_law_fragments);
   message.set_power_law_meaningful(m.power_law_meaningful);
+  return message;
+}
+
+crush::v1::Collapse collapse_message(const jobs::CollapseAnswer& answer) {
+  crush::v1::Collapse message;
+  describe(answer, message);
+  for (const jobs::SnapshotUsed& used : answer.snapshots)
+    *message.add_snapshots() = psd_used_message(used);
+  const analysis::CollapseMeasurement& m = answer.measurement;
+  message.set_realizations(m.realizations);
+  message.set_gamma(m.pooled.gamma);
+  message.set_spread(m.pooled.spread);
+  message.set_gamma_mean(m.gamma_mean);
+  message.set_gamma_sd(m.gamma_sd);
+  message.set_realizations_fitted(m.realizations_fitted);
+  message.mutable_targets()->Add(answer.targets.begin(), answer.targets.end());
+  message.mutable_mean_plate_heights()->Add(m.mean_plate_heights.begin(),
+                                            m.mean_plate_heights.end());
+  for (std::size_t r = 0; r < answer.jobs.size(); ++r) {
+    crush::v1::RealizationCollapse* own = message.add_per_realization();
+    own->set_job(answer.jobs[r]);
+    own->set_heights(answer.heights[r]);
+    if (m.gammas[r])
+      own->set_gamma(*m.gammas[r]);
+  }
   return message;
 }
 

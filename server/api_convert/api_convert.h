@@ -31,6 +31,7 @@ jobs::JobListQuery job_list_query(const crush::v1::ListJobsRequest& request);
 jobs::SeriesQuery series_query(const crush::v1::GetSeriesRequest& request);
 jobs::FragmentQuery fragment_query(const crush::v1::GetFragmentsRequest& request);
 jobs::DistributionQuery distribution_query(const crush::v1::GetDistributionRequest& request);
+jobs::CollapseQuery collapse_query(const crush::v1::GetCollapseRequest& request);
 jobs::NetworkQuery network_query(const crush::v1::GetNetworkRequest& request);
 jobs::LeaseRequest lease_request(const crush::v1::LeaseJobRequest& request);
 
@@ -42,6 +43,7 @@ crush::v1::ListJobsResponse job_list_message(const jobs::JobList& list);
 crush::v1::GetSeriesResponse series_page_message(const jobs::SeriesPage& page);
 crush::v1::GetFragmentsResponse fragment_page_message(const jobs::FragmentPage& page);
 crush::v1::Distribution distribution_message(const jobs::DistributionAnswer& answer);
+crush::v1::Collapse collapse_message(const jobs::CollapseAnswer& answer);
 crush::v1::Anisotropy anisotropy_message(const jobs::NetworkAnswer& answer);
 crush::v1::Coordination coordination_message(const jobs::NetworkAnswer& answer);
 // nullopt: no job is queued now (an empty lease id).

@@ -14,6 +14,7 @@
 #include <map>
 #include <mutex>
 #include <set>
+#include <sstream>
 #include <utility>
 
 #include <google/protobuf/struct.pb.h>
@@ -91,11 +92,20 @@ void send_error(httplib::Response& response, const Error& error) {
 // protobuf's message naming it.
 template <typename Request>
 Result<Request> request_from_query(const httplib::Request& http_request,
-                                   const std::map<std::string, std::string>& aliases = {}) {
+                                   const std::map<std::string, std::string>& aliases = {},
+                                   const std::set<std::string>& lists = {}) {
   google::protobuf::Struct query;
   for (const auto& [key, value] : http_request.params) {
     const auto alias = aliases.find(key);
-    (*query.mutable_fields())[alias == aliases.end() ? key : alias->second].set_string_value(value);
+    const std::string field = alias == aliases.end() ? key : alias->second;
+    google::protobuf::Value& slot = (*query.mutable_fields())[field];
+    if (!lists.count(field)) {
+      slot.set_string_value(value);
+      continue;
+    }
+    std::stringstream items(value);  // a repeated field: comma-separated, or the key repeated
+    for (std::string item; std::getline(items, item, ',');)
+      slot.mutable_list_value()->add_values()->set_string_value(item);
   }
   std::string json;
   if (!google::protobuf::util::MessageToJsonString(query, &json).ok())
@@ -323,6 +333,20 @@ class Gateway::Impl {
     });
     json_route(job + "/distribution",
                [distribution](const httplib::Request& r) { return distribution(job_name(r), r); });
+    const auto collapse = [this](const std::string& name,
+                                 const httplib::Request& r) -> Result<v1::Collapse> {
+      Result<v1::GetCollapseRequest> request = request_from_query<v1::GetCollapseRequest>(
+          r, {{"heights", "plateHeights"}}, {"plateHeights"});
+      if (!request)
+        return request.error();
+      request->set_name(name);
+      return convert::converted(service_.get_collapse(convert::collapse_query(*request)),
+                                convert::collapse_message);
+    };
+    json_route(study + "/collapse",
+               [collapse](const httplib::Request& r) { return collapse(study_name(r), r); });
+    json_route(job + "/collapse",
+               [collapse](const httplib::Request& r) { return collapse(job_name(r), r); });
     add_snapshot_routes(job);
     server_->Get(study + "/events", [this](const httplib::Request& r, httplib::Response& response) {
       events(study_name(r), r, response);

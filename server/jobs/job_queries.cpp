@@ -395,17 +395,27 @@ Result<StudyJobs> JobService::study_jobs(const std::string& name) {
   return jobs;
 }
 
-Result<DistributionAnswer> JobService::get_distribution(const DistributionQuery& query) {
-  Result<StudyJobs> study = study_jobs(query.name);
+Result<JobService::PsdRows> JobService::psd_rows(const std::string& name) {
+  Result<StudyJobs> study = study_jobs(name);
   if (!study)
     return study.error();
-  const bool whole_study = parse_name(query.name)->second.empty();
   Result<std::vector<storage::PsdRow>> rows =
-      whole_study ? store_.study_psds(study->study_id)
-                  : store_.psds(study->study_id, study->jobs.front().id);
+      parse_name(name)->second.empty() ? store_.study_psds(study->study_id)
+                                       : store_.psds(study->study_id, study->jobs.front().id);
   if (!rows)
     return rows.error();
-  return distribution_of(query, *study, *rows);
+  return PsdRows{std::move(*study), std::move(*rows)};
+}
+
+Result<DistributionAnswer> JobService::get_distribution(const DistributionQuery& query) {
+  Result<PsdRows> rows = psd_rows(query.name);
+  return rows ? distribution_of(query, rows->study, rows->rows)
+              : Result<DistributionAnswer>(rows.error());
+}
+
+Result<CollapseAnswer> JobService::get_collapse(const CollapseQuery& query) {
+  Result<PsdRows> rows = psd_rows(query.name);
+  return rows ? collapse_of(query, rows->study, rows->rows) : Result<CollapseAnswer>(rows.error());
 }
 
 Result<JobService::NetworkRows> JobService::network_rows(const std::string& name) {

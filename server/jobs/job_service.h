@@ -127,6 +127,7 @@ class JobService {
   Result<JobList> list_jobs(const JobListQuery& query);
   Result<SeriesPage> get_series(const SeriesQuery& query);
   Result<DistributionAnswer> get_distribution(const DistributionQuery& query);
+  Result<CollapseAnswer> get_collapse(const CollapseQuery& query);
   Result<FragmentPage> get_fragments(const FragmentQuery& query);
   // The same network snapshots measured; the two answers show different parts of it.
   Result<NetworkAnswer> get_anisotropy(const NetworkQuery& query);
@@ -235,6 +236,11 @@ class JobService {
     std::vector<storage::NetworkRow> rows;  // the network snapshots of its jobs
   };
   Result<NetworkRows> network_rows(const std::string& name);
+  struct PsdRows {
+    StudyJobs study;
+    std::vector<storage::PsdRow> rows;  // the PSD snapshots of its jobs
+  };
+  Result<PsdRows> psd_rows(const std::string& name);
   // Checks a job name, that the job exists, a page size (default 1000, at most 10000) and a
   // page token (a number from an earlier page; `token_if_empty` when absent).
   Result<JobPage> job_page(const std::string& job_name, int page_size,

@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "crush/analysis/collapse_recipe.h"
 #include "crush/analysis/network_recipe.h"
 #include "crush/analysis/psd_recipe.h"
 #include "jobs/study_scene.h"
@@ -106,6 +107,14 @@ struct DistributionQuery {
   std::optional<double> sweep_value;
 };
 
+// GetCollapse: the plate heights (m) to collapse, each choosing its snapshot as a
+// DistributionQuery's plate_height does; empty: every recorded height target.
+struct CollapseQuery {
+  std::string name;  // a study or a job
+  std::vector<double> plate_heights;
+  std::optional<double> sweep_value;
+};
+
 // GetAnisotropy and GetCoordination.
 struct NetworkQuery {
   std::string name;
@@ -138,6 +147,12 @@ struct SnapshotAnswer {
 };
 struct DistributionAnswer : SnapshotAnswer {
   analysis::PsdMeasurement measurement;
+};
+struct CollapseAnswer : SnapshotAnswer {
+  std::vector<double> targets;      // m, the recorded height targets used
+  std::vector<std::string> jobs;    // per realization of the measurement, its job name
+  std::vector<int> heights;         // per realization, its snapshots among the targets
+  analysis::CollapseMeasurement measurement;
 };
 struct NetworkAnswer : SnapshotAnswer {
   analysis::NetworkMeasurement measurement;

@@ -137,9 +137,14 @@ Result<double> nearest_target(const Ask& ask, const std::set<double>& targets,
   return *target;
 }
 
-Result<Choice> choose(const Ask& ask, const StudyJobs& study,
-                      const std::vector<Candidate>& candidates) {
-  Result<std::optional<double>> sweep_value = chosen_sweep_value(ask.sweep_value, study);
+// The jobs whose realizations are pooled: those of the chosen sweep value.
+struct Pool {
+  std::optional<double> sweep_value;
+  std::set<std::string> jobs;
+};
+
+Result<Pool> pool_of(const std::optional<double>& requested, const StudyJobs& study) {
+  Result<std::optional<double>> sweep_value = chosen_sweep_value(requested, study);
   if (!sweep_value)
     return sweep_value.error();
   if (*sweep_value && study.jobs.size() == 1 &&
@@ -148,11 +153,21 @@ Result<Choice> choose(const Ask& ask, const StudyJobs& study,
         "sweep_value: " + job_name(study.study_id, study.jobs.front().id) + " has sweep value " +
         number(study.jobs.front().sweep_value) + ", got " + number(**sweep_value));
   }
-  std::set<std::string> pooled;
+  Pool pool;
+  pool.sweep_value = *sweep_value;
   for (const storage::JobRow& job : study.jobs) {
-    if (!*sweep_value || same_value(job.sweep_value, **sweep_value))
-      pooled.insert(job.id);
+    if (!pool.sweep_value || same_value(job.sweep_value, *pool.sweep_value))
+      pool.jobs.insert(job.id);
   }
+  return pool;
+}
+
+Result<Choice> choose(const Ask& ask, const StudyJobs& study,
+                      const std::vector<Candidate>& candidates) {
+  Result<Pool> pool = pool_of(ask.sweep_value, study);
+  if (!pool)
+    return pool.error();
+  const std::set<std::string>& pooled = pool->jobs;
   std::set<double> targets;
   for (const Candidate& c : candidates) {
     if (pooled.count(c.job_id))
@@ -168,7 +183,7 @@ Result<Choice> choose(const Ask& ask, const StudyJobs& study,
   if (!target)
     return target.error();
   Choice choice;
-  choice.sweep_value = *sweep_value;
+  choice.sweep_value = pool->sweep_value;
   choice.target = *target;
   std::set<std::string> answered;
   for (std::size_t i = 0; i < candidates.size(); ++i) {
@@ -206,6 +221,19 @@ Result<double> checked_load(double load) {
   return load;
 }
 
+// A PSD snapshot asked for by plate height or by plate load.
+Ask snapshot_ask(bool by_height, double wanted, const std::optional<double>& sweep_value) {
+  Ask ask;
+  ask.wanted = wanted;
+  ask.sweep_value = sweep_value;
+  ask.at_or_below = by_height;
+  ask.kind = "PSD";
+  ask.trigger = by_height ? "height" : "load";
+  ask.unit = by_height ? " m" : " N";
+  ask.outputs_field = by_height ? "outputs.psd_heights" : "outputs.psd_loads";
+  return ask;
+}
+
 // What a DistributionQuery asks for, its fields checked.
 Result<Ask> psd_ask(const DistributionQuery& query) {
   if (!query.plate_height && !query.plate_load) {
@@ -215,20 +243,36 @@ Result<Ask> psd_ask(const DistributionQuery& query) {
   if (bins < 2 || bins > 200)
     return Error::invalid_argument("bins: must be in [2, 200], got " + std::to_string(bins));
   const bool by_height = query.plate_height.has_value();
-  Ask ask;
-  ask.wanted = by_height ? *query.plate_height : *query.plate_load;
+  const Ask ask = snapshot_ask(by_height, by_height ? *query.plate_height : *query.plate_load,
+                               query.sweep_value);
   if (!std::isfinite(ask.wanted) || ask.wanted <= 0.0) {
     return Error::invalid_argument(
         std::string(by_height ? "plate_height: must be > 0 m" : "plate_load: must be > 0 N") +
         " and finite, got " + number(ask.wanted));
   }
-  ask.sweep_value = query.sweep_value;
-  ask.at_or_below = by_height;
-  ask.kind = "PSD";
-  ask.trigger = by_height ? "height" : "load";
-  ask.unit = by_height ? " m" : " N";
-  ask.outputs_field = by_height ? "outputs.psd_heights" : "outputs.psd_loads";
   return ask;
+}
+
+// What an answer says of a PSD snapshot it used.
+SnapshotUsed psd_used(const StudyJobs& study, const storage::PsdRow& row,
+                      std::vector<double> same_step_targets) {
+  SnapshotUsed used;
+  used.job = job_name(study.study_id, row.job_id);
+  used.trigger = row.trigger;
+  used.target = row.target;
+  used.plate_height = row.plate_height;
+  used.plate_force = row.plate_force;
+  used.step = row.step;
+  used.fragments = static_cast<int>(row.diameters.size());
+  used.same_step_targets = std::move(same_step_targets);
+  return used;
+}
+
+std::vector<analysis::SizeSample> sizes_of(const storage::PsdRow& row) {
+  std::vector<analysis::SizeSample> sample;
+  for (std::size_t i = 0; i < row.diameters.size(); ++i)
+    sample.push_back({row.diameters[i], row.volumes[i]});
+  return sample;
 }
 
 // The fields every answer has: its name, the pooled sweep value and the choice's warnings.
@@ -265,19 +309,8 @@ Result<DistributionAnswer> distribution_of(const DistributionQuery& query, const
   std::vector<std::vector<analysis::SizeSample>> realizations;
   for (std::size_t k = 0; k < choice->chosen.size(); ++k) {
     const storage::PsdRow& row = *rows[choice->chosen[k]];
-    std::vector<analysis::SizeSample> sample;
-    for (std::size_t i = 0; i < row.diameters.size(); ++i)
-      sample.push_back({row.diameters[i], row.volumes[i]});
-    realizations.push_back(std::move(sample));
-    SnapshotUsed& used = distribution.snapshots.emplace_back();
-    used.job = job_name(study.study_id, row.job_id);
-    used.trigger = row.trigger;
-    used.target = row.target;
-    used.plate_height = row.plate_height;
-    used.plate_force = row.plate_force;
-    used.step = row.step;
-    used.fragments = static_cast<int>(row.diameters.size());
-    used.same_step_targets = choice->same_step[k];
+    realizations.push_back(sizes_of(row));
+    distribution.snapshots.push_back(psd_used(study, row, choice->same_step[k]));
   }
   analysis::PsdRecipe recipe;
   recipe.bin_count = query.bins == 0 ? 20 : query.bins;
@@ -288,6 +321,128 @@ Result<DistributionAnswer> distribution_of(const DistributionQuery& query, const
     distribution.warnings.push_back(std::move(warning));
   distribution.measurement = std::move(*m);
   return distribution;
+}
+
+namespace {
+
+constexpr std::size_t kMaxCollapseHeights = 1000;
+
+// The heights a CollapseQuery collapses: its own, checked, or every recorded height target of
+// the pooled jobs, highest first.
+Result<std::vector<double>> collapse_heights(const CollapseQuery& query, const StudyJobs& study,
+                                             const std::vector<Candidate>& candidates) {
+  if (query.plate_heights.size() > kMaxCollapseHeights) {
+    return Error::invalid_argument("plate_heights: at most " +
+                                   std::to_string(kMaxCollapseHeights) + " heights, got " +
+                                   std::to_string(query.plate_heights.size()));
+  }
+  for (std::size_t i = 0; i < query.plate_heights.size(); ++i) {
+    const double h = query.plate_heights[i];
+    if (!std::isfinite(h) || h <= 0.0) {
+      return Error::invalid_argument("plate_heights[" + std::to_string(i) +
+                                     "]: must be > 0 m and finite, got " + number(h));
+    }
+  }
+  if (!query.plate_heights.empty())
+    return query.plate_heights;
+  Result<Pool> pool = pool_of(query.sweep_value, study);
+  if (!pool)
+    return pool.error();
+  std::set<double> recorded;
+  for (const Candidate& c : candidates) {
+    if (pool->jobs.count(c.job_id))
+      recorded.insert(c.target);
+  }
+  if (recorded.empty()) {  // choose() names what is missing
+    Result<Choice> none = choose(snapshot_ask(true, 1.0, query.sweep_value), study, candidates);
+    return none.error();
+  }
+  return std::vector<double>(recorded.rbegin(), recorded.rend());
+}
+
+}  // namespace
+
+Result<CollapseAnswer> collapse_of(const CollapseQuery& query, const StudyJobs& study,
+                                   const std::vector<storage::PsdRow>& snapshots) {
+  std::vector<Candidate> candidates;
+  std::vector<const storage::PsdRow*> rows;
+  for (const storage::PsdRow& row : snapshots) {
+    if (row.trigger == "height") {
+      candidates.push_back({row.job_id, row.index, row.target, row.step});
+      rows.push_back(&row);
+    }
+  }
+  Result<std::vector<double>> heights = collapse_heights(query, study, candidates);
+  if (!heights)
+    return heights.error();
+
+  CollapseAnswer answer;
+  std::vector<Choice> choices;
+  for (std::size_t i = 0; i < heights->size(); ++i) {
+    Result<Choice> choice =
+        choose(snapshot_ask(true, (*heights)[i], query.sweep_value), study, candidates);
+    if (!choice)
+      return choice.error();
+    if (std::find(answer.targets.begin(), answer.targets.end(), choice->target) !=
+        answer.targets.end()) {
+      answer.warnings.push_back("plate_heights[" + std::to_string(i) + "] = " +
+                                number((*heights)[i]) + " m chooses the recorded target " +
+                                number(choice->target) +
+                                " m, as an earlier height does; it is used once");
+      continue;
+    }
+    answer.targets.push_back(choice->target);
+    choices.push_back(std::move(*choice));
+  }
+  if (choices.size() < 2) {
+    return Error::invalid_argument(
+        "plate_heights: the collapse needs at least 2 distinct recorded height targets; " +
+        query.name + " gives " + list_of(answer.targets) +
+        " m (outputs.psd_heights records the targets)");
+  }
+
+  // Realizations in job order: every job with a snapshot at one of the targets.
+  std::set<std::string> contributing;
+  for (const Choice& choice : choices) {
+    for (std::size_t k : choice.chosen)
+      contributing.insert(rows[k]->job_id);
+  }
+  std::map<std::string, int> realization;
+  for (const storage::JobRow& job : study.jobs) {
+    if (contributing.count(job.id)) {
+      realization[job.id] = static_cast<int>(answer.jobs.size());
+      answer.jobs.push_back(job_name(study.study_id, job.id));
+    }
+  }
+  answer.heights.assign(answer.jobs.size(), 0);
+  std::vector<std::vector<analysis::CollapseSnapshot>> targets;
+  std::vector<std::string> warnings = std::move(answer.warnings);
+  for (const Choice& choice : choices) {
+    std::vector<analysis::CollapseSnapshot>& target = targets.emplace_back();
+    for (std::size_t k = 0; k < choice.chosen.size(); ++k) {
+      const storage::PsdRow& row = *rows[choice.chosen[k]];
+      const int r = realization.at(row.job_id);
+      target.push_back({r, row.plate_height, sizes_of(row)});
+      ++answer.heights[static_cast<std::size_t>(r)];
+      answer.snapshots.push_back(psd_used(study, row, choice.same_step[k]));
+    }
+    warnings.insert(warnings.end(), choice.warnings.begin(), choice.warnings.end());
+  }
+  describe_choice(query.name, study, choices.front(), answer);
+  answer.warnings = std::move(warnings);
+  Result<analysis::CollapseMeasurement> m =
+      analysis::measure_collapse(targets, static_cast<int>(answer.jobs.size()));
+  if (!m)
+    return m.error();
+  for (std::size_t r = 0; r < answer.jobs.size(); ++r) {
+    if (!m->gammas[r]) {
+      answer.warnings.push_back(answer.jobs[r] + " has snapshots at " +
+                                std::to_string(answer.heights[r]) +
+                                " of the heights; it has no gamma of its own");
+    }
+  }
+  answer.measurement = std::move(*m);
+  return answer;
 }
 
 namespace {

@@ -36,6 +36,10 @@ struct StudyJobs {
 // an error names the field (as the API spells it) and the allowed values.
 Result<DistributionAnswer> distribution_of(const DistributionQuery& query, const StudyJobs& study,
                                            const std::vector<storage::PsdRow>& snapshots);
+// The data collapse over the query's plate heights (each chosen as a DistributionQuery's
+// plate_height is; none: every recorded height target), by analysis/collapse_recipe.h.
+Result<CollapseAnswer> collapse_of(const CollapseQuery& query, const StudyJobs& study,
+                                   const std::vector<storage::PsdRow>& snapshots);
 // The network measured with the query's bins as angle bins (anisotropy) or as size bins
 // (coordination, with a warning when there is no exponential fit).
 Result<NetworkAnswer> anisotropy_of(const NetworkQuery& query, const StudyJobs& study,

@@ -124,12 +124,13 @@ using ServiceBase = CrushService::WithRawCallbackMethod_CreateStudy<
                     CrushService::WithRawCallbackMethod_ListJobs<
                         CrushService::WithRawCallbackMethod_GetSeries<
                             CrushService::WithRawCallbackMethod_GetDistribution<
+                            CrushService::WithRawCallbackMethod_GetCollapse<
                                 CrushService::WithRawCallbackMethod_GetFragments<
                                     CrushService::WithRawCallbackMethod_GetAnisotropy<
                                         CrushService::WithRawCallbackMethod_GetCoordination<
                                             CrushService::WithCallbackMethod_WatchStudy<
                                                 CrushService::WithCallbackMethod_WatchJob<
-                                                    CrushService::Service>>>>>>>>>>>>>>;
+                                                    CrushService::Service>>>>>>>>>>>>>>>;
 
 class Server::Impl final : public ServiceBase {
  public:
@@ -212,6 +213,14 @@ class Server::Impl final : public ServiceBase {
     return unary<crush::v1::GetDistributionRequest>(c, request, response, [&](const auto& r) {
       return convert::converted(service_.get_distribution(convert::distribution_query(r)),
                                 convert::distribution_message);
+    });
+  }
+  grpc::ServerUnaryReactor* GetCollapse(grpc::CallbackServerContext* c,
+                                        const grpc::ByteBuffer* request,
+                                        grpc::ByteBuffer* response) override {
+    return unary<crush::v1::GetCollapseRequest>(c, request, response, [&](const auto& r) {
+      return convert::converted(service_.get_collapse(convert::collapse_query(r)),
+                                convert::collapse_message);
     });
   }
   grpc::ServerUnaryReactor* GetFragments(grpc::CallbackServerContext* c,

@@ -145,6 +145,22 @@ class PythonClientTest(unittest.TestCase):
                                            frame=False)
         self.assertEqual(job_psd["realizations"], 1)
 
+    def test_collapse_equals_the_clis(self):
+        targets = load_json(self.scene)["outputs"]["psdHeights"]
+        collapse = self.client.collapse(self.study)
+        cli = json_format.ParseDict(self.cli("collapse", self.study["name"]), pb.Collapse())
+        self.assertEqual(collapse, crush.to_python(cli))
+        self.assertEqual(sorted(collapse["targets"], reverse=True), collapse["targets"])
+        self.assertEqual(len(collapse["targets"]), len(set(targets)))
+        self.assertEqual([r["job"] for r in collapse["per_realization"]],
+                         [j["name"] for j in self.client.jobs(self.study)])
+        two = self.client.collapse(self.study, heights=sorted(targets)[-2:])
+        self.assertEqual(len(two["targets"]), 2)
+        with self.assertRaises(crush.CrushError) as bad:
+            self.client.collapse(self.study, heights=[max(targets), -1.0])
+        self.assertEqual(bad.exception.code, "INVALID_ARGUMENT")
+        self.assertIn("plate_heights[1]", bad.exception.message)
+
     def test_errors_name_the_field(self):
         with self.assertRaises(crush.CrushError) as outside:
             self.client.distribution(self.study, height=1e-4)

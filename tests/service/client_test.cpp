@@ -304,6 +304,47 @@ TEST(ClientFormat, DistributionCsvHoldsEveryNumber) {
   EXPECT_EQ(std::stoi(scalars.at("fragments")[2]), d.fragments());
 }
 
+TEST(ClientFormat, CollapseShowsThePooledGammaAndEveryRealizationsOwn) {
+  v1::Collapse c;
+  c.set_name("studies/s");
+  c.set_realizations(2);
+  c.set_gamma(0.8125);
+  c.set_gamma_mean(0.8);
+  c.set_gamma_sd(0.05);
+  c.set_realizations_fitted(1);
+  for (double h : {0.03, 0.02}) {
+    c.add_targets(h);
+    c.add_mean_plate_heights(h - 1e-5);
+  }
+  v1::RealizationCollapse* fitted = c.add_per_realization();
+  fitted->set_job("studies/s/jobs/0");
+  fitted->set_heights(2);
+  fitted->set_gamma(0.8);
+  v1::RealizationCollapse* unfitted = c.add_per_realization();
+  unfitted->set_job("studies/s/jobs/1");
+  unfitted->set_heights(1);
+  c.add_warnings("studies/s/jobs/1 has snapshots at 1 of the heights");
+  std::ostringstream csv;
+  write_collapse(c, OutputFormat::kCsv, csv);
+  const auto rows = read_csv(csv.str());
+  ASSERT_EQ(rows.size(), 4u);
+  EXPECT_EQ(rows[0], (std::vector<std::string>{"name", "heights", "gamma"}));
+  EXPECT_EQ(rows[1], (std::vector<std::string>{"studies/s (pooled)", "2", "0.8125"}));
+  EXPECT_EQ(rows[2][0], "studies/s/jobs/0");
+  EXPECT_EQ(rows[2][1], "2");
+  EXPECT_EQ(std::stod(rows[2][2]), 0.8);
+  EXPECT_EQ(rows[3][2], "");  // no gamma of its own
+  std::ostringstream table;
+  write_collapse(c, OutputFormat::kTable, table);
+  const std::string text = table.str();
+  EXPECT_NE(text.find("gamma            0.8125"), std::string::npos) << text;
+  EXPECT_NE(text.find("0.8 +- 0.05"), std::string::npos) << text;
+  EXPECT_NE(text.find("warning: studies/s/jobs/1"), std::string::npos) << text;
+  std::ostringstream json;
+  write_collapse(c, OutputFormat::kJson, json);
+  EXPECT_TRUE(MessageDifferencer::Equals(parse_json<v1::Collapse>(json.str()), c));
+}
+
 TEST(ClientFormat, DistributionJsonParsesBackIntoTheMessage) {
   const v1::Distribution d = some_distribution();
   std::ostringstream out;

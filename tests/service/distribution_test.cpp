@@ -1,4 +1,4 @@
-// GetDistribution over a store filled by hand (finished jobs and their PSD snapshots, no
+// GetDistribution and GetCollapse over a store filled by hand (finished jobs and their PSD snapshots, no
 // simulation): which snapshot answers a request, that the answer names it, that sweep values
 // are never pooled, and that fits from few fragments are flagged.
 #include <algorithm>
@@ -112,6 +112,16 @@ class DistributionTest : public ::testing::Test {
     return api_convert::converted(
         service_->get_distribution(api_convert::distribution_query(request)),
         api_convert::distribution_message);
+  }
+  Result<crush::v1::Collapse> collapse(const std::string& name, std::vector<double> heights = {},
+                                       std::optional<double> sweep_value = std::nullopt) {
+    crush::v1::GetCollapseRequest request;
+    request.set_name(name);
+    request.mutable_plate_heights()->Add(heights.begin(), heights.end());
+    if (sweep_value)
+      request.set_sweep_value(*sweep_value);
+    return api_convert::converted(service_->get_collapse(api_convert::collapse_query(request)),
+                                  api_convert::collapse_message);
   }
   Result<crush::v1::Anisotropy> anisotropy_of(const crush::v1::GetNetworkRequest& request) {
     return api_convert::converted(service_->get_anisotropy(api_convert::network_query(request)),
@@ -340,6 +350,118 @@ TEST_F(DistributionTest, NetworkAnswersUseTheSnapshotAtOrAboveTheLoadOfEveryReal
   request.set_plate_load(20000);
   request.set_bins(1);
   EXPECT_EQ(coordination_of(request).error().code, ErrorCode::kInvalidArgument);
+}
+
+// Snapshots at the height targets 0.03, 0.025, 0.02, 0.015 m of `jobs` jobs whose sizes are those
+// of `snapshot` scaled by h^gamma: d h^-gamma has one distribution at every height. Each job's
+// plate is a little below the target, by an amount of its own.
+std::vector<PsdRow> shrinking(int jobs, double gamma, int heights = 4) {
+  std::vector<PsdRow> rows;
+  for (int j = 0; j < jobs; ++j) {
+    for (int k = 0; k < heights; ++k) {
+      const double target = 0.03 - 0.005 * k;
+      const double h = target * (1.0 - 0.003 * (j + 1));
+      PsdRow row = snapshot(std::to_string(j), k, "height", target, h, 1000.0 * (k + 1),
+                            100 * (k + 1), 200);
+      const double scale = std::pow(h / 0.03, gamma);
+      for (std::size_t i = 0; i < row.diameters.size(); ++i) {
+        row.diameters[i] *= scale;
+        row.volumes[i] *= scale * scale * scale;
+      }
+      rows.push_back(row);
+    }
+  }
+  return rows;
+}
+
+TEST_F(DistributionTest, CollapseFindsTheExponentTheSizesShrinkByPooledAndPerRealization) {
+  make_study({}, 3, shrinking(3, 0.7));
+  Result<crush::v1::Collapse> c = collapse("studies/s");
+  ASSERT_TRUE(c.ok()) << c.error().message;
+  EXPECT_EQ(c->name(), "studies/s");
+  EXPECT_EQ(c->realizations(), 3);
+  EXPECT_NEAR(c->gamma(), 0.7, 0.02);
+  EXPECT_EQ(c->realizations_fitted(), 3);
+  EXPECT_NEAR(c->gamma_mean(), 0.7, 0.02);
+  EXPECT_LT(c->gamma_sd(), 0.02);
+  // Every recorded target, highest first, with its snapshots' mean height.
+  ASSERT_EQ(c->targets_size(), 4);
+  ASSERT_EQ(c->mean_plate_heights_size(), 4);
+  for (int k = 0; k < 4; ++k) {
+    EXPECT_DOUBLE_EQ(c->targets(k), 0.03 - 0.005 * k);
+    EXPECT_NEAR(c->mean_plate_heights(k), c->targets(k) * (1.0 - 0.006), 1e-12);
+  }
+  EXPECT_EQ(c->snapshots_size(), 12);
+  ASSERT_EQ(c->per_realization_size(), 3);
+  for (int j = 0; j < 3; ++j) {
+    EXPECT_EQ(c->per_realization(j).job(), "studies/s/jobs/" + std::to_string(j));
+    EXPECT_EQ(c->per_realization(j).heights(), 4);
+    ASSERT_TRUE(c->per_realization(j).has_gamma());
+    EXPECT_NEAR(c->per_realization(j).gamma(), 0.7, 0.02);
+  }
+  // One job alone.
+  Result<crush::v1::Collapse> one = collapse("studies/s/jobs/1");
+  ASSERT_TRUE(one.ok()) << one.error().message;
+  EXPECT_EQ(one->realizations(), 1);
+  EXPECT_NEAR(one->gamma(), 0.7, 0.02);
+}
+
+TEST_F(DistributionTest, CollapseHeightsChooseTheirSnapshotsOnceAndBadOnesAreNamed) {
+  make_study({}, 2, shrinking(2, 0.7));
+  // 0.026 and 0.025 both choose the target 0.025: it is used once, with a warning.
+  Result<crush::v1::Collapse> c = collapse("studies/s", {0.03, 0.026, 0.025, 0.016});
+  ASSERT_TRUE(c.ok()) << c.error().message;
+  ASSERT_EQ(c->targets_size(), 3);
+  EXPECT_DOUBLE_EQ(c->targets(1), 0.025);
+  EXPECT_DOUBLE_EQ(c->targets(2), 0.015);
+  ASSERT_EQ(c->warnings_size(), 1);
+  EXPECT_NE(c->warnings(0).find("plate_heights[2]"), std::string::npos) << c->warnings(0);
+
+  Result<crush::v1::Collapse> bad = collapse("studies/s", {0.03, NAN});
+  ASSERT_FALSE(bad.ok());
+  EXPECT_EQ(bad.error().code, ErrorCode::kInvalidArgument);
+  EXPECT_NE(bad.error().message.find("plate_heights[1]"), std::string::npos);
+  Result<crush::v1::Collapse> same = collapse("studies/s", {0.026, 0.025});
+  ASSERT_FALSE(same.ok());
+  EXPECT_EQ(same.error().code, ErrorCode::kInvalidArgument);
+  EXPECT_NE(same.error().message.find("at least 2 distinct"), std::string::npos);
+  Result<crush::v1::Collapse> below = collapse("studies/s", {0.03, 0.01});
+  ASSERT_FALSE(below.ok());
+  EXPECT_EQ(below.error().code, ErrorCode::kNotFound);
+  EXPECT_EQ(collapse("studies/s", std::vector<double>(1001, 0.03)).error().code,
+            ErrorCode::kInvalidArgument);
+}
+
+TEST_F(DistributionTest, CollapseOfARealizationWithOneHeightHasNoGammaOfItsOwn) {
+  std::vector<PsdRow> rows = shrinking(2, 0.7);
+  std::vector<PsdRow> short_run = shrinking(3, 0.7, 1);  // job 2: the first height only
+  rows.push_back(short_run.back());
+  make_study({}, 3, rows, "load");
+  Result<crush::v1::Collapse> c = collapse("studies/s");
+  ASSERT_TRUE(c.ok()) << c.error().message;
+  ASSERT_EQ(c->per_realization_size(), 3);
+  EXPECT_FALSE(c->per_realization(2).has_gamma());
+  EXPECT_EQ(c->per_realization(2).heights(), 1);
+  EXPECT_EQ(c->realizations_fitted(), 2);
+  bool named = false;
+  for (const std::string& w : c->warnings())
+    named = named || w.find("studies/s/jobs/2 has snapshots at 1 of the heights") == 0;
+  EXPECT_TRUE(named);
+  // A single recorded height cannot collapse.
+  EXPECT_EQ(collapse("studies/s/jobs/2").error().code, ErrorCode::kInvalidArgument);
+}
+
+TEST_F(DistributionTest, CollapseNeverPoolsSweepValues) {
+  std::vector<PsdRow> rows = shrinking(4, 0.7);
+  make_study({30000, 60000}, 2, rows);
+  Result<crush::v1::Collapse> pooled = collapse("studies/s");
+  ASSERT_FALSE(pooled.ok());
+  EXPECT_NE(pooled.error().message.find("sweep_value"), std::string::npos);
+  Result<crush::v1::Collapse> c = collapse("studies/s", {}, 60000);
+  ASSERT_TRUE(c.ok()) << c.error().message;
+  ASSERT_EQ(c->per_realization_size(), 2);
+  EXPECT_EQ(c->per_realization(0).job(), "studies/s/jobs/2");
+  EXPECT_EQ(c->sweep_value(), 60000);
 }
 
 }  // namespace

@@ -284,6 +284,28 @@ TEST_F(GatewayFixture, JsonRoutesAnswerInTheProto3JsonMappingAndErrorsNameTheFie
           api_convert::distribution_message)));
   EXPECT_EQ(from_json<crush::v1::Distribution>(distribution->body).realizations(), 2);
 
+  // GetCollapse: repeated plate heights as a comma-separated list (or the key repeated).
+  crush::v1::GetCollapseRequest collapse_request;
+  collapse_request.set_name(study);
+  collapse_request.add_plate_heights(0.036);
+  collapse_request.add_plate_heights(0.029);
+  const auto expected_collapse =
+      api_convert::converted(service_->get_collapse(api_convert::collapse_query(collapse_request)),
+                             api_convert::collapse_message);
+  ASSERT_TRUE(expected_collapse.ok()) << expected_collapse.error().message;
+  for (const char* query : {"heights=0.036,0.029", "heights=0.036&heights=0.029"}) {
+    auto collapse = c.Get(("/v1/" + study + "/collapse?" + query).c_str());
+    ASSERT_TRUE(collapse);
+    ASSERT_EQ(collapse->status, 200) << collapse->body;
+    const auto served = from_json<crush::v1::Collapse>(collapse->body);
+    EXPECT_EQ(served.targets_size(), 2) << query;
+    EXPECT_TRUE(MessageDifferencer::ApproximatelyEquals(served, *expected_collapse)) << query;
+  }
+  auto every_height = c.Get(("/v1/" + study + "/jobs/0/collapse").c_str());
+  ASSERT_TRUE(every_height);
+  ASSERT_EQ(every_height->status, 200) << every_height->body;
+  EXPECT_EQ(from_json<crush::v1::Collapse>(every_height->body).targets_size(), 3);
+
   struct Refusal {
     std::string path;
     int status;
@@ -295,6 +317,8 @@ TEST_F(GatewayFixture, JsonRoutesAnswerInTheProto3JsonMappingAndErrorsNameTheFie
       {"/v1/" + study + "/distribution", 400, "plate_height (m) or plate_load (N)"},
       {"/v1/" + study + "/distribution?heigth=0.03", 400, "heigth"},
       {"/v1/" + study + "/distribution?load=20000", 404, "no PSD snapshot at a plate load"},
+      {"/v1/" + study + "/collapse?heights=0.03,low", 400, "plate_heights"},
+      {"/v1/" + study + "/collapse?heights=0.036,-1", 400, "plate_heights[1]: must be > 0 m"},
       {"/v1/studies?pageSize=many", 400, "query: (page_size): invalid value \"many\""},
       {"/v1/studies?pageSize=5000", 400, "page_size: must be in [0, 1000]"},
       {"/v1/" + study + "/jobs/7/series", 404, "7"},

@@ -210,6 +210,17 @@ class Client:
         table.attrs.update(result)
         return table
 
+    def collapse(self, target, heights=None, sweep_value=None):
+        """The data collapse of a job's, or a study's pooled, PSDs over plate heights: the gamma
+        for which the CVFs of d h^-gamma fall onto one curve (the paper: about 0.7), pooled and
+        for each realization on its own (docs/api.md, "Data collapse"). `heights` (m) each
+        choose the snapshot at or just below them; None: every recorded height target. A dict
+        of the Collapse message (gamma, spread, gamma_mean, gamma_sd, per_realization, ...)."""
+        request = pb.GetCollapseRequest(name=_name(target), plate_heights=list(heights or []))
+        if sweep_value is not None:
+            request.sweep_value = sweep_value
+        return to_python(self._call(self._stub.GetCollapse, request))
+
     def _all_pages(self, method, request, field):
         """Every item of a paged list: the request is sent again with each next_page_token."""
         rows = []

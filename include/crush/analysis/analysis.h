@@ -18,6 +18,8 @@
 //    a common grid, and the resampling of a CVF onto such a grid (linear in ln x);
 //  - the one recipe from a snapshot's fragments to the reported PSD and fits, with the fragment
 //    counts that say whether a fit means anything (psd_recipe.h).
+//  - the one recipe for the data collapse over heights and realizations: gamma pooled and per
+//    realization, on the sizes themselves (collapse_recipe.h).
 //
 // Everything is a pure function of plain data (spans of doubles, size samples, contact records);
 // thin adapters read a dynamics::World or a fracture::Fracture. Nothing here modifies the world
@@ -30,6 +32,7 @@
 #pragma once
 
 #include "crush/analysis/averages.h"
+#include "crush/analysis/collapse_recipe.h"
 #include "crush/analysis/contact_statistics.h"
 #include "crush/analysis/fits.h"
 #include "crush/analysis/psd.h"

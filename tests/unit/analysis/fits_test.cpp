@@ -9,26 +9,13 @@
 
 #include "crush/analysis/psd.h"
 #include "crush/common/random.h"
+#include "support/log_normal_sample.h"
 
 namespace crush::analysis {
 namespace {
 
-// Standard normal deviate by the Marsaglia polar method.
-double normal_deviate(Rng& rng) {
-  for (;;) {
-    const double u = rng.uniform(-1.0, 1.0), v = rng.uniform(-1.0, 1.0);
-    const double s = u * u + v * v;
-    if (s > 0.0 && s < 1.0)
-      return u * std::sqrt(-2.0 * std::log(s) / s);
-  }
-}
-
-std::vector<double> log_normal_sample(Rng& rng, const LogNormal& distribution, int n) {
-  std::vector<double> sample(static_cast<std::size_t>(n));
-  for (double& x : sample)
-    x = std::exp(distribution.mu + distribution.sigma * normal_deviate(rng));
-  return sample;
-}
+using test::log_normal_sample;
+using test::normal_deviate;
 
 TEST(LogNormalFit, MaximumLikelihoodRecoversMuAndSigma) {
   Rng rng(20240501);
