@@ -175,6 +175,12 @@ double World::crosshead_height(double t) const {
   return plate.height + plate.velocity * (t - top_placed_time_);
 }
 
+double World::applied_plate_load() const {
+  if (!container_.top_plate || container_.top_plate->mode != TopPlateMode::kForce)
+    return 0.0;
+  return top_plate_force(time_);
+}
+
 double World::top_plate_force(double t) const {
   const TopPlate& plate = *container_.top_plate;
   return plate.force_at_start + plate.force_rate * (t - top_placed_time_);

@@ -92,7 +92,7 @@ std::optional<std::string> Simulation::stop_condition_met() const {
   const double displacement = (initial_plate_height_ - world_->top_plate_height()) * units::kLength;
   if (stop.height && height <= *stop.height)
     return "height";
-  if (stop.load && plate_force_ * units::kForce >= *stop.load)
+  if (stop.load && load() * units::kForce >= *stop.load)
     return "load";
   if (stop.strain && displacement / (initial_plate_height_ * units::kLength) >= *stop.strain) {
     return "strain";

@@ -315,6 +315,10 @@ Progress Simulation::current() const {
   return p;
 }
 
+double Simulation::load() const {
+  return scene_.loading.mode == LoadMode::kForce ? world_->applied_plate_load() : plate_force_;
+}
+
 double Simulation::current_inertial_number() const {
   if (phase_ == Phase::kPreparation || preparation_end_.empty() || world_->bodies().empty())
     return std::numeric_limits<double>::quiet_NaN();  // no plate yet, or nothing to press
@@ -358,11 +362,11 @@ void Simulation::record_outputs(const dynamics::StepReport& report) {
   if (phase_ == Phase::kPreparation || preparation_end_.empty())
     return;  // no top plate yet
   const double height = world_->top_plate_height() * units::kLength;
-  const double load = plate_force_ * units::kForce;
+  const double now = load() * units::kForce;
   if (plan_.psd)
-    record_psd(height, load);
+    record_psd(height, now);
   if (plan_.network)
-    record_networks(load);
+    record_networks(now);
 }
 
 void Simulation::record_psd(double height, double load) {

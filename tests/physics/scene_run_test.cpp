@@ -193,6 +193,42 @@ TEST(InertialNumber, IsAbsentBeforeLoadingAndVanishesWhenAForcePlateComesToRestO
     EXPECT_LT(pressed[i], 1e-6) << "sample " << i << " of the pressed ones";
 }
 
+// Under force control the load is the applied F(t). A plate started 1 cm above an unbreakable
+// grain falls onto it and lands with a contact force of about m v / h, some 20 kN, where F(t)
+// is 40 N; the run must neither stop there nor take its load snapshot there.
+TEST(RunLoop, AForcePlateStopsAndSnapshotsAtTheAppliedLoadNotAtItsLandingSpike) {
+  SceneSpec scene = quick("single_grain");
+  scene.fracture.reset();
+  scene.outputs.psd_heights.clear();
+  scene.outputs.psd_loads = {300.0};
+  scene.outputs.series_interval = scene.solver.time_step;  // every step
+  scene.preparation.max_time = 0.005;
+  scene.loading.mode = LoadMode::kForce;
+  scene.loading.rate = 1000.0;  // N/s
+  scene.loading.plate_mass = 1.0;
+  scene.loading.stop = StopSpec{};
+  scene.loading.stop.load = 500.0;
+  auto probe = make(scene);
+  ASSERT_TRUE(probe);
+  scene.container.plate_height = probe->world().highest_grain_point() * units::kLength + 0.01;
+  auto sim = make(scene);
+  ASSERT_TRUE(sim);
+  Result<RunSummary> summary = sim->run();
+  ASSERT_TRUE(summary.ok()) << summary.error().message;
+  EXPECT_EQ(summary->stop_reason, "load");
+  double landing = 0.0, loading_start = NAN;
+  for (const Progress& p : sim->series()) {
+    if (p.phase != Phase::kPreparation && std::isnan(loading_start))
+      loading_start = p.time - scene.solver.time_step;  // the sample after loading's first step
+    landing = std::max(landing, p.plate_force_peak);
+  }
+  EXPECT_GT(landing, 2000.0);  // the spike that used to stop the run
+  const double h = scene.solver.time_step;
+  EXPECT_NEAR(summary->final_state.time - loading_start, 0.5, 0.001 + 2 * h);
+  ASSERT_EQ(sim->psd_snapshots().size(), 1u);
+  EXPECT_NEAR(sim->psd_snapshots()[0].at.time - loading_start, 0.3, 0.001 + 2 * h);
+}
+
 TEST(RunLoop, RestoreAndContinueGivesTheSameStateAsAnUninterruptedRun) {
   const SceneSpec scene = quick("single_grain");
   auto uninterrupted = make(scene);

@@ -193,6 +193,8 @@ class World {
   std::int64_t step_count() const { return step_count_; }
   double top_plate_height() const { return top_height_; }
   double top_plate_velocity() const { return top_velocity_; }
+  // Force control: the load the machine applies now, F(t) (0 for any other plate, or none).
+  double applied_plate_load() const;
   // Contacts of the last step with their impulses.
   const std::vector<ContactRecord>& contacts() const { return records_; }
   // The contact problem of the last step as the solver left it (impulses and body velocities

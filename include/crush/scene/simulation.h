@@ -180,6 +180,13 @@ class Simulation {
   std::optional<std::string> stop_condition_met() const;
   std::optional<std::string> policy_limit_reached() const;
   double current_inertial_number() const;
+  // The load that stop.load, outputs.psd_loads and outputs.network_loads compare (engine
+  // units): under force control the load the machine applies, F(t), the paper's "applied
+  // force"; under displacement control the top plate's contact force. A rigid plate's contact
+  // force is the step's impulse over h: when grains give way it drops to 0, then overshoots F(t)
+  // as the plate lands (37 kN at F(t) = 21 kN in a 100-grain bed). Compared with that, a
+  // force-controlled run stopped, and took its snapshots, in such a spike.
+  double load() const;
   PsdSnapshot psd_now(const std::string& trigger, double target) const;
   NetworkSnapshot network_now(double target_load) const;
   // The checkpoint's one field list (simulation_checkpoint.cpp), for a Saver or a Loader
