@@ -53,23 +53,26 @@ struct BlockEquations {
   const Vector& q;
   std::vector<double> mu, rho_n, rho_t;
 
-  Vector value(const Vector& r, Matrix& J) const {
+  // phi(r), and with J its generalised Jacobian (a line search's trials need phi only).
+  Vector value(const Vector& r, Matrix* J = nullptr) const {
     const Eigen::Index size = r.size();
     const Vector u = q + W * r;
     Vector phi(size);
-    J.setZero(size, size);
+    if (J)
+      J->setZero(size, size);
+    Eigen::RowVectorXd d_radius;
     for (Eigen::Index i = 0; i < size; i += 3) {
       const std::size_t c = static_cast<std::size_t>(i / 3);
       const double augmented_normal = r(i) - rho_n[c] * u(i);
-      Eigen::RowVectorXd d_radius = Eigen::RowVectorXd::Zero(size);
-      if (augmented_normal > 0.0) {
+      const bool pressed = augmented_normal > 0.0;
+      if (pressed) {
         phi(i) = rho_n[c] * u(i);
-        J.row(i) = rho_n[c] * W.row(i);
-        d_radius = -mu[c] * rho_n[c] * W.row(i);
-        d_radius(i) += mu[c];
+        if (J)
+          J->row(i) = rho_n[c] * W.row(i);
       } else {
         phi(i) = r(i);
-        J(i, i) = 1.0;
+        if (J)
+          (*J)(i, i) = 1.0;
       }
       const double radius = mu[c] * std::max(augmented_normal, 0.0);
       const Eigen::Vector2d tau(r(i + 1) - rho_t[c] * u(i + 1), r(i + 2) - rho_t[c] * u(i + 2));
@@ -77,33 +80,40 @@ struct BlockEquations {
       if (mu[c] == 0.0) {  // frictionless: r_t = 0
         phi(i + 1) = r(i + 1);
         phi(i + 2) = r(i + 2);
-        J(i + 1, i + 1) = 1.0;
-        J(i + 2, i + 2) = 1.0;
+        if (J) {
+          (*J)(i + 1, i + 1) = 1.0;
+          (*J)(i + 2, i + 2) = 1.0;
+        }
       } else if (tau_norm <= radius) {  // sticking
         phi(i + 1) = rho_t[c] * u(i + 1);
         phi(i + 2) = rho_t[c] * u(i + 2);
-        J.middleRows(i + 1, 2) = rho_t[c] * W.middleRows(i + 1, 2);
+        if (J)
+          J->middleRows(i + 1, 2) = rho_t[c] * W.middleRows(i + 1, 2);
       } else {  // sliding: phi_t = r_t - radius tau / |tau|
         const Eigen::Vector2d direction = tau / tau_norm;
         phi(i + 1) = r(i + 1) - radius * direction.x();
         phi(i + 2) = r(i + 2) - radius * direction.y();
-        Matrix d_tau = -rho_t[c] * W.middleRows(i + 1, 2);
-        d_tau(0, i + 1) += 1.0;
-        d_tau(1, i + 2) += 1.0;
-        const Eigen::Matrix2d tangent_projector =
+        if (!J)
+          continue;
+        if (pressed) {
+          d_radius = -mu[c] * rho_n[c] * W.row(i);
+          d_radius(i) += mu[c];
+        } else {
+          d_radius.setZero(size);
+        }
+        // rows = -direction d_radius - radius P d_tau, d_tau = e_t - rho_t W_t, P the tangent
+        // projector over |tau|.
+        const Eigen::Matrix2d projector =
             (Eigen::Matrix2d::Identity() - direction * direction.transpose()) / tau_norm;
-        Matrix rows = -direction * d_radius - radius * tangent_projector * d_tau;
-        rows(0, i + 1) += 1.0;
-        rows(1, i + 2) += 1.0;
-        J.middleRows(i + 1, 2) = rows;
+        auto rows = J->middleRows(i + 1, 2);
+        rows.noalias() = -direction * d_radius;
+        rows.noalias() += (radius * rho_t[c]) * projector * W.middleRows(i + 1, 2);
+        rows.block<2, 2>(0, i + 1) += Eigen::Matrix2d::Identity() - radius * projector;
       }
     }
     return phi;
   }
-  double merit(const Vector& r) const {
-    Matrix unused;
-    return value(r, unused).squaredNorm();
-  }
+  double merit(const Vector& r) const { return value(r).squaredNorm(); }
 };
 
 // Semismooth Newton on the block's equations from r, each step the minimum-norm least-squares
@@ -111,7 +121,7 @@ struct BlockEquations {
 // no step lowers the merit. r is left at the last accepted iterate.
 void newton(const BlockEquations& equations, Vector& r, double tolerance) {
   Matrix J;
-  Vector phi = equations.value(r, J);
+  Vector phi = equations.value(r, &J);
   double merit = phi.squaredNorm();
   for (int iteration = 0; iteration < 30 && std::sqrt(merit) > tolerance; ++iteration) {
     const Vector step = J.completeOrthogonalDecomposition().solve(-phi);
@@ -121,13 +131,10 @@ void newton(const BlockEquations& equations, Vector& r, double tolerance) {
     double length = 1.0;
     for (int halving = 0; halving < 20; ++halving, length *= 0.5) {
       const Vector trial = r + length * step;
-      Matrix trial_jacobian;
-      const Vector trial_phi = equations.value(trial, trial_jacobian);
-      const double trial_merit = trial_phi.squaredNorm();
+      const double trial_merit = equations.merit(trial);
       if (trial_merit <= (1.0 - 1e-4 * length) * merit) {
         r = trial;
-        phi = trial_phi;
-        J = std::move(trial_jacobian);
+        phi = equations.value(r, &J);
         merit = trial_merit;
         accepted = true;
         break;
