@@ -1,12 +1,19 @@
 // A scene run as a benchmark: wall time, steps, fragments, steps that ended at the sweep cap,
 // and the step rate against the fragment count, as one JSON object per realization.
 //   ./build/bench/bench/scene_bench SCENE [realizations=1] [phase=all|preparation]
+//   ./build/bench/bench/scene_bench SCENE 1 all save STEP FILE   # checkpoint at STEP, then stop
+//   ./build/bench/bench/scene_bench SCENE 1 all from FILE STEPS  # STEPS steps from a checkpoint
 // With phase "preparation" each realization stops when loading would begin (deposition
-// benchmarks) and reports the settled bed's packing fraction and coordination number.
+// benchmarks) and reports the settled bed's packing fraction and coordination number. "save"
+// and "from" time one stretch of a run from one state, so that two builds of the solver are
+// compared on the same steps: a whole run that breaks grains takes another path after the
+// first round-off difference, and its cost with it.
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <fstream>
+#include <iterator>
 #include <map>
 #include <string>
 #include <vector>
@@ -56,6 +63,15 @@ int main(int argc, char** argv) {
   }
   const int realizations = argc > 2 ? std::atoi(argv[2]) : 1;
   const bool preparation_only = argc > 3 && std::string(argv[3]) == "preparation";
+  const std::string stretch = argc > 4 ? argv[4] : "";  // "save" or "from"
+  if (!stretch.empty() && (argc != 7 || (stretch != "save" && stretch != "from") ||
+                           realizations != 1 || std::atoll(argv[stretch == "save" ? 5 : 6]) < 1)) {
+    std::fprintf(stderr, "usage: scene_bench SCENE 1 all save STEP FILE | from FILE STEPS "
+                         "(STEP, STEPS >= 1)\n");
+    return 2;
+  }
+  const std::int64_t save_at = stretch == "save" ? std::atoll(argv[5]) : -1;
+  const std::int64_t stretch_steps = stretch == "from" ? std::atoll(argv[6]) : -1;
   if (realizations < 1 || realizations > 10000) {
     std::fprintf(stderr, "realizations: must be in [1, 10000]\n");
     return 2;
@@ -76,6 +92,15 @@ int main(int argc, char** argv) {
       return 2;
     }
     scene::Simulation& simulation = **created;
+    if (stretch == "from") {
+      std::ifstream in(argv[5], std::ios::binary);
+      const std::vector<std::uint8_t> bytes{std::istreambuf_iterator<char>(in), {}};
+      if (Status restored = simulation.restore(bytes); !in || !restored) {
+        std::fprintf(stderr, "%s: %s\n", argv[5],
+                     restored ? "cannot be read" : restored.error().message.c_str());
+        return 2;
+      }
+    }
     // Step rate by fragment count: buckets 1, 2-3, 4-7, ... (powers of two).
     std::map<int, std::pair<double, std::int64_t>> by_fragments;  // bucket -> (seconds, steps)
     std::int64_t sweeps = 0, steps = 0;
@@ -84,9 +109,17 @@ int main(int argc, char** argv) {
     std::map<int, std::int64_t> capped_by_decade;
     dynamics::StageTimes stages;  // summed over the steps
     double last_report = 0.0;
-    while (simulation.phase() != scene::Phase::kDone) {
+    while (simulation.phase() != scene::Phase::kDone && steps != stretch_steps) {
       if (preparation_only && simulation.phase() == scene::Phase::kLoading)
         break;
+      if (simulation.world().step_count() == save_at) {
+        const std::vector<std::uint8_t> bytes = simulation.checkpoint();
+        std::ofstream(argv[6], std::ios::binary)
+            .write(reinterpret_cast<const char*>(bytes.data()),
+                   static_cast<std::streamsize>(bytes.size()));
+        std::fprintf(stderr, "saved step %lld to %s\n", static_cast<long long>(save_at), argv[6]);
+        return 0;
+      }
       const auto step_start = std::chrono::steady_clock::now();
       Result<scene::Phase> phase = simulation.advance();
       if (!phase) {
