@@ -37,10 +37,13 @@ void add_overshoot(const SceneSpec& scene, const Simulation& simulation,
   const std::string& reason = simulation.stop_reason();
   const double h0 = end.plate_height + end.plate_displacement;
   if (reason == "load" && stop.load) {
-    const double over = (end.plate_force - *stop.load) / *stop.load;
+    // The load the stop compared: under force control the applied F(t), which moves by one
+    // step's ramp, however the plate's contact force spikes in the last step.
+    const double load = simulation.current_load();
+    const double over = (load - *stop.load) / *stop.load;
     if (over > kStopTolerance) {
       std::string text = "loading.stop.load " + kilonewtons(*stop.load) + ": the run ended at " +
-                         kilonewtons(end.plate_force) + ", " + percent(over) +
+                         kilonewtons(load) + ", " + percent(over) +
                          " above the target (tolerance " + percent(kStopTolerance) + ")";
       if (const Progress* before = sample_before_end(simulation)) {
         text += "; the force rose from " + kilonewtons(before->plate_force) + " at step " +

@@ -315,6 +315,8 @@ Progress Simulation::current() const {
   return p;
 }
 
+double Simulation::current_load() const { return load() * units::kForce; }
+
 double Simulation::load() const {
   return scene_.loading.mode == LoadMode::kForce ? world_->applied_plate_load() : plate_force_;
 }

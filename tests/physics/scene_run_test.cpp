@@ -227,6 +227,10 @@ TEST(RunLoop, AForcePlateStopsAndSnapshotsAtTheAppliedLoadNotAtItsLandingSpike) 
   EXPECT_NEAR(summary->final_state.time - loading_start, 0.5, 0.001 + 2 * h);
   ASSERT_EQ(sim->psd_snapshots().size(), 1u);
   EXPECT_NEAR(sim->psd_snapshots()[0].at.time - loading_start, 0.3, 0.001 + 2 * h);
+  EXPECT_NEAR(sim->current_load(), 500.0, 1000.0 * h);
+  // The stop is not reported as overshot: the applied load moved by one step's ramp.
+  for (const std::string& warning : run_warnings(scene, *sim))
+    EXPECT_EQ(warning.find("loading.stop.load"), std::string::npos) << warning;
 }
 
 TEST(RunLoop, RestoreAndContinueGivesTheSameStateAsAnUninterruptedRun) {

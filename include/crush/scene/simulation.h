@@ -141,6 +141,9 @@ class Simulation {
   const std::vector<PsdSnapshot>& psd_snapshots() const { return psd_snapshots_; }
   const std::vector<NetworkSnapshot>& network_snapshots() const { return network_snapshots_; }
   const std::string& stop_reason() const { return stop_reason_; }
+  // The load that loading.stop.load and the load snapshots compare, N: the applied F(t) under
+  // force control, the plate's contact force under displacement control (load(), below).
+  double current_load() const;
   // "relaxed" (kinetic energy below the threshold) or "max_time"; empty while preparing.
   const std::string& preparation_end() const { return preparation_end_; }
   // The fragment record, in SI (diameters m, volumes m^3); empty without fracture.
