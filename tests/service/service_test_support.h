@@ -41,7 +41,10 @@ constexpr const char* kLongLoadingScene = R"({
 })";
 
 // A 12-grain bed at seed 5: seconds of running with several checkpoints, for killing a server
-// or a worker mid-job and comparing the resumed result with an uninterrupted run.
+// or a worker mid-job and comparing the resumed result with an uninterrupted run (about 34 000
+// steps, 4 s in a release build). The load is the applied F(t): the bed first breaks near
+// 6.4 kN and cascades for minutes just after, so it stops at 6 kN. (It used to stop at
+// "30 kN", which the plate's landing spike after the first break reached.)
 constexpr const char* kBedScene = R"({
   "seed": 5,
   "grains": {"count": 12, "radius": 0.025},
@@ -49,8 +52,8 @@ constexpr const char* kBedScene = R"({
   "fracture": {"generationLimit": 10, "minDiameter": 0.002},
   "container": {"cylinderRadius": 0.08},
   "preparation": {"deposit": true, "kineticEnergyThreshold": 1e-3, "maxTime": 1.0},
-  "loading": {"forceRate": 20000, "plateMass": 1, "stop": {"load": 30000}},
-  "outputs": {"seriesInterval": 0.01, "psdLoads": [15000, 30000]}
+  "loading": {"forceRate": 5000, "plateMass": 1, "stop": {"load": 6000}},
+  "outputs": {"seriesInterval": 0.01, "psdLoads": [3000, 6000]}
 })";
 
 // Writes a self-signed certificate for localhost and 127.0.0.1 and its key (PEM), made with
