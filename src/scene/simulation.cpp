@@ -191,6 +191,10 @@ Result<Phase> Simulation::advance() {
     if (Status ended = end_preparation_when_settled(*report); !ended)
       return ended.error();
   } else {
+    // The step's contacts name the bodies as they stood before this step's splits, so a network
+    // snapshot, which pairs the two, is taken before fracture changes the bodies.
+    if (plan_.network)
+      record_networks(load() * units::kForce);
     apply_fracture(report->step);
     end_run_if(stop_condition_met());
   }
@@ -364,11 +368,8 @@ void Simulation::record_outputs(const dynamics::StepReport& report) {
   if (phase_ == Phase::kPreparation || preparation_end_.empty())
     return;  // no top plate yet
   const double height = world_->top_plate_height() * units::kLength;
-  const double now = load() * units::kForce;
   if (plan_.psd)
-    record_psd(height, now);
-  if (plan_.network)
-    record_networks(now);
+    record_psd(height, load() * units::kForce);
 }
 
 void Simulation::record_psd(double height, double load) {

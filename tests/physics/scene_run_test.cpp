@@ -233,6 +233,47 @@ TEST(RunLoop, AForcePlateStopsAndSnapshotsAtTheAppliedLoadNotAtItsLandingSpike) 
     EXPECT_EQ(warning.find("loading.stop.load"), std::string::npos) << warning;
 }
 
+// A network snapshot pairs the step's contacts with the bodies they name. Taken after the
+// step's splits (as it was), a contact named a fragment's index that then belonged to another
+// body, or to none: the paper bed's 78 kN snapshot named grain 785 of 785.
+// Every contact of every snapshot must name two bodies in range that face each other across its
+// normal: the centroid of B ahead of A's along n, and within the sum of their diameters.
+TEST(RunLoop, EveryNetworkContactNamesTwoBodiesThatFaceEachOtherAcrossItsNormal) {
+  // The quick bed's first splits come near 1.5 kN applied; a target every 3 N (the ramp's step)
+  // from 0.5 to 3 kN takes a snapshot in every step of that stretch, the splitting ones too.
+  SceneSpec scene = quick("packed_bed");
+  scene.outputs.psd_loads.clear();
+  scene.outputs.network_loads.clear();
+  for (double load = 500.0; load <= 3000.0; load += 3.0)
+    scene.outputs.network_loads.push_back(load);
+  scene.loading.stop.load = 3000.0;
+  scene.fracture->generation_limit = 1;  // a second split removes the piece: indices shift
+  auto sim = make(scene);
+  ASSERT_TRUE(sim);
+  ASSERT_TRUE(sim->run().ok());
+  int checked = 0;
+  for (const NetworkSnapshot& network : sim->network_snapshots()) {
+    const int bodies = static_cast<int>(network.diameters.size());
+    ASSERT_EQ(network.positions.size(), 3u * network.diameters.size());
+    for (const NetworkSnapshot::Contact& c : network.contacts) {
+      ASSERT_GE(c.grain_a, 0);
+      ASSERT_LT(c.grain_a, bodies) << "load " << network.target_load;
+      ASSERT_LT(c.grain_b, bodies) << "load " << network.target_load;
+      double along = 0.0, distance = 0.0;
+      for (int k = 0; k < 3; ++k) {
+        const double dx = network.positions[3 * c.grain_b + k] - network.positions[3 * c.grain_a + k];
+        along += dx * c.normal[k];
+        distance += dx * dx;
+      }
+      EXPECT_GT(along, -1e-3) << "load " << network.target_load;
+      EXPECT_LT(std::sqrt(distance), network.diameters[c.grain_a] + network.diameters[c.grain_b]);
+      ++checked;
+    }
+  }
+  EXPECT_GT(checked, 1000);
+  EXPECT_GT(sim->network_snapshots().back().diameters.size(), 20u);  // it broke in the stretch
+}
+
 TEST(RunLoop, RestoreAndContinueGivesTheSameStateAsAnUninterruptedRun) {
   const SceneSpec scene = quick("single_grain");
   auto uninterrupted = make(scene);
