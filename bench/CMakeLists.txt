@@ -48,3 +48,7 @@ if(CRUSH_BUILD_SERVICE)
   target_link_libraries(lease_bench PRIVATE crush_rpc crush_worker_client)
   crush_target_warnings(lease_bench)
 endif()
+
+add_executable(strength_margin strength_margin.cpp)
+target_link_libraries(strength_margin PRIVATE crush::scene_io)
+crush_target_warnings(strength_margin)

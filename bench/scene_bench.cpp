@@ -18,7 +18,7 @@
 #include <string>
 #include <vector>
 
-#include "crush/scene_io/scene_file.h"
+#include "scene_args.h"
 #include "crush/scene/simulation.h"
 #include "crush/scene/units.h"
 
@@ -57,11 +57,11 @@ double coordination_number(const dynamics::World& world) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  if (argc < 2) {
-    std::fprintf(stderr, "usage: scene_bench SCENE [realizations] [all|preparation]\n");
+  const std::optional<bench::SceneArgs> args =
+      bench::scene_args(argc, argv, "scene_bench SCENE [realizations] [all|preparation]", 1);
+  if (!args)
     return 2;
-  }
-  const int realizations = argc > 2 ? std::atoi(argv[2]) : 1;
+  const int realizations = args->realizations;
   const bool preparation_only = argc > 3 && std::string(argv[3]) == "preparation";
   const std::string stretch = argc > 4 ? argv[4] : "";  // "save" or "from"
   if (!stretch.empty() && (argc != 7 || (stretch != "save" && stretch != "from") ||
@@ -72,19 +72,9 @@ int main(int argc, char** argv) {
   }
   const std::int64_t save_at = stretch == "save" ? std::atoll(argv[5]) : -1;
   const std::int64_t stretch_steps = stretch == "from" ? std::atoll(argv[6]) : -1;
-  if (realizations < 1 || realizations > 10000) {
-    std::fprintf(stderr, "realizations: must be in [1, 10000]\n");
-    return 2;
-  }
-  Result<scene::SceneSpec> spec = scene::load_scene_file(argv[1]);
-  if (!spec) {
-    std::fprintf(stderr, "%s\n", spec.error().message.c_str());
-    return 2;
-  }
   std::printf("[\n");
   for (int r = 0; r < realizations; ++r) {
-    scene::SceneSpec scene = *spec;
-    scene.seed = spec->seed + static_cast<std::uint64_t>(r);
+    const scene::SceneSpec scene = bench::realization(args->spec, r);
     const auto start = std::chrono::steady_clock::now();
     auto created = scene::Simulation::create(scene);
     if (!created) {

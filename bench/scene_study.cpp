@@ -14,26 +14,18 @@
 #include <vector>
 
 #include "crush/analysis/analysis.h"
-#include "crush/scene_io/scene_file.h"
+#include "scene_args.h"
 #include "crush/scene/simulation.h"
 
 using namespace crush;
 
 int main(int argc, char** argv) {
-  if (argc < 2) {
-    std::fprintf(stderr, "usage: scene_study SCENE [realizations]\n");
+  const std::optional<bench::SceneArgs> args =
+      bench::scene_args(argc, argv, "scene_study SCENE [realizations]", 10);
+  if (!args)
     return 2;
-  }
-  const int realizations = argc > 2 ? std::atoi(argv[2]) : 10;
-  if (realizations < 1 || realizations > 10000) {
-    std::fprintf(stderr, "realizations: must be in [1, 10000]\n");
-    return 2;
-  }
-  Result<scene::SceneSpec> spec = scene::load_scene_file(argv[1]);
-  if (!spec) {
-    std::fprintf(stderr, "%s\n", spec.error().message.c_str());
-    return 2;
-  }
+  const int realizations = args->realizations;
+  const scene::SceneSpec* spec = &args->spec;
   const auto start = std::chrono::steady_clock::now();
   const auto grid = analysis::geometric_grid(1e-3, 1.0, 120).value();
   struct Target {
@@ -48,8 +40,7 @@ int main(int argc, char** argv) {
   std::vector<double> coordination_slopes;
   double total_steps = 0;
   for (int r = 0; r < realizations; ++r) {
-    scene::SceneSpec scene = *spec;
-    scene.seed = spec->seed + static_cast<std::uint64_t>(r);
+    const scene::SceneSpec scene = bench::realization(*spec, r);
     auto simulation = scene::Simulation::create(scene);
     if (!simulation) {
       std::fprintf(stderr, "%s\n", simulation.error().message.c_str());

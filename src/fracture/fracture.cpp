@@ -110,6 +110,18 @@ FailureMode failure_mode(const Vec3& s, const Strengths& strength) {
   return FailureMode::kNone;
 }
 
+double failure_ratio(const Vec3& s, const Strengths& strength) {
+  const double s1 = s[0];
+  const double s3 = s[2];
+  const double slope = strength.tensile / strength.compressive;
+  double ratio = std::abs(s1 - slope * s3) / strength.shear;
+  if (s1 < 0.0)
+    ratio = std::max(ratio, -s3 / strength.compressive);
+  if (s3 > 0.0)
+    ratio = std::max(ratio, s1 / strength.tensile);
+  return ratio;
+}
+
 Vec3 split_normal(const Vec3& n1, const Vec3& n3, const Vec3& least_inertia_axis, double lambda,
                   double beta) {
   const Vec3 n_sigma = 0.5 * (n1 + n3);

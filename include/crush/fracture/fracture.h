@@ -100,6 +100,14 @@ const char* to_string(FailureMode mode);
 // The first branch that fires, in the order compression, tension, shear.
 FailureMode failure_mode(const Vec3& principal_values, const Strengths& strengths);
 
+// How far the stress is along the criterion: the largest effective stress over its strength
+// among the branches that apply (compression if s1 < 0, tension if s3 > 0, shear always).
+// failure_mode() fires exactly when it exceeds 1. Every strength scales with the same Weibull
+// factor, so a grain at ratio r breaks once its strengths are r times smaller: with Pf drawn
+// uniformly, with probability 1 - exp(-(d/d0)^3 (r s*/s0)^m) = 1 - (1 - Pf)^(r^m) for the
+// ratio r measured at strengths s* of probability Pf.
+double failure_ratio(const Vec3& principal_values, const Strengths& strengths);
+
 // n_p = lambda^beta n_sigma + (1 - lambda^beta) n_I with n_sigma = (n1 + n3) / 2; the sign of
 // n_I is aligned with n_sigma before blending; falls back to n_I if the blend vanishes.
 Vec3 split_normal(const Vec3& n1, const Vec3& n3, const Vec3& least_inertia_axis, double lambda,

@@ -1,4 +1,5 @@
 #include <cmath>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -66,6 +67,32 @@ TEST(Criterion, Corners) {
   EXPECT_EQ(mode(-1e-12, 0.0, -20.0 - 1e-9), FailureMode::kCompression);
   // Unstressed grain.
   EXPECT_EQ(mode(0.0, 0.0, 0.0), FailureMode::kNone);
+}
+
+// The ratio is the factor by which the strengths would have to shrink for the grain to break:
+// scaled by just less than it the criterion fires, by just more it does not, on every branch.
+TEST(FailureRatio, IsWhereTheCriterionFiresWhenTheStrengthsScale) {
+  const std::vector<Vec3> states = {
+      {-1.0, -5.0, -21.0},  // compression
+      {10.5, 8.0, 1.0},     // tension
+      {0.0, 0.0, -20.5},    // shear, uniaxial
+      {6.0, 0.0, -7.0},     // shear, mixed signs, below the envelope
+      {-0.3, -0.4, -2.0},   // far below it
+      {2.0, 1.5, 0.2},      // tension side, below
+  };
+  for (const Vec3& s : states) {
+    const double r = failure_ratio(s, kStrengths);
+    ASSERT_GT(r, 0.0);
+    const auto scaled = [&](double factor) {
+      return Strengths{kStrengths.compressive * factor, kStrengths.tensile * factor,
+                       kStrengths.shear * factor};
+    };
+    EXPECT_NE(failure_mode(s, scaled(r * (1.0 - 1e-9))), FailureMode::kNone) << s.transpose();
+    EXPECT_EQ(failure_mode(s, scaled(r * (1.0 + 1e-9))), FailureMode::kNone) << s.transpose();
+  }
+  EXPECT_NEAR(failure_ratio(Vec3(0.0, 0.0, -10.0), kStrengths), 0.5, 1e-15);  // shear: 5 / 10
+  EXPECT_NEAR(failure_ratio(Vec3(-1.0, -1.0, -19.0), kStrengths), 0.95, 1e-15);  // -s3 / 20
+  EXPECT_EQ(failure_ratio(Vec3::Zero(), kStrengths), 0.0);
 }
 
 TEST(PrincipalStresses, AreSortedDescendingWithOrthonormalAxes) {
