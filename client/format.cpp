@@ -252,6 +252,7 @@ Table series_table(const v1::GetSeriesResponse& series, bool csv_precise) {
                    {"residual", "residual"},
                    {"steps_per_s", "steps/s"},
                    {"inertial_number", "I"},
+                   {"applied_load_N", "F(t) [N]"},
                    {"stop_reason", "stop", false}};
   const auto number = [&](double value) { return format_number(value, csv_precise); };
   // Absent values (the plate before loading, a progress older servers did not record) are
@@ -265,7 +266,8 @@ Table series_table(const v1::GetSeriesResponse& series, bool csv_precise) {
          present(s.has_plate_force(), s.plate_force()), number(s.plate_force_peak()),
          number(s.fracture_area()), integer(s.fragments()), number(s.kinetic_energy()),
          integer(s.sweeps()), number(s.residual()), number(s.steps_per_second()),
-         present(s.has_inertial_number(), s.inertial_number()), s.stop_reason()});
+         present(s.has_inertial_number(), s.inertial_number()),
+         present(s.has_applied_load(), s.applied_load()), s.stop_reason()});
   }
   return table;
 }

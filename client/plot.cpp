@@ -96,8 +96,15 @@ PlotFiles PlotFiles::for_png(const std::string& png) {
   return files;
 }
 
-// Columns of series_table: 5 u_z [m], 8 F peak [N], 9 A [m^2] (empty before loading).
-std::string series_plot_script(const PlotFiles& files, const std::string& title) {
+std::string series_plot_script(const PlotFiles& files, const std::string& title,
+                               const std::vector<std::string>& columns, ForceCurve force) {
+  // gnuplot's 1-based column of a CSV header (every one asked for is in series_table).
+  const auto column = [&](const std::string& header) {
+    const auto at = std::find(columns.begin(), columns.end(), header);
+    return std::to_string(at - columns.begin() + 1);
+  };
+  const bool applied = force == ForceCurve::kAppliedLoad;
+  const std::string u_z = "($" + column("u_z_m") + "*100)";
   return preamble(files, title) +
          "set key top left\n"
          "set xlabel 'plate displacement u_z [cm]'\n"
@@ -105,9 +112,11 @@ std::string series_plot_script(const PlotFiles& files, const std::string& title)
          "set y2label 'fracture area A [cm^2]'\n"
          "set ytics nomirror\nset y2tics\n"
          "plot " +
-         gnuplot_quoted(files.data) +
-         " skip 1 using ($5*100):($8/1000) with lines title 'F (peak per sample)', "
-         "'' skip 1 using ($5*100):($9*1e4) axes x1y2 with lines title 'A'\n";
+         gnuplot_quoted(files.data) + " skip 1 using " + u_z + ":($" +
+         column(applied ? "applied_load_N" : "force_peak_N") + "/1000) with lines title " +
+         (applied ? "'applied load F(t)'" : "'F (peak contact force per sample)'") +
+         ", '' skip 1 using " + u_z + ":($" + column("fracture_area_m2") +
+         "*1e4) axes x1y2 with lines title 'A'\n";
 }
 
 // Columns: 1 d/d_max, 2 CVF, 3 its standard deviation over realizations; the log-normal fit
@@ -144,9 +153,18 @@ grpc::Status plot_series(const crush::v1::GetSeriesResponse& series, const std::
                          const PlotFiles& files) {
   if (series.samples().empty())
     return {grpc::StatusCode::FAILED_PRECONDITION, "no series samples to plot yet"};
+  const Table table = series_table(series, true);
+  std::vector<std::string> columns;
+  for (const Table::Column& c : table.columns)
+    columns.push_back(c.csv_header);
+  const bool applied = std::any_of(series.samples().begin(), series.samples().end(),
+                                   [](const auto& s) { return s.has_applied_load(); });
   std::ostringstream data;
-  write_csv(series_table(series, true), data);
-  return write_and_plot(files, data.str(), series_plot_script(files, title));
+  write_csv(table, data);
+  return write_and_plot(
+      files, data.str(),
+      series_plot_script(files, title, columns,
+                         applied ? ForceCurve::kAppliedLoad : ForceCurve::kPeakContactForce));
 }
 
 grpc::Status plot_distribution(const crush::v1::Distribution& distribution,

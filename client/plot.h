@@ -1,12 +1,14 @@
 // `crush plot`: a data file, a gnuplot script and the PNG, side by side: for --out F.png the
 // data goes to F.csv and the script to F.gp (rerun `gnuplot F.gp` after editing it).
-//   series  F [kN] (left axis) and A [cm^2] (right axis) against u_z [cm] of one job,
+//   series  F [kN] (left axis: the applied F(t) under force control, else the contact-force
+//           peak per sample) and A [cm^2] (right axis) against u_z [cm] of one job,
 //   psd     the cumulative volume fraction against d/d_max (log axis) where it changes, the
 //           mean +- sd band over realizations and the log-normal fit; the title names the
 //           scene and the snapshot.
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include <grpcpp/support/status.h>
 
@@ -22,7 +24,14 @@ struct PlotFiles {
   static PlotFiles for_png(const std::string& png);
 };
 
-std::string series_plot_script(const PlotFiles& files, const std::string& title);
+// The force curve of a series plot: the applied F(t) under force control (the paper's F, and
+// the load the run's stop compares), else the plate's contact-force peak per sample.
+enum class ForceCurve { kPeakContactForce, kAppliedLoad };
+
+// Draws u_z against the force and the fracture area from series_table's CSV (format.h), whose
+// columns are looked up by their headers in `columns`.
+std::string series_plot_script(const PlotFiles& files, const std::string& title,
+                               const std::vector<std::string>& columns, ForceCurve force);
 // x_low: the smallest d/d_max plotted.
 std::string distribution_plot_script(const PlotFiles& files, const std::string& title,
                                      const crush::v1::Distribution& distribution, double x_low);

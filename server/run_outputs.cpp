@@ -39,7 +39,7 @@ Status write_series(const scene::Simulation& sim, const std::string& path) {
     return Error::invalid_argument("cannot write " + path);
   f << "step,phase,time_s,u_z_m,h_m,force_N,fracture_area_m2,fragments,fragments_ever,"
        "kinetic_energy_J,contacts,sweeps,residual,steps_per_s,peak_force_N,inertial_number,"
-       "stop_reason\n";
+       "applied_load_N,stop_reason\n";
   f.precision(10);
   for (const scene::Progress& p : sim.series()) {
     f << p.step << ',' << scene::to_string(p.phase) << ',' << p.time << ',' << p.plate_displacement
@@ -49,6 +49,9 @@ Status write_series(const scene::Simulation& sim, const std::string& path) {
       << p.plate_force_peak << ',';
     if (!std::isnan(p.inertial_number))  // undefined (before loading, no force): an empty cell
       f << p.inertial_number;
+    f << ',';
+    if (!std::isnan(p.applied_load))  // displacement control, before loading: an empty cell
+      f << p.applied_load;
     f << ',' << p.stop_reason << '\n';
   }
   return Status::Ok();

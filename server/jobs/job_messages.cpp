@@ -33,6 +33,8 @@ crush::v1::SeriesSample sample_message(const storage::SeriesRow& r) {
   if (!std::isnan(r.inertial_number))
     s.set_inertial_number(r.inertial_number);
   s.set_stop_reason(r.stop_reason);
+  if (!std::isnan(r.applied_load))
+    s.set_applied_load(r.applied_load);
   return s;
 }
 
@@ -55,6 +57,7 @@ storage::SeriesRow series_row_of(const crush::v1::SeriesSample& s) {
   r.progress = s.has_progress() ? s.progress() : none;
   r.inertial_number = s.has_inertial_number() ? s.inertial_number() : none;
   r.stop_reason = s.stop_reason();
+  r.applied_load = s.has_applied_load() ? s.applied_load() : none;
   return r;
 }
 

@@ -74,6 +74,7 @@ storage::SeriesRow series_row(const scene::SceneSpec& spec, const scene::Progres
   r.progress = scene::stop_progress(spec, p);
   r.inertial_number = p.inertial_number;
   r.stop_reason = p.stop_reason;
+  r.applied_load = p.applied_load;
   return r;
 }
 

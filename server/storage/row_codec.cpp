@@ -198,7 +198,7 @@ JobLease read_lease(const Statement& s) {
 const char* const kSeriesColumns =
     "study_id, job_id, step, time, plate_displacement, plate_height, plate_force, "
     "plate_force_peak, fracture_area, fragments, kinetic_energy, sweeps, residual, "
-    "steps_per_second, phase, progress, inertial_number, stop_reason";
+    "steps_per_second, phase, progress, inertial_number, stop_reason, applied_load";
 
 SeriesRow read_series(const Statement& s) {
   SeriesRow r;
@@ -220,6 +220,7 @@ SeriesRow read_series(const Statement& s) {
   r.progress = s.real(15);
   r.inertial_number = s.real(16);
   r.stop_reason = s.text(17);
+  r.applied_load = s.real(18);
   return r;
 }
 
@@ -241,7 +242,8 @@ void bind_series(Statement& s, const SeriesRow& r) {
       .bind_int(15, r.phase)
       .bind_real(16, r.progress)
       .bind_real(17, r.inertial_number)
-      .bind_text(18, r.stop_reason);
+      .bind_text(18, r.stop_reason)
+      .bind_real(19, r.applied_load);
 }
 
 const char* const kNetworkColumns =

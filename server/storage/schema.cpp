@@ -184,6 +184,12 @@ ALTER TABLE jobs ADD COLUMN lease_expiry_ms INTEGER NOT NULL DEFAULT 0;
 ALTER TABLE jobs ADD COLUMN lease_count INTEGER NOT NULL DEFAULT 0;
 )sql";
 
+// Version 7: each series sample's applied load under force control, F(t) of the ramp (NULL under
+// displacement control, before loading, and on samples stored by version 6).
+constexpr const char* kSchemaV7 = R"sql(
+ALTER TABLE series ADD COLUMN applied_load REAL;
+)sql";
+
 struct Migration {
   int to_version;
   const char* sql;
@@ -197,6 +203,7 @@ constexpr Migration kMigrations[] = {
     {4, kSchemaV4},
     {5, kSchemaV5},
     {6, kSchemaV6},
+    {7, kSchemaV7},
 };
 static_assert(sizeof(kMigrations) / sizeof(kMigrations[0]) == kSchemaVersion);
 

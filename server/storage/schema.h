@@ -9,7 +9,7 @@
 namespace crush::storage {
 
 // The newest schema this build knows. Version 0 is an empty file.
-inline constexpr int kSchemaVersion = 6;
+inline constexpr int kSchemaVersion = 7;
 // PRAGMA application_id of a crush store ("CRSH"), so that another program's database is refused.
 inline constexpr int64_t kApplicationId = 0x43525348;
 

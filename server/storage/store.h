@@ -132,6 +132,9 @@ struct SeriesRow {
   double inertial_number = std::numeric_limits<double>::quiet_NaN();  // NaN: undefined or
                                                                       // not recorded (< 4)
   std::string stop_reason = {};  // the last sample's only; empty on the others
+  double applied_load = std::numeric_limits<double>::quiet_NaN();  // N; NaN: displacement
+                                                                   // control, before loading,
+                                                                   // not recorded (< 7)
 };
 
 // One PSD snapshot of a job; (study_id, job_id, index) is the key.

@@ -26,7 +26,7 @@ Status Store::append_series(std::vector<SeriesRow> rows) {
     Result<Statement> ins = c.prepare(
         std::string("INSERT OR REPLACE INTO series (") + kSeriesColumns +
         ") VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, "
-        "?17, ?18)");
+        "?17, ?18, ?19)");
     if (!ins.ok()) {
       return ins.error();
     }

@@ -30,7 +30,7 @@ void Simulation::apply_fracture(std::int64_t step) {
   if (!plan_.fracture)
     return;
   const double displacement = initial_plate_height_ - world_->top_plate_height();
-  fracture_->apply(*world_, {step, displacement * units::kLength, plate_force_ * units::kForce});
+  fracture_->apply(*world_, {step, displacement * units::kLength, load() * units::kForce});
   ++fracture_passes_;
 }
 

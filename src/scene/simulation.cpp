@@ -305,6 +305,8 @@ Progress Simulation::current() const {
     p.plate_height = world_->top_plate_height() * units::kLength;
     p.plate_displacement = (initial_plate_height_ - world_->top_plate_height()) * units::kLength;
     p.plate_force = plate_force_ * units::kForce;
+    if (scene_.loading.mode == LoadMode::kForce)
+      p.applied_load = world_->applied_plate_load() * units::kForce;
   }
   p.fracture_area = fracture_ ? fracture_->fracture_area() * units::kLength * units::kLength : 0.0;
   p.fragments = static_cast<int>(world_->bodies().size());

@@ -13,9 +13,9 @@ namespace crush::scene {
 namespace {
 
 // 2: sweep-cap step count; 3: a Progress is written field by field, with its inertial number
-// and stop reason. Version 2 checkpoints are still restored (a job interrupted by an older
-// crushd resumes).
-constexpr std::uint32_t kCheckpointVersion = 3;
+// and stop reason; 4: with its applied load. Version 2 and 3 checkpoints are still restored (a
+// job interrupted by an older crushd resumes; their samples have no applied load).
+constexpr std::uint32_t kCheckpointVersion = 4;
 constexpr std::uint64_t kSeriesLimit = 100'000'000;
 constexpr std::uint64_t kSnapshotLimit = 1'000'000;
 
@@ -50,7 +50,7 @@ Progress from_version_2(const ProgressV2& old) {
   return p;
 }
 
-// The fields of a Progress in their checkpoint order (version 3).
+// The fields of a Progress in their checkpoint order (version 3; 4 adds the applied load).
 template <typename Archive, typename P>
 void progress_fields(Archive& ar, P& p) {
   if constexpr (Archive::kLoading) {
@@ -73,6 +73,11 @@ void progress_fields(Archive& ar, P& p) {
   ar(p.residual);
   ar(p.steps_per_second);
   ar(p.inertial_number);
+  bool has_applied_load = true;  // NaN on a sample restored from version 3
+  if constexpr (Archive::kLoading)
+    has_applied_load = ar.version() == 0 || ar.version() >= 4;  // 0: the current layout
+  if (has_applied_load)
+    ar(p.applied_load);
   ar(p.fragments);
   ar(p.fragments_ever);
   ar(p.contacts);
@@ -170,7 +175,7 @@ std::vector<std::uint8_t> Simulation::checkpoint() const {
 Status Simulation::restore(const std::vector<std::uint8_t>& bytes) {
   ByteReader in(bytes);
   const auto version = in.get<std::uint32_t>();
-  if (version != kCheckpointVersion && version != 2) {
+  if (version != kCheckpointVersion && version != 3 && version != 2) {
     return Error::invalid_argument("checkpoint: unknown version " + std::to_string(version));
   }
   Status restored = restore_in_place(in, version, "", [&](auto& ar) {

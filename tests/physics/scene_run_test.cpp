@@ -52,6 +52,7 @@ TEST(QuickScenes, SingleGrainLoadsBreaksProgressivelyAndConservesVolume) {
     peak_force = std::max(peak_force, p.plate_force_peak);
     if (p.phase != Phase::kPreparation)
       ever_in_loading.push_back(p.fragments_ever);
+    EXPECT_TRUE(std::isnan(p.applied_load)) << "displacement control applies no load";
   }
   EXPECT_GT(peak_force, 5000.0);  // N: a 5 cm grain of 20 MPa breaks near 20 kN
   ASSERT_GT(ever_in_loading.size(), 10u);
@@ -120,6 +121,19 @@ TEST(QuickScenes, PackedBedSettlesCompactsThenBreaksWithAFinitePowerLaw) {
   ASSERT_NE(first_child, table.end()) << "nothing broke";
   EXPECT_GT(first_child->birth.plate_displacement, 0.0);
   EXPECT_GT(first_child->birth.plate_load, 0.0);
+  // A fragment's birth load is the run's load, the applied F(t) of the ramp, not the plate's
+  // contact force: the first split comes as the plate lands, at a contact force of 14 kN where
+  // F(t) is 1.1 kN. Every loading step takes h, so F(t) at a step follows from the last sample.
+  const Progress last = sim->series().back();
+  const double rate = quick("packed_bed").loading.rate, h = quick("packed_bed").solver.time_step;
+  ASSERT_FALSE(std::isnan(last.applied_load));
+  for (const auto& record : table) {
+    if (record.parent == 0)
+      continue;
+    const double applied =
+        last.applied_load - rate * h * static_cast<double>(last.step - record.birth.step);
+    EXPECT_NEAR(record.birth.plate_load, applied, 1e-6 * applied) << "fragment " << record.id;
+  }
   // Power-law tail of the final PSD above 0.2 d_max.
   ASSERT_FALSE(sim->psd_snapshots().empty());
   Result<std::vector<double>> x =
@@ -224,6 +238,15 @@ TEST(RunLoop, AForcePlateStopsAndSnapshotsAtTheAppliedLoadNotAtItsLandingSpike) 
   }
   EXPECT_GT(landing, 2000.0);  // the spike that used to stop the run
   const double h = scene.solver.time_step;
+  // Every sample records the applied F(t) of the ramp, which the plot and the stop read.
+  for (const Progress& p : sim->series()) {
+    if (p.phase == Phase::kPreparation) {
+      EXPECT_TRUE(std::isnan(p.applied_load)) << "no ramp yet, step " << p.step;
+      continue;
+    }
+    EXPECT_NEAR(p.applied_load, 1000.0 * (p.time - loading_start), 1000.0 * 2 * h) << p.step;
+  }
+  EXPECT_EQ(sim->series().back().applied_load, sim->current_load());
   EXPECT_NEAR(summary->final_state.time - loading_start, 0.5, 0.001 + 2 * h);
   ASSERT_EQ(sim->psd_snapshots().size(), 1u);
   EXPECT_NEAR(sim->psd_snapshots()[0].at.time - loading_start, 0.3, 0.001 + 2 * h);
@@ -410,6 +433,56 @@ TEST(RunLoop, AVersionTwoCheckpointStillResumesWithEveryFieldItHeld) {
   EXPECT_EQ(std::isnan(after.inertial_number), std::isnan(before.inertial_number));
   if (!std::isnan(before.inertial_number)) {
     EXPECT_EQ(after.inertial_number, before.inertial_number);
+  }
+  EXPECT_EQ(again->state_hash(), resumed->state_hash());
+}
+
+// A force-controlled job interrupted under checkpoint version 3 (before samples recorded the
+// applied load) resumes: its restored samples have none, the samples it takes from then on
+// carry F(t), and a version-4 checkpoint of it round-trips them.
+// tests/data/force_grain_checkpoint_v3.bin: step 2000 of the scene beside it (tests/data/README.md).
+TEST(RunLoop, AVersionThreeCheckpointResumesAndItsNewSamplesCarryTheAppliedLoad) {
+  const std::string data = std::string(CRUSH_SOURCE_DIR) + "/tests/data/";
+  Result<SceneSpec> scene = load_scene_file(data + "force_grain_checkpoint_v3.json");
+  ASSERT_TRUE(scene.ok()) << scene.error().message;
+  std::ifstream file(data + "force_grain_checkpoint_v3.bin", std::ios::binary);
+  const std::vector<std::uint8_t> bytes{std::istreambuf_iterator<char>(file),
+                                        std::istreambuf_iterator<char>()};
+  ASSERT_EQ(bytes.size(), 13387u);
+  ASSERT_EQ(bytes[0], 3u) << "written by checkpoint version 3";
+  auto resumed = make(*scene);
+  auto twin = make(*scene);
+  ASSERT_TRUE(resumed && twin);
+  ASSERT_TRUE(resumed->restore(bytes).ok());
+  ASSERT_TRUE(twin->restore(bytes).ok());
+  ASSERT_EQ(resumed->world().step_count(), 2000);
+  ASSERT_EQ(resumed->phase(), Phase::kLoading);
+  const std::size_t restored_samples = resumed->series().size();
+  ASSERT_GT(restored_samples, 0u);
+  for (const Progress& p : resumed->series())
+    EXPECT_TRUE(std::isnan(p.applied_load)) << "version 3 did not record it, step " << p.step;
+  for (int step = 2000; step < 2600; ++step) {
+    ASSERT_TRUE(resumed->advance().ok());
+    ASSERT_TRUE(twin->advance().ok());
+  }
+  EXPECT_EQ(resumed->state_hash(), twin->state_hash());
+  ASSERT_GT(resumed->series().size(), restored_samples);
+  const double rate = scene->loading.rate;
+  for (std::size_t k = restored_samples; k < resumed->series().size(); ++k) {
+    const Progress& p = resumed->series()[k];
+    EXPECT_GT(p.applied_load, 0.0) << p.step;
+    if (k > restored_samples) {  // the ramp: F grows by the rate times the time between samples
+      const Progress& before = resumed->series()[k - 1];
+      EXPECT_NEAR(p.applied_load - before.applied_load, rate * (p.time - before.time),
+                  1e-6 * p.applied_load) << p.step;
+    }
+  }
+  auto again = make(*scene);
+  ASSERT_TRUE(again->restore(resumed->checkpoint()).ok());
+  ASSERT_EQ(again->series().size(), resumed->series().size());
+  for (std::size_t k = 0; k < again->series().size(); ++k) {
+    const double before = resumed->series()[k].applied_load, after = again->series()[k].applied_load;
+    EXPECT_TRUE(std::isnan(before) ? std::isnan(after) : after == before) << k;
   }
   EXPECT_EQ(again->state_hash(), resumed->state_hash());
 }

@@ -3,6 +3,7 @@
 // connection settings come from flags, then the environment, then the defaults.
 #include "client/client.h"
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -81,6 +82,8 @@ v1::GetSeriesResponse some_series() {
     s->set_progress(0.25 * i);
     if (i > 0)  // the first sample, before the plate touches, has none
       s->set_inertial_number(3.0e-4 * i / 7.0);
+    if (i != 1)  // as under force control; the middle one as from an older crushd
+      s->set_applied_load(1200.0 / 7.0 * (i + 1));
     if (i == 2)
       s->set_stop_reason("strain");
   }
@@ -150,6 +153,7 @@ TEST(ClientFormat, SeriesCsvReadsBackToTheSameNumbers) {
                                            "residual",
                                            "steps_per_s",
                                            "inertial_number",
+                                           "applied_load_N",
                                            "stop_reason"};
   EXPECT_EQ(rows[0], header);
   for (int i = 0; i < 3; ++i) {
@@ -175,9 +179,14 @@ TEST(ClientFormat, SeriesCsvReadsBackToTheSameNumbers) {
     } else {
       EXPECT_EQ(row[14], "") << "an undefined inertial number is an empty cell, not 0";
     }
-    EXPECT_EQ(row[15], s.stop_reason());
+    if (s.has_applied_load()) {
+      EXPECT_EQ(std::stod(row[15]), s.applied_load());
+    } else {
+      EXPECT_EQ(row[15], "") << "an absent applied load is an empty cell, not 0";
+    }
+    EXPECT_EQ(row[16], s.stop_reason());
   }
-  EXPECT_EQ(rows[3][15], "strain");
+  EXPECT_EQ(rows[3][16], "strain");
 }
 
 TEST(ClientFormat, ASampleWithoutAPlateHasEmptyCellsNotZeros) {
@@ -796,9 +805,31 @@ TEST(ClientPlot, FilesSitNextToThePng) {
   EXPECT_EQ(files.data, "out/force.csv");
   EXPECT_EQ(files.script, "out/force.gp");
   EXPECT_EQ(PlotFiles::for_png("plot").data, "plot.csv");
-  const std::string script = series_plot_script(files, "it's a job");
+  const std::string script = series_plot_script(files, "it's a job", {}, ForceCurve::kAppliedLoad);
   EXPECT_NE(script.find("set output 'out/force.png'"), std::string::npos) << script;
   EXPECT_NE(script.find("'it''s a job'"), std::string::npos) << script;
+}
+
+// The force curve is read from the column its header names: the applied F(t) under force
+// control, the contact-force peak otherwise; u_z and A from theirs.
+TEST(ClientPlot, TheForceCurveIsTheAppliedLoadUnderForceControlAndThePeakOtherwise) {
+  const PlotFiles files = PlotFiles::for_png("out/force.png");
+  std::vector<std::string> columns;
+  for (const Table::Column& c : series_table(some_series(), true).columns)
+    columns.push_back(c.csv_header);
+  const auto at = [&](const std::string& header) {
+    return "$" + std::to_string(std::find(columns.begin(), columns.end(), header) -
+                                columns.begin() + 1);
+  };
+  const std::string applied = series_plot_script(files, "f", columns, ForceCurve::kAppliedLoad);
+  const std::string peak = series_plot_script(files, "f", columns, ForceCurve::kPeakContactForce);
+  EXPECT_NE(applied.find("(" + at("u_z_m") + "*100):(" + at("applied_load_N") + "/1000)"),
+            std::string::npos) << applied;
+  EXPECT_NE(peak.find("(" + at("u_z_m") + "*100):(" + at("force_peak_N") + "/1000)"),
+            std::string::npos) << peak;
+  for (const std::string& script : {applied, peak})
+    EXPECT_NE(script.find("(" + at("fracture_area_m2") + "*1e4) axes x1y2"), std::string::npos)
+        << script;
 }
 
 // --- the command line without a server -----------------------------------------------------

@@ -134,8 +134,9 @@ TEST_F(LocalRunTest, SeriesCsvEndsWithTheStopReasonAndCarriesTheInertialNumber) 
   std::string line;
   ASSERT_TRUE(std::getline(csv, line));
   const std::vector<std::string> header = csv_cells(line);
-  ASSERT_GE(header.size(), 2u);
-  EXPECT_EQ(header[header.size() - 2], "inertial_number");
+  ASSERT_GE(header.size(), 3u);
+  EXPECT_EQ(header[header.size() - 3], "inertial_number");
+  EXPECT_EQ(header[header.size() - 2], "applied_load_N");
   EXPECT_EQ(header.back(), "stop_reason");
   std::vector<std::vector<std::string>> rows;
   while (std::getline(csv, line))
@@ -146,7 +147,8 @@ TEST_F(LocalRunTest, SeriesCsvEndsWithTheStopReasonAndCarriesTheInertialNumber) 
     ASSERT_EQ(rows[i].size(), header.size()) << "row " << i;
     const bool last = i + 1 == rows.size();
     EXPECT_EQ(rows[i].back(), last ? "strain" : "") << "row " << i;
-    const std::string& inertial = rows[i][header.size() - 2];
+    const std::string& inertial = rows[i][header.size() - 3];
+    EXPECT_EQ(rows[i][header.size() - 2], "") << "displacement control: no applied load";
     if (rows[i][1] == "preparation") {
       EXPECT_EQ(inertial, "") << "no plate, no inertial number (row " << i << ")";
     } else if (!inertial.empty()) {

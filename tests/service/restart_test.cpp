@@ -195,6 +195,11 @@ TEST(Restart, KilledMidRunTheJobResumesAndEndsAsAnUninterruptedRun) {
   if (last.has_inertial_number()) {
     EXPECT_EQ(last.inertial_number(), expected.inertial_number);  // bitwise
   }
+  EXPECT_TRUE(last.has_applied_load()) << "the bed is force-controlled";  // schema 7
+  EXPECT_FALSE(std::isnan(expected.applied_load));
+  if (last.has_applied_load()) {
+    EXPECT_EQ(last.applied_load(), expected.applied_load);  // bitwise
+  }
   for (int i = 0; i + 1 < series.samples_size(); ++i)
     EXPECT_EQ(series.samples(i).stop_reason(), "") << "only the last sample has a stop reason";
   EXPECT_EQ(server.terminate(), 0);  // SIGTERM: clean exit

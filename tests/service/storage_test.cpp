@@ -516,14 +516,15 @@ TEST_F(StoreTest, ParaViewSnapshotsRoundTripAndAVersionTwoFileIsMigratedKeepingI
     ASSERT_TRUE(store);
     ASSERT_TRUE(store->create_study(study("s", 1), jobs(2)).ok());
   }
-  // A version-2 file: the same tables without vtk_snapshots and version 4's columns, and
-  // without the reader views, which name those columns and which the old code never made
+  // A version-2 file: the same tables without vtk_snapshots and the columns of versions 4 to 7,
+  // and without the reader views, which name those columns and which the old code never made
   // (made with Debian's sqlite3).
   const std::string downgrade =
       "sqlite3 " + path_ +
       " 'DROP VIEW v_series; DROP VIEW v_jobs; "
       "DROP TABLE vtk_snapshots; ALTER TABLE series DROP COLUMN inertial_number; "
-      "ALTER TABLE series DROP COLUMN stop_reason; ALTER TABLE jobs DROP COLUMN build_attempts; "
+      "ALTER TABLE series DROP COLUMN stop_reason; ALTER TABLE series DROP COLUMN applied_load; "
+      "ALTER TABLE jobs DROP COLUMN build_attempts; "
       "ALTER TABLE jobs DROP COLUMN sweep_cap_steps; ALTER TABLE jobs DROP COLUMN lease_id; "
       "ALTER TABLE jobs DROP COLUMN lease_holder; ALTER TABLE jobs DROP COLUMN lease_remote; "
       "ALTER TABLE jobs DROP COLUMN lease_expiry_ms; ALTER TABLE jobs DROP COLUMN lease_count; "
@@ -643,6 +644,42 @@ TEST_F(StoreTest, AVersionFiveFileIsMigratedAndItsJobsStartWithoutALease) {
   EXPECT_TRUE(store->leases().value().empty()) << "version 5 held no leases";
   const JobLease lease = store->claim_job({"a", "0", "L1", "crushd serve", false, 100, 0}, 10).value();
   EXPECT_EQ(lease.count, 1) << "the first lease of a migrated job";
+}
+
+TEST_F(StoreTest, AVersionSixFileIsMigratedAndSeriesRowsCarryTheAppliedLoad) {
+  {  // A file as crushd with schema version 6 left it: one job with one series sample.
+    auto c = sql::Connection::open(path_, sql::Connection::Role::kWriter);
+    ASSERT_TRUE(c.ok()) << c.error().message;
+    for (int version = 1; version <= 6; ++version)
+      ASSERT_TRUE((*c)->exec(migration_sql(version)).ok()) << version;
+    ASSERT_TRUE((*c)->exec("PRAGMA application_id = 1129468744; PRAGMA user_version = 6;").ok());
+    ASSERT_TRUE((*c)->exec("INSERT INTO studies VALUES ('a', '{}', NULL, '', x'', 0, 1, 2);"
+                           "INSERT INTO jobs VALUES ('a', '0', 0, 7, 0.0, 3, '', 1.0, 900, 'load',"
+                           " 1, 2, '', 0, 0, '', '', 0, 0, 0);"
+                           "INSERT INTO series VALUES ('a', '0', 900, 0.045, 1e-3, 0.03, 2.1e4, "
+                           "2.2e4, 1e-5, 3, 1e-6, 40, 1e-5, 500.0, 3, 1.0, 2e-4, 'load');")
+                    .ok());
+  }
+  auto store = open_store();
+  ASSERT_TRUE(store);
+  EXPECT_EQ(store->schema_version().value(), kSchemaVersion);
+  std::vector<SeriesRow> old_rows = store->series("a", "0", -1, 10).value();
+  ASSERT_EQ(old_rows.size(), 1u) << "the migration keeps the stored samples";
+  EXPECT_EQ(old_rows[0].stop_reason, "load");
+  EXPECT_EQ(old_rows[0].inertial_number, 2e-4);
+  EXPECT_TRUE(std::isnan(old_rows[0].applied_load)) << "not recorded by version 6";
+
+  SeriesRow pushed = old_rows[0];
+  pushed.step = 1000;
+  pushed.applied_load = 1200.0 / 7.0;
+  SeriesRow displaced = pushed;
+  displaced.step = 1100;
+  displaced.applied_load = std::numeric_limits<double>::quiet_NaN();  // displacement control
+  ASSERT_TRUE(store->append_series({pushed, displaced}).ok());
+  const std::vector<SeriesRow> rows = store->series("a", "0", 900, 10).value();
+  ASSERT_EQ(rows.size(), 2u);
+  EXPECT_EQ(rows[0].applied_load, 1200.0 / 7.0) << "bitwise";
+  EXPECT_TRUE(std::isnan(rows[1].applied_load)) << "NaN is stored as NULL and read as NaN";
 }
 
 TEST_F(StoreTest, AJobIsLeasedToOneHolderUntilItsLeaseExpiresAndALostLeaseCannotBeRenewed) {

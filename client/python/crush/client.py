@@ -168,9 +168,11 @@ class Client:
     def series(self, job, frame=True, page_size=10000):
         """The job's samples in step order: step, time (s), plate_displacement u_z (m),
         plate_height h (m), plate_force F (N), plate_force_peak (N), fracture_area A (m^2),
-        fragments, kinetic_energy (J), sweeps, residual, steps_per_second, phase, progress.
-        While the bed is prepared there is no top plate: u_z, h and F are None. Every page is
-        read (page_size samples a call, at most 10000)."""
+        fragments, kinetic_energy (J), sweeps, residual, steps_per_second, phase, progress,
+        inertial_number, stop_reason and applied_load (N: F(t) of the ramp under force
+        control, the paper's F; None under displacement control). While the bed is prepared
+        there is no top plate: u_z, h and F are None. Every page is read (page_size samples a
+        call, at most 10000)."""
         request = pb.GetSeriesRequest(job=_name(job), page_size=page_size)
         return _table(self._all_pages(self._stub.GetSeries, request, "samples"), frame)
 

@@ -124,7 +124,9 @@ const char* to_string(DeathReason reason);
 struct LoadState {
   std::int64_t step = 0;
   double plate_displacement = 0.0;  // u_z (length)
-  double plate_load = 0.0;          // force on the top plate
+  double plate_load = 0.0;          // the run's load (Simulation::load(): the applied F(t)
+                                    // under force control, the plate's contact force under
+                                    // displacement control)
 };
 
 struct FragmentRecord {

@@ -42,6 +42,11 @@ struct Progress {
   double plate_displacement = 0.0;  // u_z, m (0 before loading)
   double plate_height = 0.0;        // h, m (0 before loading)
   double plate_force = 0.0;         // F on the top plate, N
+  // The force the loading machine applies to the top plate under force control,
+  // F(t) = loading.force_rate (t - t_loading), N; NaN under displacement control and before
+  // loading. The plate's contact force (plate_force) falls to 0 when grains give way and
+  // overshoots F(t) as the plate lands; the paper plots F(t).
+  double applied_load = std::numeric_limits<double>::quiet_NaN();
   double plate_force_peak = 0.0;    // largest F since the previous sample, N
   double fracture_area = 0.0;       // A, m^2
   int fragments = 0;                // grains in the simulation

@@ -590,12 +590,15 @@ class StudyView {
       points: job.samples.map((s) => [s.plateDisplacement * 1e3, value(s)]),
     }));
     const force = $("force-plot");
+    // Under force control the applied F(t) of the ramp, the paper's F: the contact force drops
+    // to 0 when grains give way and overshoots F(t) as the plate lands. Otherwise the peak since
+    // the previous sample, not the force at the sample: a grain's force can rise and fall
+    // between two samples, and the peak is the force it broke at.
+    const applied = jobs.some(([, job]) => job.samples.some((s) => s.appliedLoad !== undefined));
     force.dataset.points = drawPlot(force, {
       x: { label: "plate displacement u_z (mm)", zero: true },
-      y: { label: "peak plate force F (kN)", zero: true },
-      // The peak since the previous sample, not the force at the sample: a grain's force can
-      // rise and fall between two samples, and the peak is the force it broke at.
-      series: series((s) => s.plateForcePeak / 1e3),
+      y: { label: applied ? "applied load F(t) (kN)" : "peak plate force F (kN)", zero: true },
+      series: series((s) => (applied ? s.appliedLoad : s.plateForcePeak) / 1e3),
       empty: "waiting for the loading to start",
     });
     const area = $("area-plot");
