@@ -50,6 +50,8 @@ std::string event_line(const v1::Event& event) {
         line << " h_m=" << number(s.plate_height());
       if (s.has_plate_force())
         line << " force_N=" << number(s.plate_force());
+      if (s.has_applied_load())  // force control only
+        line << " applied_load_N=" << number(s.applied_load());
       line << " fracture_area_m2=" << number(s.fracture_area()) << " fragments=" << s.fragments()
            << " kinetic_energy_J=" << number(s.kinetic_energy())
            << " steps_per_s=" << number(s.steps_per_second());
@@ -171,9 +173,12 @@ std::vector<std::string> ProgressDisplay::lines() const {
            << (progress > 0.0 ? clock_text(elapsed * (1.0 - progress) / progress)
                               : std::string("?"));
     }
+    // Under force control the applied F(t), which the stop compares; else the contact-force peak.
     char force[32];
-    std::snprintf(force, sizeof force, "%.2f", s.plate_force_peak() / 1e3);
-    text << "  F " << force << " kN  " << s.fragments() << " fragments";
+    std::snprintf(force, sizeof force, "%.2f",
+                  (s.has_applied_load() ? s.applied_load() : s.plate_force_peak()) / 1e3);
+    text << (s.has_applied_load() ? "  F(t) " : "  F ") << force << " kN  " << s.fragments()
+         << " fragments";
     lines.push_back(text.str());
   }
   return lines;

@@ -436,6 +436,9 @@ TEST(ClientWatch, EventLinesNameTheJobAndSiUnits) {
   EXPECT_EQ(line.rfind("17 studies/a/jobs/0 sample ", 0), 0u) << line;
   EXPECT_NE(line.find("force_N=1520"), std::string::npos) << line;
   EXPECT_NE(line.find("fragments=3"), std::string::npos) << line;
+  EXPECT_EQ(line.find("applied_load_N="), std::string::npos) << "not under displacement control";
+  event.mutable_sample()->set_applied_load(1200.5);
+  EXPECT_NE(event_line(event).find("applied_load_N=1200.5"), std::string::npos) << line;
   event.set_state(v1::SUCCEEDED);
   EXPECT_EQ(event_line(event), "17 studies/a/jobs/0 state SUCCEEDED");
 }
@@ -466,6 +469,15 @@ TEST(ClientWatch, AProgressBarPerJobWithPercentElapsedEtaAndPeakKilonewtons) {
   EXPECT_EQ(lines[1],
             "0  [####............]  25.0%  0:30 elapsed  ETA 1:30  F 12.35 kN  12 fragments");
   EXPECT_EQ(lines[2].rfind("1  preparing", 0), 0u) << lines[2];
+  // Under force control the bar shows the applied F(t), the load the stop compares.
+  event.set_job("studies/a/jobs/0");
+  event.mutable_sample()->set_phase(v1::LOADING);
+  event.mutable_sample()->set_progress(0.25);
+  event.mutable_sample()->set_applied_load(9870.0);
+  display.on_event(event);
+  EXPECT_NE(display.lines()[1].find("F(t) 9.87 kN  12 fragments"), std::string::npos)
+      << display.lines()[1];
+  event.set_job("studies/a/jobs/1");
   event.clear_sample();
   event.set_state(v1::SUCCEEDED);
   display.on_event(event);
