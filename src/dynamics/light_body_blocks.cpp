@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <utility>
+#include <vector>
 
 #include <Eigen/Dense>
 
@@ -149,7 +151,9 @@ void newton(const BlockEquations& equations, Vector& r, double tolerance) {
 
 std::vector<ContactBlock> light_body_blocks(const ContactProblem& problem) {
   const std::size_t bodies = problem.bodies.size();
-  std::vector<char> light(bodies, 0);
+  // Each touching pair of moving bodies once, as (light, heavy) where one is kLightBodyRatio
+  // lighter (a pair has up to four contact points).
+  std::vector<std::pair<int, int>> light_heavy;
   for (const SolverContact& contact : problem.contacts) {
     const SolverBody& a = problem.bodies[contact.body_a];
     const SolverBody& b = problem.bodies[contact.body_b];
@@ -157,12 +161,25 @@ std::vector<ContactBlock> light_body_blocks(const ContactProblem& problem) {
       continue;
     const double ia = inverse_mass_of(a), ib = inverse_mass_of(b);
     if (ia >= kLightBodyRatio * ib)
-      light[contact.body_a] = 1;
+      light_heavy.emplace_back(contact.body_a, contact.body_b);
     if (ib >= kLightBodyRatio * ia)
-      light[contact.body_b] = 1;
+      light_heavy.emplace_back(contact.body_b, contact.body_a);
+  }
+  if (light_heavy.empty())
+    return {};  // the usual case: nothing more to allocate on every step
+  std::sort(light_heavy.begin(), light_heavy.end());
+  light_heavy.erase(std::unique(light_heavy.begin(), light_heavy.end()), light_heavy.end());
+  // The mass of each heavy body's light neighbours, over its own.
+  std::vector<double> carried(bodies, 0.0);
+  for (const auto& [l, h] : light_heavy)
+    carried[h] += inverse_mass_of(problem.bodies[h]) / inverse_mass_of(problem.bodies[l]);
+  std::vector<char> light(bodies, 0);
+  for (const auto& [l, h] : light_heavy) {
+    if (carried[h] < kCarriedFraction)
+      light[l] = 1;
   }
   if (std::find(light.begin(), light.end(), 1) == light.end())
-    return {};  // the usual case: nothing more to allocate on every step
+    return {};  // every heavy body is carried by its light ones together
   std::vector<std::vector<int>> by_body(bodies);
   for (std::size_t c = 0; c < problem.contacts.size(); ++c) {
     const SolverContact& contact = problem.contacts[c];

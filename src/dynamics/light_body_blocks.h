@@ -25,8 +25,16 @@
 namespace crush::dynamics {
 
 // A moving body is light when its inverse mass is at least this many times that of a moving
-// body it touches.
+// body it touches, a heavy one, unless the heavy one is carried by many light ones together:
+// when its light neighbours weigh at least kCarriedFraction of it, Gauss-Seidel passes that
+// fraction of its momentum to them in every sweep (an e-fold in 20 sweeps), and their blocks
+// cost more than they bring. That is a force-driven plate on a bed: the paper's 10 kg plate
+// on 9 grains of 63 g (a fraction of 0.057) spent 85% of the unbroken bed's time in their
+// blocks, and its steps ended at the same residual without them (docs/benchmarks.md, "The
+// plate's blocks"). One light body under a heavy one, or a few fragments jammed under the
+// plate, weigh far less and keep their blocks.
 inline constexpr double kLightBodyRatio = 100.0;
+inline constexpr double kCarriedFraction = 0.05;
 // Larger blocks are left to the sweeps (the block's dense solve grows as its cube).
 inline constexpr int kMaxBlockContacts = 24;
 

@@ -110,6 +110,79 @@ ContactProblem light_cube_under_a_heavy_one(double mass_ratio) {
   return problem;
 }
 
+// A heavy slab falling onto `count` light unit cubes in a row on the fixed bottom, four corner
+// points on each face, friction 0.4: a force-driven plate on the top grains of a bed.
+ContactProblem heavy_slab_on_light_cubes(int count, double mass_ratio) {
+  ContactProblem problem;
+  problem.bodies.push_back(SolverBody{});  // the bottom plate: never moves
+  const double width = 1.5 * count;  // cubes 1.5 apart along x, centred under the slab
+  for (int i = 0; i < count; ++i) {
+    SolverBody cube;
+    cube.position = Vec3(1.5 * i - 0.5 * (width - 1.5), 0, 0.5);
+    cube.inverse_mass = Vec3::Constant(1.0);
+    cube.inverse_inertia = Mat3::Identity() * 6.0;
+    problem.bodies.push_back(cube);
+  }
+  SolverBody slab;
+  slab.position = Vec3(0, 0, 1.5);
+  slab.inverse_mass = Vec3::Constant(1.0 / mass_ratio);
+  slab.inverse_inertia = Mat3::Identity() * 12.0 / (mass_ratio * (width * width + 1.0));
+  slab.velocity = Vec3(0.0, 0.0, -1.0);
+  problem.bodies.push_back(slab);
+  const int top = count + 1;
+  Mat3 frame;
+  frame << 0, 0, 1, 1, 0, 0, 0, 1, 0;  // rows n, t1, t2
+  for (int i = 1; i <= count; ++i) {
+    const Vec3 centre = problem.bodies[i].position;
+    for (const double x : {-0.5, 0.5}) {
+      for (const double y : {-0.5, 0.5}) {
+        SolverContact below;  // bottom (a) - cube (b)
+        below.body_a = 0;
+        below.body_b = i;
+        below.frame = frame;
+        below.lever_a = Vec3(centre.x() + x, y, 0.0);
+        below.lever_b = Vec3(x, y, -0.5);
+        below.friction = 0.4;
+        compute_delassus(problem, below);
+        problem.contacts.push_back(below);
+        SolverContact above = below;  // cube (a) - slab (b)
+        above.body_a = i;
+        above.body_b = top;
+        above.lever_a = Vec3(x, y, 0.5);
+        above.lever_b = Vec3(centre.x() + x, y, -0.5);
+        compute_delassus(problem, above);
+        problem.contacts.push_back(above);
+      }
+    }
+  }
+  return problem;
+}
+
+// A heavy body carried by many light ones together makes none of them light: the sweeps pass
+// the fraction of its momentum they weigh to them at every sweep (light_body_blocks.h,
+// kCarriedFraction). Sixty cubes under a slab 1 000 times as heavy weigh 6% of it: no blocks,
+// and the sweeps alone stop the slab to the tolerance of a bed (1e-4 in the scenes; 1e-5 here,
+// in 250 sweeps). They stall near 1e-6 on this slab, its 240 points hyperstatic, where the
+// cubes' blocks reach 1e-8 in 15 sweeps: the price of the rule, measured on the beds as no
+// change in the residual at their caps (docs/benchmarks.md, "The plate's blocks"). Four cubes
+// weigh 0.4% of the slab: each is solved as a block, as the cube under a heavier one below.
+TEST(LightBodyBlock, AHeavySlabCarriedByManyLightCubesMakesNoneOfThemLight) {
+  SolverSettings settings;
+  settings.tolerance = 1e-5;
+  settings.max_sweeps = 2000;
+  ContactProblem carried = heavy_slab_on_light_cubes(60, 1000.0);
+  const SolverStats many = solve_nsgs(carried, settings, false, nullptr);
+  EXPECT_EQ(many.block_solves, 0);
+  EXPECT_TRUE(many.converged) << many.residual << " after " << many.sweeps << " sweeps";
+  EXPECT_LT(carried.bodies.back().velocity.norm(), 1e-4);
+  settings.tolerance = 1e-8;
+  ContactProblem few = heavy_slab_on_light_cubes(4, 1000.0);
+  const SolverStats blocked = solve_nsgs(few, settings, false, nullptr);
+  EXPECT_GT(blocked.block_solves, 0);
+  EXPECT_TRUE(blocked.converged) << blocked.residual << " after " << blocked.sweeps << " sweeps";
+  EXPECT_LT(few.bodies.back().velocity.norm(), 1e-6);
+}
+
 class LightBodyBlock : public ::testing::TestWithParam<int> {};
 
 TEST_P(LightBodyBlock, StopsAHeavyBodyOnALightOneAtAMillionToOne) {
