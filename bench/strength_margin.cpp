@@ -12,8 +12,9 @@
 //    exp(-lambda), lambda = -ln(1 - Pf) sum_i R_i^m. The drawn-Pf first break has its median
 //    where lambda = ln 2.
 // Prints one JSON object per realization: the load at each of those points, and a table of
-// lambda, the expected number of broken grains and quantiles of R against the load. Stops when
-// max r reaches 1 or at the scene's own stop.
+// lambda, the expected number of broken grains and quantiles of R against the load. Each load is
+// the applied load of the first step past its point. Stops once max r has reached 1 and lambda
+// ln 4, or at the scene's own stop.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -51,21 +52,6 @@ double quantile(std::vector<double> values, double q) {
   const auto k = static_cast<std::size_t>(q * static_cast<double>(values.size() - 1));
   std::nth_element(values.begin(), values.begin() + static_cast<std::ptrdiff_t>(k), values.end());
   return values[k];
-}
-
-// The load at which `value` of the rows first reaches `target`, interpolated; NaN if never.
-template <typename Value>
-double load_where(const std::vector<Row>& rows, Value value, double target) {
-  for (std::size_t k = 0; k < rows.size(); ++k) {
-    if (value(rows[k]) < target)
-      continue;
-    if (k == 0)
-      return rows[0].load_N;
-    const double v0 = value(rows[k - 1]), v1 = value(rows[k]);
-    const double t = v1 > v0 ? (target - v0) / (v1 - v0) : 1.0;
-    return rows[k - 1].load_N + t * (rows[k].load_N - rows[k - 1].load_N);
-  }
-  return std::nan("");
 }
 
 void print_number(const char* name, double value) {
@@ -109,6 +95,9 @@ int main(int argc, char** argv) {
     scene::Simulation& simulation = **created;
     std::vector<double> largest;  // R_i, by body index (no body is added or removed)
     std::vector<Row> rows;
+    // The applied load at the first step where max R reaches 1 and lambda its three targets.
+    double fixed_break = std::nan(""), quartiles[3] = {std::nan(""), std::nan(""), std::nan("")};
+    const double targets[3] = {std::log(4.0 / 3.0), std::log(2.0), std::log(4.0)};
     double next_report = 0.0;
     double last_log = 0.0;
     while (simulation.phase() != scene::Phase::kDone) {
@@ -136,34 +125,40 @@ int main(int argc, char** argv) {
         last_log = elapsed;
         std::fprintf(stderr, "  %.0f s: F %.0f N, max r %.3f\n", elapsed, load, max_ratio);
       }
-      if (load < next_report && max_ratio < 1.0)
-        continue;
-      next_report = load + report_every;
       Row row;
       row.load_N = load;
-      row.displacement_m = simulation.current().plate_displacement;
       row.max_ratio = max_ratio;
-      row.median_ratio = quantile(largest, 0.5);
-      row.p99_ratio = quantile(largest, 0.99);
       for (const double R : largest) {
         const double exponent = log_survival * std::pow(R, m);
         row.lambda += exponent;
         row.expected_broken += -std::expm1(-exponent);
       }
+      for (int q = 0; q < 3; ++q) {
+        if (std::isnan(quartiles[q]) && row.lambda >= targets[q])
+          quartiles[q] = load;
+      }
+      const bool broken = max_ratio >= 1.0;
+      if (broken && std::isnan(fixed_break))
+        fixed_break = load;
+      const bool done = broken && !std::isnan(quartiles[2]);
+      if (load < next_report && !done)
+        continue;
+      next_report = load + report_every;
+      row.displacement_m = simulation.current().plate_displacement;
+      row.median_ratio = quantile(largest, 0.5);
+      row.p99_ratio = quantile(largest, 0.99);
       rows.push_back(row);
-      if (max_ratio >= 1.0)
+      if (done)
         break;
     }
-    const auto lambda = [](const Row& row) { return row.lambda; };
     std::printf("%s  {\"scene\": \"%s\", \"seed\": %llu, \"wall_s\": %.1f, \"grains\": %zu, "
                 "\"failure_probability\": %g, \"weibull_modulus\": %g",
                 r ? ",\n" : "", argv[1], static_cast<unsigned long long>(scene.seed),
                 seconds_since(start), largest.size(), strength.failure_probability, m);
-    print_number("fixed_pf_first_break_N",
-                 load_where(rows, [](const Row& row) { return row.max_ratio; }, 1.0));
-    print_number("drawn_pf_first_break_quartile1_N", load_where(rows, lambda, std::log(4.0 / 3.0)));
-    print_number("drawn_pf_first_break_median_N", load_where(rows, lambda, std::log(2.0)));
-    print_number("drawn_pf_first_break_quartile3_N", load_where(rows, lambda, std::log(4.0)));
+    print_number("fixed_pf_first_break_N", fixed_break);
+    print_number("drawn_pf_first_break_quartile1_N", quartiles[0]);
+    print_number("drawn_pf_first_break_median_N", quartiles[1]);
+    print_number("drawn_pf_first_break_quartile3_N", quartiles[2]);
     std::printf(", \"rows\": [");
     for (std::size_t k = 0; k < rows.size(); ++k) {
       const Row& row = rows[k];
