@@ -4,9 +4,11 @@
 
 #include <cstdio>
 #include <cstdlib>
+#include <memory>
 #include <optional>
 
 #include "crush/scene/scene_spec.h"
+#include "crush/scene/simulation.h"
 #include "crush/scene_io/scene_file.h"
 
 namespace crush::bench {
@@ -44,6 +46,17 @@ inline scene::SceneSpec realization(const scene::SceneSpec& spec, int r) {
   scene::SceneSpec scene = spec;
   scene.seed = spec.seed + static_cast<std::uint64_t>(r);
   return scene;
+}
+
+// The simulation of a realization, or nullptr with the reason printed on stderr (the caller
+// exits 2).
+inline std::unique_ptr<scene::Simulation> simulation_or_report(const scene::SceneSpec& scene) {
+  Result<std::unique_ptr<scene::Simulation>> created = scene::Simulation::create(scene);
+  if (!created) {
+    std::fprintf(stderr, "%s\n", created.error().message.c_str());
+    return nullptr;
+  }
+  return std::move(*created);
 }
 
 }  // namespace crush::bench

@@ -76,12 +76,10 @@ int main(int argc, char** argv) {
   for (int r = 0; r < realizations; ++r) {
     const scene::SceneSpec scene = bench::realization(args->spec, r);
     const auto start = std::chrono::steady_clock::now();
-    auto created = scene::Simulation::create(scene);
-    if (!created) {
-      std::fprintf(stderr, "%s\n", created.error().message.c_str());
+    const std::unique_ptr<scene::Simulation> created = bench::simulation_or_report(scene);
+    if (!created)
       return 2;
-    }
-    scene::Simulation& simulation = **created;
+    scene::Simulation& simulation = *created;
     if (stretch == "from") {
       std::ifstream in(argv[5], std::ios::binary);
       const std::vector<std::uint8_t> bytes{std::istreambuf_iterator<char>(in), {}};

@@ -41,16 +41,14 @@ int main(int argc, char** argv) {
   double total_steps = 0;
   for (int r = 0; r < realizations; ++r) {
     const scene::SceneSpec scene = bench::realization(*spec, r);
-    auto simulation = scene::Simulation::create(scene);
-    if (!simulation) {
-      std::fprintf(stderr, "%s\n", simulation.error().message.c_str());
+    const std::unique_ptr<scene::Simulation> simulation = bench::simulation_or_report(scene);
+    if (!simulation)
       return 2;
-    }
     double d0 = 0.0;
-    for (const auto& body : (*simulation)->world().bodies()) {
+    for (const auto& body : simulation->world().bodies()) {
       d0 = std::max(d0, body.shape->diameter * 0.025);
     }
-    auto summary = (*simulation)->run();
+    auto summary = simulation->run();
     if (!summary) {
       std::fprintf(stderr, "realization %d: %s\n", r, summary.error().message.c_str());
       return 1;
@@ -61,9 +59,9 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "realization %d (seed %llu): %lld steps, %lld at the sweep cap, %d pieces\n",
                  r, static_cast<unsigned long long>(scene.seed),
                  static_cast<long long>(summary->final_state.step),
-                 static_cast<long long>((*simulation)->sweep_cap_steps()),
+                 static_cast<long long>(simulation->sweep_cap_steps()),
                  summary->final_state.fragments);
-    for (const scene::PsdSnapshot& psd : (*simulation)->psd_snapshots()) {
+    for (const scene::PsdSnapshot& psd : simulation->psd_snapshots()) {
       std::vector<analysis::SizeSample> sample;
       for (std::size_t i = 0; i < psd.diameters.size(); ++i)
         sample.push_back({psd.diameters[i], psd.volumes[i]});
@@ -79,7 +77,7 @@ int main(int argc, char** argv) {
       t.pooled_x.insert(t.pooled_x.end(), x->begin(), x->end());
       t.collapse.push_back({r, psd.at.plate_height, sample});
     }
-    for (const scene::NetworkSnapshot& network : (*simulation)->network_snapshots()) {
+    for (const scene::NetworkSnapshot& network : simulation->network_snapshots()) {
       std::vector<analysis::PairForce> pairs;
       for (const auto& c : network.contacts) {
         analysis::PairForce p;

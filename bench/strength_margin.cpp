@@ -87,12 +87,10 @@ int main(int argc, char** argv) {
     scene::SceneSpec scene = bench::realization(*spec, r);
     scene.fracture.reset();  // nothing breaks: the unbroken bed's trajectory
     const auto start = std::chrono::steady_clock::now();
-    auto created = scene::Simulation::create(scene);
-    if (!created) {
-      std::fprintf(stderr, "%s\n", created.error().message.c_str());
+    const std::unique_ptr<scene::Simulation> created = bench::simulation_or_report(scene);
+    if (!created)
       return 2;
-    }
-    scene::Simulation& simulation = **created;
+    scene::Simulation& simulation = *created;
     std::vector<double> largest;  // R_i, by body index (no body is added or removed)
     std::vector<Row> rows;
     // The applied load at the first step where max R reaches 1 and lambda its three targets.
