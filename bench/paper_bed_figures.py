@@ -226,12 +226,43 @@ def plot_anisotropy(args, results, load):
             "set key top center\nplot [0:180] [0:1.1] " + ", ".join(plots) + "\n")
 
 
+def lineages(table):
+    """How the breakage is spread: how many initial grains broke, the pieces by generation and
+    by how they ended, and the largest lineages with the steps their cascades took."""
+    by_id = {r["id"]: r for r in table}
+
+    def root(r):
+        while int(r["generation"]) > 0:
+            r = by_id[r["parent"]]
+        return r["id"]
+
+    descendants = {}
+    for r in table:
+        if int(r["generation"]) > 0:
+            descendants.setdefault(root(r), []).append(r)
+    largest = sorted(descendants.items(), key=lambda kv: -len(kv[1]))[:5]
+    count = lambda key: {k: sum(1 for r in table if r[key] == k)
+                         for k in sorted({r[key] for r in table}, key=lambda x: (len(x), x))}
+    return {
+        "initial_grains": sum(1 for r in table if int(r["generation"]) == 0),
+        "initial_grains_broken": len(descendants),
+        "records_by_generation": count("generation"),
+        "records_by_end": count("death"),
+        "largest_lineages": [{
+            "root": k, "records": len(v),
+            "deepest_generation": max(int(r["generation"]) for r in v),
+            "birth_steps": [min(int(r["birth_step"]) for r in v),
+                            max(int(r["birth_step"]) for r in v)],
+        } for k, v in largest],
+    }
+
+
 def write_fragments(args, job, label):
     text = crush(args, ["fragments", job, "--format", "csv"])
     path = os.path.join(args.tables, f"{label}_fragments.csv.gz")
     with gzip.open(path, "wt") as f:
         f.write(text)
-    return path, text.count("\n") - 1
+    return path, rows(text)
 
 
 def main():
@@ -253,8 +284,9 @@ def main():
         seed = shown.get("seed", "?").strip()
         result["seed"] = seed
         result["label"] = f"seed {seed}"
-        path, count = write_fragments(args, job, f"seed_{seed}")
-        result["fragment_table"] = {"path": path, "rows": count}
+        path, table = write_fragments(args, job, f"seed_{seed}")
+        result["fragment_table"] = {"path": path, "rows": len(table)}
+        result["lineages"] = lineages(table)
         results.append(result)
         all_series.append(series)
     plot_force_area(args, results, all_series)
