@@ -32,8 +32,13 @@ PAPER_C = {54000: 1.0, 66000: 1.275, 78000: 1.55, 90000: 1.825, 102000: 2.1}
 PAPER_ALPHA_FINAL = 2.45
 
 
-def crush(args, command):
+NOT_FOUND = 4  # crush's exit code: here, a load the realization has not reached
+
+
+def crush(args, command, missing_ok=False):
     result = subprocess.run([args.crush] + command, capture_output=True, text=True)
+    if missing_ok and result.returncode == NOT_FOUND:
+        return None
     if result.returncode != 0:
         sys.exit(f"crush {' '.join(command)}: {result.stderr.strip()}")
     return result.stdout
@@ -80,7 +85,10 @@ def realization(args, job, loads):
         "psd": {}, "coordination": {},
     }
     for load in loads:
-        psd = json.loads(crush(args, ["psd", job, "--load", str(load), "--format", "json"]))
+        text = crush(args, ["psd", job, "--load", str(load), "--format", "json"], missing_ok=True)
+        if text is None:
+            continue  # not reached (yet): left out of this realization's figures
+        psd = json.loads(text)
         out["psd"][load] = {
             "fragments": psd.get("fragments", 0),
             "alpha": psd.get("powerLawAlpha"), "alpha_se": psd.get("powerLawAlphaError"),
@@ -92,8 +100,10 @@ def realization(args, job, loads):
             "amplitude": z.get("fitAmplitude"), "c": z.get("fitRate"),
             "c_se": z.get("fitRateError"),
         }
+    reached = [load for load in loads if load in out["psd"]]
     out["anisotropy"] = json.loads(
-        crush(args, ["anisotropy", job, "--load", str(loads[-1]), "--format", "json"]))
+        crush(args, ["anisotropy", job, "--load", str(reached[-1]), "--format", "json"])) \
+        if reached else None
     return out, series
 
 
@@ -132,12 +142,15 @@ def plot_density(args, results, loads):
     for li, load in enumerate(loads):
         lines = []
         for r in results:
-            p = r["psd"][load]
+            p = r["psd"].get(load)
+            if not p:
+                continue
             lines += [f"{x} {y}" for x, y in zip(p["bins"], p["number_density"]) if y > 0]
         if not lines:
             continue
         f = data_file(f"{args.out}/density_{load}.dat", lines)
-        alphas = [r["psd"][load]["alpha"] for r in results if r["psd"][load]["alpha"]]
+        alphas = [r["psd"][load]["alpha"] for r in results
+                  if load in r["psd"] and r["psd"][load]["alpha"]]
         label = f"{load / 1000:.0f} kN"
         if alphas:
             label += f", alpha {sum(alphas) / len(alphas):.2f}"
@@ -164,7 +177,7 @@ def plot_alpha(args, results, loads):
     plots = []
     for i, r in enumerate(results):
         lines = [f"{load / 1000} {r['psd'][load]['alpha']} {r['psd'][load]['alpha_se']}"
-                 for load in loads if r["psd"][load]["alpha"]]
+                 for load in loads if load in r["psd"] and r["psd"][load]["alpha"]]
         if lines:
             f = data_file(f"{args.out}/alpha_{i}.dat", lines)
             plots.append(f"'{f}' u ($1+{i * 0.6}):2:3 w yerrorlines pt 7 lc {i + 1} t '{r['label']}'")
@@ -179,14 +192,16 @@ def plot_coordination(args, results, loads):
     for li, load in enumerate(loads):
         lines = []
         for r in results:
-            z = r["coordination"][load]
+            z = r["coordination"].get(load)
+            if not z:
+                continue
             lines += [f"{x} {v}" for x, v in zip(z["x"], z["z"]) if v > 0]
         if not lines:
             continue
         f = data_file(f"{args.out}/coordination_{load}.dat", lines)
         plots.append(f"'{f}' u 1:2 w p pt 7 lc {li + 1} t '{load / 1000:.0f} kN'")
-        z = results[0]["coordination"][load]
-        if z["amplitude"] and z["c"] is not None:
+        z = results[0]["coordination"].get(load)
+        if z and z["amplitude"] and z["c"] is not None:
             plots.append(f"[0.3:1] {z['amplitude']} * exp({z['c']} * x) w l lc {li + 1} "
                          f"t 'fit, c {z['c']:.2f}'")
     gnuplot(terminal(args.out, "coordination.png",
@@ -200,7 +215,8 @@ def plot_c_of_f(args, results, loads):
     for i, r in enumerate(results):
         lines = [f"{load / 1000} {r['coordination'][load]['c']} "
                  f"{r['coordination'][load]['c_se'] or 0}"
-                 for load in loads if r["coordination"][load]["c"] is not None]
+                 for load in loads
+                 if load in r["coordination"] and r["coordination"][load]["c"] is not None]
         if lines:
             f = data_file(f"{args.out}/c_{i}.dat", lines)
             plots.append(f"'{f}' u ($1+{i * 0.6}):2:3 w yerrorlines pt 7 lc {i + 1} t '{r['label']}'")
@@ -211,17 +227,21 @@ def plot_c_of_f(args, results, loads):
             f", '-' w lp pt 5 lc 'black' t 'paper'\n{paper}\ne\n")
 
 
-def plot_anisotropy(args, results, load):
+def plot_anisotropy(args, results):
     plots = []
     for i, r in enumerate(results):
         a = r["anisotropy"]
+        if not a:
+            continue
         lines = [f"{phi} {fa} {fy}" for phi, fa, fy in
                  zip(a["phiCentre"], a["fnStarAll"], a["fnStarYoung"])]
         f = data_file(f"{args.out}/anisotropy_{i}.dat", lines)
-        plots.append(f"'{f}' u 1:2 w lp pt 7 lc {i + 1} t 'all, {r['label']}'")
-        plots.append(f"'{f}' u 1:3 w lp pt 6 dt 2 lc {i + 1} t 'generation < 4, {r['label']}'")
+        at = f"{a['snapshots'][0]['target'] / 1000:.0f} kN" if a.get("snapshots") else ""
+        plots.append(f"'{f}' u 1:2 w lp pt 7 lc {i + 1} t 'all, {r['label']}, {at}'")
+        plots.append(f"'{f}' u 1:3 w lp pt 6 dt 2 lc {i + 1} "
+                     f"t 'generation < 4, {r['label']}, {at}'")
     gnuplot(terminal(args.out, "anisotropy.png",
-                     f"paper bed: normal-force anisotropy at {load / 1000:.0f} kN")
+                     "paper bed: normal-force anisotropy at the last load reached")
             + "set xlabel 'phi [deg] (0: vertical)'\nset ylabel '<f_n>* (phi)'\n"
             "set key top center\nplot [0:180] [0:1.1] " + ", ".join(plots) + "\n")
 
@@ -294,7 +314,7 @@ def main():
     plot_alpha(args, results, loads)
     plot_coordination(args, results, loads[1:])
     plot_c_of_f(args, results, loads[1:])
-    plot_anisotropy(args, results, loads[-1])
+    plot_anisotropy(args, results)
     for name in os.listdir(args.out):
         if name.endswith(".dat"):
             os.remove(os.path.join(args.out, name))
