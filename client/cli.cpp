@@ -213,6 +213,11 @@ int run_cli(int argc, char** argv, std::ostream& out, std::ostream& err) {
   plot_height->excludes(plot_load);
   plot_command->add_option("--sweep-value", plot_args.sweep_value,
                            "of a study with a sweep: the PSD of this value's realizations");
+  plot_command
+      ->add_flag("--density", plot_args.density,
+                 "with --height/--load: the number density on log-log axes with the power law "
+                 "fitted above 0.2 d_max (the packed bed's figure), not the cumulative volume "
+                 "fraction");
 
   try {
     app.parse(argc, argv);

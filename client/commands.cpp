@@ -359,6 +359,8 @@ int plot(Client& client, const PlotArgs& args, const Io& io) {
     return kExitUsage;
   const PlotFiles files = PlotFiles::for_png(args.out_png);
   if (!args.height && !args.load) {
+    if (args.density)
+      return usage("plot --density needs --height M or --load N (the density of a PSD)", io);
     if (classify_name(name) != NameKind::kJob)
       return usage("plot of a study needs --height M or --load N (the series is per job)", io);
     v1::GetSeriesResponse response;
@@ -397,7 +399,10 @@ int plot(Client& client, const PlotArgs& args, const Io& io) {
                                       format_number(distribution.sweep_value(), false);
   const std::string title = scene_name + ": PSD at " + at + sweep + " (" +
                             std::to_string(distribution.realizations()) + " realizations)";
-  return report(plot_distribution(distribution, title, files), io.err);
+  return report(plot_distribution(distribution, title, files,
+                                  args.density ? PsdPicture::kNumberDensity
+                                               : PsdPicture::kCumulativeVolume),
+                io.err);
 }
 
 }  // namespace crush::client

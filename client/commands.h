@@ -80,6 +80,7 @@ struct PlotArgs {
   std::optional<double> height;  // m; with load absent too: the series plot of a job
   std::optional<double> load;    // N
   std::optional<double> sweep_value;
+  bool density = false;  // the number density on log-log axes, not the CVF
 };
 
 int submit(Client& client, const SubmitArgs& args, const Io& io,

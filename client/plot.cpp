@@ -1,6 +1,7 @@
 #include "client/plot.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -149,6 +150,53 @@ std::string distribution_plot_script(const PlotFiles& files, const std::string& 
          fit + "\n";
 }
 
+double power_law_amplitude(const crush::v1::Distribution& distribution) {
+  const double alpha = distribution.power_law_alpha();
+  const double x_min = distribution.power_law_x_min();
+  if (!(alpha > 0.0) || !(x_min > 0.0))
+    return 0.0;
+  double sum = 0.0;
+  int bins = 0;
+  const int n = std::min(distribution.bin_centres_size(), distribution.number_density_size());
+  for (int i = 0; i < n; ++i) {
+    const double x = distribution.bin_centres(i), density = distribution.number_density(i);
+    if (x >= x_min && density > 0.0) {
+      sum += std::log(density) + alpha * std::log(x);
+      ++bins;
+    }
+  }
+  return bins > 0 ? std::exp(sum / bins) : 0.0;
+}
+
+// Columns: 1 d/d_max, 2 number density (bins with a positive density only: log axes); the
+// fitted power law dashed over [x_min, 1], x_min dotted.
+std::string density_plot_script(const PlotFiles& files, const std::string& title,
+                                const crush::v1::Distribution& distribution) {
+  std::string fit, tail_start;
+  if (const double amplitude = power_law_amplitude(distribution); amplitude > 0.0) {
+    const std::string x_min = format_number(distribution.power_law_x_min(), true);
+    tail_start = "set arrow from " + x_min + ", graph 0 to " + x_min + ", graph 1 nohead dt 3\n";
+    fit = ", [" + x_min + ":1] " + format_number(amplitude, true) + " * x**(-" +
+          format_number(distribution.power_law_alpha(), true) +
+          ") with lines dt 2 lw 2 title " +
+          gnuplot_quoted("power law above " +
+                         format_number(distribution.power_law_x_min(), false) +
+                         " d_max, alpha " + format_number(distribution.power_law_alpha(), false) +
+                         " +- " + format_number(distribution.power_law_alpha_error(), false) +
+                         (distribution.power_law_meaningful()
+                              ? ""
+                              : " (not meaningful: too few fragments)"));
+  }
+  return preamble(files, title) +
+         "set key bottom left\n"
+         "set logscale xy\n"
+         "set xlabel 'd / d_max'\n"
+         "set ylabel 'number density of d / d_max'\n" +
+         tail_start + "plot " + gnuplot_quoted(files.data) +
+         " skip 1 using 1:2 with points pt 7 title " +
+         gnuplot_quoted(std::to_string(distribution.fragments()) + " fragments") + fit + "\n";
+}
+
 grpc::Status plot_series(const crush::v1::GetSeriesResponse& series, const std::string& title,
                          const PlotFiles& files) {
   if (series.samples().empty())
@@ -167,8 +215,32 @@ grpc::Status plot_series(const crush::v1::GetSeriesResponse& series, const std::
                          applied ? ForceCurve::kAppliedLoad : ForceCurve::kPeakContactForce));
 }
 
+namespace {
+
+grpc::Status plot_density(const crush::v1::Distribution& distribution, const std::string& title,
+                          const PlotFiles& files) {
+  Table table;
+  table.columns = {{"d_over_dmax", ""}, {"number_density", ""}};
+  const int n = std::min(distribution.bin_centres_size(), distribution.number_density_size());
+  for (int i = 0; i < n; ++i) {
+    if (distribution.number_density(i) > 0.0)
+      table.rows.push_back({format_number(distribution.bin_centres(i), true),
+                            format_number(distribution.number_density(i), true)});
+  }
+  if (table.rows.empty())
+    return {grpc::StatusCode::FAILED_PRECONDITION, "the distribution has no density to plot"};
+  std::ostringstream data;
+  write_csv(table, data);
+  return write_and_plot(files, data.str(), density_plot_script(files, title, distribution));
+}
+
+}  // namespace
+
 grpc::Status plot_distribution(const crush::v1::Distribution& distribution,
-                               const std::string& title, const PlotFiles& files) {
+                               const std::string& title, const PlotFiles& files,
+                               PsdPicture picture) {
+  if (picture == PsdPicture::kNumberDensity)
+    return plot_density(distribution, title, files);
   if (distribution.x().empty())
     return {grpc::StatusCode::FAILED_PRECONDITION, "the distribution has no points to plot"};
   Table table;

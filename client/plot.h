@@ -4,7 +4,9 @@
 //           peak per sample) and A [cm^2] (right axis) against u_z [cm] of one job,
 //   psd     the cumulative volume fraction against d/d_max (log axis) where it changes, the
 //           mean +- sd band over realizations and the log-normal fit; the title names the
-//           scene and the snapshot.
+//           scene and the snapshot;
+//   density with --density: the number density of d/d_max on log-log axes and the power law
+//           fitted above 0.2 d_max, the packed bed's figure.
 #pragma once
 
 #include <string>
@@ -35,12 +37,21 @@ std::string series_plot_script(const PlotFiles& files, const std::string& title,
 // x_low: the smallest d/d_max plotted.
 std::string distribution_plot_script(const PlotFiles& files, const std::string& title,
                                      const crush::v1::Distribution& distribution, double x_low);
+// The picture of a PSD that `crush plot --height/--load` draws.
+enum class PsdPicture { kCumulativeVolume, kNumberDensity };
+// The power law n(x) = a x^-alpha through the density's bins at and above the fit's own
+// power_law_x_min, a by least squares in log n at the fitted alpha (the fit gives alpha alone).
+// 0 without a fit or without a bin of positive density in its range.
+double power_law_amplitude(const crush::v1::Distribution& distribution);
+std::string density_plot_script(const PlotFiles& files, const std::string& title,
+                                const crush::v1::Distribution& distribution);
 
 // INVALID_ARGUMENT when a file cannot be written, FAILED_PRECONDITION when gnuplot is missing
 // or fails (with its first line of output).
 grpc::Status plot_series(const crush::v1::GetSeriesResponse& series, const std::string& title,
                          const PlotFiles& files);
 grpc::Status plot_distribution(const crush::v1::Distribution& distribution,
-                               const std::string& title, const PlotFiles& files);
+                               const std::string& title, const PlotFiles& files,
+                               PsdPicture picture);
 
 }  // namespace crush::client

@@ -241,6 +241,7 @@ crush::v1::Distribution distribution_message(const jobs::DistributionAnswer& ans
   if (m.power_law) {
     message.set_power_law_alpha(m.power_law->alpha);
     message.set_power_law_alpha_error(m.power_law->standard_error);
+    message.set_power_law_x_min(m.power_law->x_min);
   }
   message.set_power_law_fragments(m.power_law_fragments);
   message.set_power_law_meaningful(m.power_law_meaningful);

@@ -4,6 +4,7 @@
 #include "client/client.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -844,6 +845,40 @@ TEST(ClientPlot, TheForceCurveIsTheAppliedLoadUnderForceControlAndThePeakOtherwi
         << script;
 }
 
+// The bed's picture of a PSD: the positive bins on log-log axes and the fitted power law, drawn
+// through the bins of its own range (the fit gives alpha only): where the density is exactly
+// a x^-alpha there, the line is that law.
+TEST(ClientPlot, TheDensityPictureDrawsTheFittedPowerLawThroughItsOwnRange) {
+  crush::v1::Distribution distribution;
+  distribution.set_power_law_alpha(2.45);
+  distribution.set_power_law_alpha_error(0.05);
+  distribution.set_power_law_x_min(0.2);
+  distribution.set_power_law_meaningful(true);
+  distribution.set_fragments(1234);
+  for (const double x : {0.05, 0.1, 0.3, 0.6, 0.9}) {
+    distribution.add_bin_centres(x);
+    // Below the tail the density is off the law; it must not move the line.
+    distribution.add_number_density(x < 0.2 ? 1e6 : 7.0 * std::pow(x, -2.45));
+  }
+  EXPECT_NEAR(power_law_amplitude(distribution), 7.0, 1e-9);
+  const PlotFiles files = PlotFiles::for_png("out/psd.png");
+  const std::string script = density_plot_script(files, "bed", distribution);
+  EXPECT_NE(script.find("set logscale xy"), std::string::npos) << script;
+  EXPECT_NE(script.find("[0.2:1] " + format_number(power_law_amplitude(distribution), true) +
+                        " * x**(-2.45)"),
+            std::string::npos)
+      << script;
+  EXPECT_NE(script.find("alpha 2.45 +- 0.05"), std::string::npos) << script;
+  EXPECT_EQ(script.find("not meaningful"), std::string::npos) << script;
+
+  // Without a fit (or without a positive bin in its range) there is no line, and no claim.
+  distribution.set_power_law_x_min(0.0);
+  EXPECT_EQ(power_law_amplitude(distribution), 0.0);
+  EXPECT_EQ(density_plot_script(files, "bed", distribution).find("x**"), std::string::npos);
+  distribution.set_power_law_x_min(0.95);
+  EXPECT_EQ(power_law_amplitude(distribution), 0.0);
+}
+
 // --- the command line without a server -----------------------------------------------------
 
 struct CliRun {
@@ -1188,6 +1223,20 @@ TEST_F(ClientAgainstFake, PlotWritesTheDataScriptAndPng) {
   result = run_here({"plot", "studies/fake", "--height", "0.01", "--out", psd_png});
   EXPECT_EQ(result.exit_code, 2);
   EXPECT_EQ(result.err, "crush: fake: only by load\n");
+
+  const std::string density_png = (dir_ / "density.png").string();
+  result = run_here({"plot", "studies/fake", "--load", "1000", "--density", "--out", density_png});
+  EXPECT_EQ(result.exit_code, 0) << result.err;
+  EXPECT_GT(std::filesystem::file_size(density_png), 1000u);
+  std::ifstream density_csv(dir_ / "density.csv");
+  std::string header;
+  std::getline(density_csv, header);
+  EXPECT_EQ(header, "d_over_dmax,number_density");
+
+  result = run_here({"plot", "studies/fake/jobs/0", "--density", "--out", density_png});
+  EXPECT_EQ(result.exit_code, 2);
+  EXPECT_NE(result.err.find("--density needs --height M or --load N"), std::string::npos)
+      << result.err;
 }
 
 TEST_F(ClientAgainstFake, NotFoundExitsWithFourAndTheServerMessage) {

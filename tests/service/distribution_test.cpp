@@ -274,6 +274,7 @@ TEST_F(DistributionTest, FitsReportTheirFragmentCountsAndFewAreNotMeaningful) {
   EXPECT_TRUE(many->log_normal_meaningful());
   EXPECT_GE(many->power_law_fragments(), 50);
   EXPECT_TRUE(many->power_law_meaningful());
+  EXPECT_EQ(many->power_law_x_min(), 0.2);  // the recipe's tail, for clients that draw the law
   EXPECT_EQ(many->warnings_size(), 0);
 }
 
