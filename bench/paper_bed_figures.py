@@ -56,9 +56,14 @@ def gnuplot(script):
     subprocess.run(["gnuplot"], input=script, text=True, check=True)
 
 
+def loading_rows(series):
+    """The samples under load, with the run's last one (phase "done", at its stop)."""
+    return [r for r in series if r["phase"] in ("loading", "done")]
+
+
 def first_break(series):
     """The first sample with more pieces than the bed started with, and the one before it."""
-    loading = [r for r in series if r["phase"] == "loading"]
+    loading = loading_rows(series)
     start = int(loading[0]["fragments"])
     for before, row in zip(loading, loading[1:]):
         if int(row["fragments"]) > start:
@@ -68,7 +73,7 @@ def first_break(series):
 
 def realization(args, job, loads):
     series = rows(crush(args, ["series", job, "--format", "csv"]))
-    loading = [r for r in series if r["phase"] == "loading"]
+    loading = loading_rows(series)
     h0 = number(loading[0]["h_m"]) + number(loading[0]["u_z_m"])
     last = loading[-1]
     before, broken = first_break(series)
@@ -123,7 +128,7 @@ def plot_force_area(args, results, all_series):
     for i, series in enumerate(all_series):
         lines = [f"{number(r['u_z_m']) * 100} {number(r['applied_load_N']) / 1000} "
                  f"{number(r['fracture_area_m2']) * 1e4}"
-                 for r in series if r["phase"] == "loading"]
+                 for r in loading_rows(series)]
         files.append(data_file(f"{args.out}/force_area_{i}.dat", lines))
     plots = []
     for i, f in enumerate(files):
