@@ -15,7 +15,7 @@ Everything comes through the CLI (`crush series`, `psd`, `coordination`, `anisot
   c_of_f.png         the fitted rate c(F), against the paper's 1.0 ... 2.1
   anisotropy.png     <f_n>*(phi) of all contacts and of grains of generation < 4, at 102 kN
   summary.json       per realization: first break, final strain, fragments, alpha(F), c(F)
-and into --tables each realization's fragment table as seed_N_fragments.csv.gz.
+and into --tables each realization's fragment table as seed_N.csv.gz.
 Needs gnuplot.
 """
 import argparse
@@ -284,9 +284,12 @@ def lineages(table):
 
 def write_fragments(args, job, label):
     text = crush(args, ["fragments", job, "--format", "csv"])
-    path = os.path.join(args.tables, f"{label}_fragments.csv.gz")
-    with gzip.open(path, "wt") as f:
-        f.write(text)
+    path = os.path.join(args.tables, f"{label}.csv.gz")
+    # As `gzip -n -9` (docs/data/README.md): no name or time in the header, so equal tables
+    # give equal files.
+    with open(path, "wb") as raw, gzip.GzipFile(fileobj=raw, mode="wb", compresslevel=9,
+                                                 mtime=0, filename="") as f:
+        f.write(text.encode())
     return path, rows(text)
 
 
