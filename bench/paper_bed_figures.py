@@ -95,6 +95,9 @@ def realization(args, job, loads):
             continue  # not reached (yet): left out of this realization's figures
         psd = json.loads(text)
         out["psd"][load] = {
+            # The fit's own lower end (Distribution.power_law_x_min); servers before cedebd9
+            # send 0 for it, and used the recipe's 0.2.
+            "x_min": psd.get("powerLawXMin") or 0.2,
             "fragments": psd.get("fragments", 0),
             "alpha": psd.get("powerLawAlpha"), "alpha_se": psd.get("powerLawAlphaError"),
             "bins": psd.get("binCentres", []), "number_density": psd.get("numberDensity", []),
@@ -142,15 +145,20 @@ def plot_force_area(args, results, all_series):
             "plot " + ", ".join(plots) + "\n")
 
 
+def pooled_points(results, quantity, load, xs, ys):
+    """'x y' lines of every realization's positive points of one quantity at one load."""
+    lines = []
+    for r in results:
+        entry = r[quantity].get(load)
+        if entry:
+            lines += [f"{x} {y}" for x, y in zip(entry[xs], entry[ys]) if y > 0]
+    return lines
+
+
 def plot_density(args, results, loads):
-    plots, reference = [], 1.0
+    plots, reference, x_min = [], 1.0, 0.2
     for li, load in enumerate(loads):
-        lines = []
-        for r in results:
-            p = r["psd"].get(load)
-            if not p:
-                continue
-            lines += [f"{x} {y}" for x, y in zip(p["bins"], p["number_density"]) if y > 0]
+        lines = pooled_points(results, "psd", load, "bins", "number_density")
         if not lines:
             continue
         f = data_file(f"{args.out}/density_{load}.dat", lines)
@@ -160,21 +168,23 @@ def plot_density(args, results, loads):
         if alphas:
             label += f", alpha {sum(alphas) / len(alphas):.2f}"
         plots.append(f"'{f}' u 1:2 w p pt 7 ps 0.8 lc {li + 1} t '{label}'")
-        if alphas:  # the fitted slope, placed through the points above 0.2 d_max
+        if alphas:  # the fitted slope, placed through the points of the fit's range
             alpha = sum(alphas) / len(alphas)
+            x_min = next(r["psd"][load]["x_min"] for r in results if load in r["psd"])
             tail = [(float(x), float(y)) for x, y in (line.split() for line in lines)
-                    if float(x) >= 0.2]
+                    if float(x) >= x_min]
             if tail:
                 log_a = sum(math.log(y) + alpha * math.log(x) for x, y in tail) / len(tail)
-                plots.append(f"[0.2:1] {math.exp(log_a)} * x**(-{alpha}) w l lc {li + 1} notitle")
+                plots.append(f"[{x_min}:1] {math.exp(log_a)} * x**(-{alpha}) w l lc {li + 1} "
+                             "notitle")
                 reference = math.exp(log_a)
     gnuplot(terminal(args.out, "density.png",
                      "paper bed: number density of d/d_max at each load (each realization)")
             + "set logscale xy\nset format y '10^{%L}'\nset xlabel 'd / d_{max}'\n"
             "set ylabel 'number density'\nset key bottom left\n"
-            "set arrow from 0.2, graph 0 to 0.2, graph 1 nohead dt 3 lc 'gray'\n"
+            f"set arrow from {x_min}, graph 0 to {x_min}, graph 1 nohead dt 3 lc 'gray'\n"
             f"plot [0.01:1.2] " + ", ".join(plots) +
-            f", [0.2:1] {reference} * x**(-{PAPER_ALPHA_FINAL}) w l dt 2 lw 2 lc 'black' "
+            f", [{x_min}:1] {reference} * x**(-{PAPER_ALPHA_FINAL}) w l dt 2 lw 2 lc 'black' "
               "t 'slope -2.45 (paper, 102 kN)'\n")
 
 
@@ -195,12 +205,7 @@ def plot_alpha(args, results, loads):
 def plot_coordination(args, results, loads):
     plots = []
     for li, load in enumerate(loads):
-        lines = []
-        for r in results:
-            z = r["coordination"].get(load)
-            if not z:
-                continue
-            lines += [f"{x} {v}" for x, v in zip(z["x"], z["z"]) if v > 0]
+        lines = pooled_points(results, "coordination", load, "x", "z")
         if not lines:
             continue
         f = data_file(f"{args.out}/coordination_{load}.dat", lines)
