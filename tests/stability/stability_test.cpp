@@ -139,6 +139,57 @@ void step_finite_without_energy_gain(World& world, int steps, double scale,
   }
 }
 
+// The most energy one step of the Moreau-Jean scheme can create at touching contacts
+// (docs/contact_dynamics.md, "Energy at a touching contact"): (h^2 / 8) sum_i m_i a_i^2, where
+// a_i is the acceleration of body i's points that its contacts hold back within the step, its
+// load per unit mass (gravity and any applied force) plus the centripetal |w|^2 R of its
+// farthest vertex; a force plate adds (F + m_p g)^2 / m_p. It is O(h^2) a step, and it is zero
+// for a scheme that conserves energy at contacts exactly, which Moreau-Jean does not.
+double contact_work_bound(const World& world) {
+  const double h = world.settings().time_step;
+  const Vec3 gravity = world.settings().gravity;
+  double sum = 0.0;
+  for (const Body& body : world.bodies()) {
+    const double load = (gravity + body.applied_force / body.mass).norm();
+    const double a = load + body.angular_velocity.squaredNorm() * body.shape->bounding_radius;
+    sum += body.mass * a * a;
+  }
+  if (world.container().top_plate && world.container().top_plate->mode == TopPlateMode::kForce) {
+    const TopPlate& plate = *world.container().top_plate;
+    const double load = world.applied_plate_load() + plate.mass * gravity.norm();
+    sum += load * load / plate.mass;
+  }
+  return h * h / 8.0 * sum;
+}
+
+// As step_finite_without_energy_gain, for the cases where a grain comes to rest on a contact it
+// pivots or rocks on: no step gains more than contact_work_bound (plus 1e-9 of `scale`), and
+// `total_gain`, if given, receives the sum of the steps' gains. Call it inside
+// ASSERT_NO_FATAL_FAILURE.
+void step_finite_within_contact_work(World& world, int steps, double scale,
+                                     double* total_gain = nullptr,
+                                     std::vector<StepReport>* reports = nullptr,
+                                     double (*energy)(const World&) = mechanical_energy) {
+  double previous = energy(world);
+  double gained = 0.0;
+  for (int step = 0; step < steps; ++step) {
+    const double bound = contact_work_bound(world);
+    Result<StepReport> report = world.step();
+    ASSERT_TRUE(report.ok()) << report.error().message;
+    ASSERT_TRUE(finite_state(world)) << "step " << step;
+    const double now = energy(world);
+    ASSERT_LT(now, previous + bound + 1e-9 * scale)
+        << "step " << step << ": gained " << (now - previous) / scale << " of the scale, the bound is "
+        << bound / scale;
+    gained += std::max(now - previous, 0.0);
+    previous = now;
+    if (reports)
+      reports->push_back(*report);
+  }
+  if (total_gain)
+    *total_gain = gained;
+}
+
 // A paper grain dropped just above the bottom plate and left 2 000 steps to come to rest.
 void settle_a_paper_grain(World& world, std::uint64_t seed) {
   world.add_body(placed(paper_grain(1.0, seed), Vec3(0, 0, 0.9)));
@@ -213,22 +264,23 @@ INSTANTIATE_TEST_SUITE_P(Ratios, MassRatio, ::testing::Values(1e3, 1e6),
                                                    : std::string("OneToAThousand");
                          });
 
-// A sliver a hundred times wider than thick, dropped tilted onto the plate with friction.
-// DISABLED (found 2026-12-16, issue 11): the sliver gains energy at its first touchdown (step
-// 536, +3.6e-10 = 3.6e-8 of m g l_c, one corner, impulse 8e-7, the step converged), above
-// round-off. Traced later the same day: the discrete energy change of a step is
-// sum_c r_c . (u+ + u-) / 2 at the contact points (theta = 1/2), and it is positive when the
-// corner that lands was still rising at the start of the step. Half of the gain is the
-// second-order rotation term of the gap bias (contact_problem.h): with n . w x (w x l) < 0 it
-// asks for a separating velocity and does work r_n |b| / 2; without that term the gain is
-// 1.7e-10. Both are O(h^2) per event, not a drift: the run loses its energy as before.
-// Enable with a touchdown that is energy-consistent (or a bound derived from the scheme).
-// 2026-12-17: three fixes tried and measured, none kept (docs/contact_dynamics.md, "Energy at a
-// touching contact"): the gain is the work r_n u_start / 2 of a contact held at zero end
-// velocity while it was separating, at most m (g h)^2 / 8 an event.
-TEST(Stability, DISABLED_ASliverOneHundredTimesThinnerThanWideSettlesFlatAndFinite) {
+// A sliver a hundred times wider than thick, dropped tilted and spinning onto the plate with
+// friction (found 2026-12-16, issue 11). It lands on one corner and pivots on it for about
+// 0.15 t_c before it falls flat; every step of that pivot gains energy, by up to 4.3e-8 of
+// m g l_c a step and 5.9e-6 in all at the paper's step. That is the contact work of the scheme
+// (docs/contact_dynamics.md, "Energy at a touching contact"): each step is under
+// contact_work_bound, and the sum is a first-order error, halved when the step is halved. A
+// drift or an instability would not converge.
+struct SliverRun {
+  double total_gain = 0.0;
+  double dissipated = 0.0;  // the mechanical energy lost from the drop to rest
+  Body rest;
+};
+
+// Call it inside ASSERT_NO_FATAL_FAILURE.
+void drop_the_sliver(double time_step, SliverRun& run) {
   WorldSettings settings = testing::world_settings();
-  settings.time_step = kPaperTimeStep;
+  settings.time_step = time_step;
   settings.grain_friction = 0.3;
   World world(settings, Container{});
   Body sliver = make_grain(geometry::ConvexPolyhedron::box(1.0, 1.0, 0.01).value(), 1.0).value();
@@ -237,12 +289,29 @@ TEST(Stability, DISABLED_ASliverOneHundredTimesThinnerThanWideSettlesFlatAndFini
   sliver.position.z() = -lowest_vertex(sliver) + 0.05;
   sliver.angular_velocity = Vec3(0.0, 0.0, 2.0);
   world.add_body(sliver);
-  ASSERT_NO_FATAL_FAILURE(step_finite_without_energy_gain(world, 8000, world.bodies()[0].mass));
-  const Body& rest = world.bodies()[0];
+  const double start = mechanical_energy(world);
+  const int steps = static_cast<int>(std::lround(8000.0 * kPaperTimeStep / time_step));
+  ASSERT_NO_FATAL_FAILURE(
+      step_finite_within_contact_work(world, steps, world.bodies()[0].mass, &run.total_gain));
+  run.dissipated = start - mechanical_energy(world);
+  run.rest = world.bodies()[0];
+}
+
+TEST(Stability, ASliverOneHundredTimesThinnerThanWideSettlesFlatAndFinite) {
+  SliverRun paper;
+  ASSERT_NO_FATAL_FAILURE(drop_the_sliver(kPaperTimeStep, paper));
   // Flat on the plate: its centre half a thickness up, its lowest corner at the plate.
-  EXPECT_NEAR(rest.position.z(), 0.005, 1e-3);
-  EXPECT_GT(lowest_vertex(rest), -1e-3);
-  EXPECT_LT(rest.velocity.norm(), 1e-3);
+  EXPECT_NEAR(paper.rest.position.z(), 0.005, 1e-3);
+  EXPECT_GT(lowest_vertex(paper.rest), -1e-3);
+  EXPECT_LT(paper.rest.velocity.norm(), 1e-3);
+  // The energy its pivot gained is first order in the step: it halves with the step.
+  SliverRun half;
+  ASSERT_NO_FATAL_FAILURE(drop_the_sliver(0.5 * kPaperTimeStep, half));
+  ASSERT_GT(half.total_gain, 0.0);
+  EXPECT_NEAR(paper.total_gain / half.total_gain, 2.0, 0.25);
+  // And small beside what the landing dissipates.
+  EXPECT_LT(paper.total_gain, 1e-4 * paper.dissipated);
+  RecordProperty("energy_gained_at_paper_step", std::to_string(paper.total_gain));
 }
 
 // A force plate that starts at a million times the grain's weight on a grain at rest.
@@ -336,12 +405,11 @@ double energy_with_force_plate(const World& world) {
 // force plate at ten times its weight on it. The grain touches each plate at one vertex, so the
 // off-axis load tips it over (rotation from the first step) and the plate follows it down;
 // the plate's work goes into the grain, so the energy checked includes the plate's.
-// DISABLED (found 2026-12-16, issue 11): the tipping is fine, but once the grain has come to
-// rest between the plates the grain and plate gain energy: 4.0e-7 of F l_c in step 1162
-// (30.2384 in all, F = 10 weights), far above round-off; the resting-contact drift of the
-// sliver case above, under a load (docs/contact_dynamics.md, "Energy at a touching contact").
-// Enable with the fix.
-TEST(Stability, DISABLED_AGrainCreatedTouchingBothPlatesStaysBetweenThemGainingNoEnergy) {
+// Found 2026-12-16 (issue 11): while it rocks to rest (steps 1162 to 1919) six steps gain
+// energy, up to 2.3e-6 of F l_c a step and 8.5e-6 in all (F = 10 weights), each under the
+// scheme's contact_work_bound; at half the step the largest is 5.7e-7, at a quarter 1.5e-7
+// (docs/contact_dynamics.md, "Energy at a touching contact"). It is at rest by step 3 000.
+TEST(Stability, AGrainCreatedTouchingBothPlatesStaysBetweenThemWithinTheSchemesContactWork) {
   WorldSettings settings = testing::world_settings();
   settings.time_step = kPaperTimeStep;
   settings.grain_friction = 0.4;
@@ -356,10 +424,11 @@ TEST(Stability, DISABLED_AGrainCreatedTouchingBothPlatesStaysBetweenThemGainingN
   plate.height = top;  // touching the top of the grain
   plate.force_at_start = 10.0 * world.bodies()[index].mass;
   ASSERT_TRUE(world.place_top_plate(plate).ok());
-  const int steps = 2000;
+  const int steps = 4000;
   std::vector<StepReport> reports;
-  ASSERT_NO_FATAL_FAILURE(step_finite_without_energy_gain(world, steps, plate.force_at_start,
-                                                          &reports, energy_with_force_plate));
+  double gained = 0.0;
+  ASSERT_NO_FATAL_FAILURE(step_finite_within_contact_work(
+      world, steps, plate.force_at_start, &gained, &reports, energy_with_force_plate));
   // Within bounds: the plate stays above the grain and the grain above the bottom plate (a
   // contact may close within one step of travel), and once it has tipped over the bottom plate
   // carries the plate's force and both weights.
@@ -373,19 +442,29 @@ TEST(Stability, DISABLED_AGrainCreatedTouchingBothPlatesStaysBetweenThemGainingN
   for (const StepReport& report : reports)
     sweeps += report.solver.sweeps;
   RecordProperty("sweeps_per_step", std::to_string(static_cast<double>(sweeps) / steps));
+  RecordProperty("energy_gained_of_F_l_c", std::to_string(gained / plate.force_at_start));
 }
 
+// How a drop checks the energy: no gain beyond round-off, or none beyond the scheme's contact
+// work (a grain that rocks or pivots before it rests).
+enum class EnergyCheck { kNoGain, kWithinContactWork };
+
 // Drops `body` from `drop` l_c above the bottom plate (grain friction `friction`), steps it with
-// the checks of step_finite_without_energy_gain, and expects it at rest on the plate (within a
-// contact's one step of travel). Call it inside ASSERT_NO_FATAL_FAILURE.
-void drop_until_at_rest(Body body, double drop, double friction, int steps) {
+// the energy check `check`, and expects it at rest on the plate (within a contact's one step of
+// travel). Call it inside ASSERT_NO_FATAL_FAILURE.
+void drop_until_at_rest(Body body, double drop, double friction, int steps,
+                        EnergyCheck check = EnergyCheck::kNoGain) {
   WorldSettings settings = testing::world_settings();
   settings.time_step = kPaperTimeStep;
   settings.grain_friction = friction;
   World world(settings, Container{});
   body.position.z() += drop - lowest_vertex(body);
   world.add_body(body);
-  ASSERT_NO_FATAL_FAILURE(step_finite_without_energy_gain(world, steps, world.bodies()[0].mass));
+  const double weight = world.bodies()[0].mass;
+  if (check == EnergyCheck::kNoGain)
+    ASSERT_NO_FATAL_FAILURE(step_finite_without_energy_gain(world, steps, weight));
+  else
+    ASSERT_NO_FATAL_FAILURE(step_finite_within_contact_work(world, steps, weight));
   EXPECT_GT(lowest_vertex(world.bodies()[0]), -1e-3);
   EXPECT_LT(world.bodies()[0].velocity.norm(), 1e-3);
 }
@@ -417,17 +496,18 @@ TEST(Stability, NearlyCoincidentExplicitVerticesAreMergedOrKeptInAValidHull) {
     EXPECT_NEAR(geometry::mass_properties(*hull).volume, 1.0 * 0.8 * 0.6, 1e-6);
 }
 
-// Both grains dropped tilted onto the plate rest there, finite and without gaining energy.
-// DISABLED (found 2026-12-16, issue 11): both (1e-12 and 1e-7) gain 1.7e-8 of their weight
-// times l_c in step 1072, once resting face-down on the plate (0.144079 in all): the
-// resting-contact drift of the sliver case above, on a plain box (docs/contact_dynamics.md,
-// "Energy at a touching contact"). Enable with the fix.
-TEST(Stability, DISABLED_NearlyCoincidentExplicitVerticesMakeAGrainThatRestsOnThePlate) {
+// Both grains dropped tilted onto the plate rest there, finite. Found 2026-12-16 (issue 11):
+// both (1e-12 and 1e-7) gain energy in six steps as they rock onto a face (steps 1072 to 1099,
+// up to 4.1e-8 of their weight times l_c, 1.5e-7 in all), each under the scheme's
+// contact_work_bound (docs/contact_dynamics.md, "Energy at a touching contact"); at half the
+// step no step gains.
+TEST(Stability, NearlyCoincidentExplicitVerticesMakeAGrainThatRestsOnThePlate) {
   for (const double separation : {1e-12, 1e-7}) {
     SCOPED_TRACE("separation " + std::to_string(separation * 1e12) + "e-12");
     Body grain = make_grain(box_with_twin_vertices(separation), 1.0).value();
     grain.orientation = Eigen::Quaterniond(Eigen::AngleAxisd(0.4, Vec3(1.0, 2.0, 0.5).normalized()));
-    ASSERT_NO_FATAL_FAILURE(drop_until_at_rest(grain, 0.2, 0.3, 4000));
+    ASSERT_NO_FATAL_FAILURE(
+        drop_until_at_rest(grain, 0.2, 0.3, 4000, EnergyCheck::kWithinContactWork));
   }
 }
 
