@@ -211,7 +211,7 @@ def plot_coordination(args, results, loads):
         f = data_file(f"{args.out}/coordination_{load}.dat", lines)
         plots.append(f"'{f}' u 1:2 w p pt 7 lc {li + 1} t '{load / 1000:.0f} kN'")
         z = results[0]["coordination"].get(load)
-        if z and z["amplitude"] and z["c"] is not None:
+        if has_fit(z):
             plots.append(f"[0.3:1] {z['amplitude']} * exp({z['c']} * x) w l lc {li + 1} "
                          f"t 'fit, c {z['c']:.2f}'")
     gnuplot(terminal(args.out, "coordination.png",
@@ -220,13 +220,18 @@ def plot_coordination(args, results, loads):
             "plot [0:1] [0.5:30] " + ", ".join(plots) + "\n")
 
 
+def has_fit(z):
+    """A coordination snapshot with an exponential fit (the service sends zeros when the bins
+    under 0.5 d_max are empty and nothing was fitted)."""
+    return bool(z and z["amplitude"] and z["c"] is not None)
+
+
 def plot_c_of_f(args, results, loads):
     plots = []
     for i, r in enumerate(results):
         lines = [f"{load / 1000} {r['coordination'][load]['c']} "
                  f"{r['coordination'][load]['c_se'] or 0}"
-                 for load in loads
-                 if load in r["coordination"] and r["coordination"][load]["c"] is not None]
+                 for load in loads if has_fit(r["coordination"].get(load))]
         if lines:
             f = data_file(f"{args.out}/c_{i}.dat", lines)
             plots.append(f"'{f}' u ($1+{i * 0.6}):2:3 w yerrorlines pt 7 lc {i + 1} t '{r['label']}'")
