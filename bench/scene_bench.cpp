@@ -91,7 +91,7 @@ int main(int argc, char** argv) {
     }
     // Step rate by fragment count: buckets 1, 2-3, 4-7, ... (powers of two).
     std::map<int, std::pair<double, std::int64_t>> by_fragments;  // bucket -> (seconds, steps)
-    std::int64_t sweeps = 0, steps = 0, block_solves = 0;
+    std::int64_t sweeps = 0, steps = 0, block_solves = 0, halved_steps = 0;
     // Steps that ended at the cap, by the decade of the residual they reached (how far from
     // converged: just above the tolerance, or a jam).
     std::map<int, std::int64_t> capped_by_decade;
@@ -121,6 +121,7 @@ int main(int argc, char** argv) {
       ++by_fragments[bucket].second;
       sweeps += simulation.last_report().solver.sweeps;
       block_solves += simulation.last_report().solver.block_solves;
+      halved_steps += simulation.last_report().sub_steps > 1;
       if (const dynamics::SolverStats& solver = simulation.last_report().solver;
           !solver.converged && solver.residual > 0.0) {
         ++capped_by_decade[static_cast<int>(std::floor(std::log10(solver.residual)))];
@@ -143,13 +144,14 @@ int main(int argc, char** argv) {
     std::printf("%s  {\"scene\": \"%s\", \"seed\": %llu, \"wall_s\": %.2f, \"steps\": %lld, "
                 "\"simulated_s\": %.4f, \"fragments\": %d, \"fragment_records\": %d, "
                 "\"sweep_cap_steps\": %lld, \"sweeps_per_step\": %.1f, \"block_solves\": %lld, "
-                "\"plate_height_m\": %.5f, "
+                "\"halved_steps\": %lld, \"plate_height_m\": %.5f, "
                 "\"stop\": \"%s\"",
                 r ? ",\n" : "", argv[1], static_cast<unsigned long long>(scene.seed), wall,
                 static_cast<long long>(steps), p.time, p.fragments, p.fragments_ever,
                 static_cast<long long>(simulation.sweep_cap_steps()),
                 steps ? static_cast<double>(sweeps) / static_cast<double>(steps) : 0.0,
-                static_cast<long long>(block_solves), p.plate_height,
+                static_cast<long long>(block_solves), static_cast<long long>(halved_steps),
+                p.plate_height,
                 preparation_only ? simulation.preparation_end().c_str()
                                  : simulation.stop_reason().c_str());
     if (preparation_only) {

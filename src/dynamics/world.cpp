@@ -14,7 +14,7 @@
 namespace crush::dynamics {
 namespace {
 
-// Runs one stage of the step and stores its wall time in `seconds`; returns what it returns.
+// Runs one stage of the step and adds its wall time to `seconds`; returns what it returns.
 template <typename Stage>
 auto timed(double& seconds, Stage&& stage) {
   const auto start = std::chrono::steady_clock::now();
@@ -22,7 +22,7 @@ auto timed(double& seconds, Stage&& stage) {
     double& seconds;
     std::chrono::steady_clock::time_point start;
     ~Store() {
-      seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     }
   } store{seconds, start};
   return stage();
@@ -193,13 +193,16 @@ Status World::set_stepping(double time_step, double tolerance, int max_sweeps) {
   changed.solver.max_sweeps = max_sweeps;
   if (Status valid = validate(changed); !valid)
     return valid;
-  const double ratio = time_step / settings_.time_step;
-  if (ratio != 1.0) {
-    for (auto& [key, impulse] : warm_start_)
-      impulse *= ratio;
-  }
+  scale_warm_start(time_step / settings_.time_step);
   settings_ = std::move(changed);
   return Status::Ok();
+}
+
+void World::scale_warm_start(double ratio) {
+  if (ratio == 1.0)
+    return;
+  for (auto& [key, impulse] : warm_start_)
+    impulse *= ratio;
 }
 
 Status World::place_top_plate(const TopPlate& plate) {
@@ -225,19 +228,109 @@ Status World::place_top_plate(const TopPlate& plate) {
 
 Result<StepReport> World::step() {
   StepReport report;
+  if (Status stepped = advance(0, report); !stepped.ok())
+    return stepped.error();
+  ++step_count_;
+  fill_report(report);
+  return report;
+}
+
+Status World::advance(int depth, StepReport& report) {
   StageTimes& times = report.times;
   timed(times.pose_shapes, [&] { pose_shapes(); });
   timed(times.wall_contacts, [&] { find_wall_contacts(); });
   timed(times.broad_phase, [&] { find_pairs(); });
   timed(times.narrow_phase, [&] { find_pair_contacts(); });
   timed(times.free_velocities, [&] { free_velocities(); });
-  report.warm_started = timed(times.assemble_problem, [&] { return assemble_problem(); });
-  report.solver = timed(times.solve_contacts, [&] { return solve_contacts(); });
-  if (Status solved = check_solution(report.solver); !solved.ok())
-    return solved.error();
+  const int warm_started = timed(times.assemble_problem, [&] { return assemble_problem(); });
+  const SolverStats solver = timed(times.solve_contacts, [&] { return solve_contacts(); });
+  if (Status solved = check_solution(solver); !solved.ok())
+    return solved;
+  if (depth < kMaxStepHalvings && outruns_its_contacts())
+    return advance_in_halves(depth, report);
+  add_solver_stats(report, warm_started, solver);
   timed(times.integrate_positions, [&] { integrate_positions(); });
-  fill_report(report);
-  return report;
+  return Status::Ok();
+}
+
+Status World::advance_in_halves(int depth, StepReport& report) {
+  const double h = settings_.time_step;
+  scale_warm_start(0.5);
+  settings_.time_step = 0.5 * h;
+  Status halves = advance(depth + 1, report);
+  if (!halves.ok()) {
+    settings_.time_step = h;
+    return halves;
+  }
+  const std::unordered_map<ContactKey, Vec3, ContactKeyHash> first_half = warm_start_;
+  halves = advance(depth + 1, report);
+  settings_.time_step = h;
+  // Each contact's impulse over the whole step, the sum of its halves', for the records
+  // (contact forces are impulse / h: the mean force of the step, as in a step not halved)
+  // and the next step's warm start. A contact of the first half only has separated.
+  for (auto& [key, impulse] : warm_start_) {
+    if (const auto first = first_half.find(key); first != first_half.end())
+      impulse += first->second;
+  }
+  for (std::size_t k = 0; k < records_.size(); ++k) {
+    if (const auto first = first_half.find(record_keys_[k]); first != first_half.end())
+      records_[k].impulse += first->second;
+  }
+  return halves;
+}
+
+bool World::outruns_its_contacts() const {
+  const double h = settings_.time_step;
+  const double theta = settings_.theta;
+  double top_travel = 0.0;
+  if (container_.top_plate && container_.top_plate->mode != TopPlateMode::kKinematic) {
+    top_travel = h * std::abs((1.0 - theta) * top_velocity_ +
+                              theta * problem_.bodies[wall_body(kTopPlate)].velocity.z());
+  }
+  for (std::size_t i = 0; i < bodies_.size(); ++i) {
+    const Body& body = bodies_[i];
+    if (body.kind != BodyKind::kDynamic)
+      continue;
+    const SolverBody& solved = problem_.bodies[i];
+    const double speed = ((1.0 - theta) * body.velocity + theta * solved.velocity).norm();
+    const double spin =
+        ((1.0 - theta) * body.angular_velocity + theta * solved.angular_velocity).norm();
+    const collision::PosedPolyhedron& grain = posed_[i];
+    const double travel = h * (speed + spin * grain.bounding_radius);
+    const double alert = alert_distance(grain.bounding_radius);
+    if (travel + top_travel <= kMaxUnseenTravel * alert)
+      continue;
+    // Fast enough to go deeper than its alert distance into a wall it has not been seen to
+    // touch: is a wall within its reach? (Its bounding sphere's gap to each wall.)
+    const Vec3& c = grain.center;
+    const double reach = travel + alert;
+    if (c.z() - grain.bounding_radius - container_.bottom_height < reach)
+      return true;
+    if (container_.top_plate && top_height_ - c.z() - grain.bounding_radius < reach + top_travel)
+      return true;
+    if (const auto& wall = container_.side_wall;
+        wall && wall->radius - std::hypot(c.x() - wall->axis_x, c.y() - wall->axis_y) -
+                        grain.bounding_radius < reach)
+      return true;
+  }
+  return false;
+}
+
+void World::add_solver_stats(StepReport& report, int warm_started, const SolverStats& solver) {
+  report.warm_started = warm_started;
+  if (report.sub_steps++ == 0) {
+    report.solver = solver;
+    return;
+  }
+  SolverStats& sum = report.solver;
+  sum.sweeps += solver.sweeps;
+  sum.converged = sum.converged && solver.converged;
+  sum.change = std::max(sum.change, solver.change);
+  sum.residual = std::max(sum.residual, solver.residual);
+  sum.contact_updates += solver.contact_updates;
+  sum.cone_solves += solver.cone_solves;
+  sum.newton_fallbacks += solver.newton_fallbacks;
+  sum.block_solves += solver.block_solves;
 }
 
 Status World::check_solution(const SolverStats& solver) const {
@@ -533,6 +626,7 @@ void World::integrate_positions() {
   }
   // Records and warm start for the next step.
   records_.clear();
+  record_keys_.clear();
   std::unordered_map<ContactKey, Vec3, ContactKeyHash> warm;
   warm.reserve(problem_.contacts.size());
   for (std::size_t c = 0; c < problem_.contacts.size(); ++c) {
@@ -542,6 +636,7 @@ void World::integrate_positions() {
     warm.emplace(keys_[c], world_impulse);
     if (d.b >= grain_count)
       continue;  // the plate on the bottom plate: not a contact on a grain
+    record_keys_.push_back(keys_[c]);
     records_.push_back({d.a < grain_count ? d.a : -1 - (d.a - grain_count),
                         d.b,
                         d.point.point,
@@ -551,7 +646,6 @@ void World::integrate_positions() {
   }
   warm_start_ = std::move(warm);
   time_ += h;
-  ++step_count_;
 }
 
 namespace {

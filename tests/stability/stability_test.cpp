@@ -2,8 +2,7 @@
 // breakdown reported instead of carried on, and (issue 11, item 8) mass ratios, slivers, a load
 // step, a grain in the wall, a grain touching both plates, nearly coincident vertices, the time
 // step at both edges of its range, 12 generations of splits, a heap of 256 eighth-generation
-// fragments and a plate with nothing beneath it. The DISABLED cases are failures this suite
-// found and that are not fixed yet; each says what it saw.
+// fragments and a plate with nothing beneath it. Each case says what it found.
 #include <algorithm>
 #include <cmath>
 #include <string>
@@ -314,16 +313,14 @@ TEST(Stability, ASliverOneHundredTimesThinnerThanWideSettlesFlatAndFinite) {
   RecordProperty("energy_gained_at_paper_step", std::to_string(paper.total_gain));
 }
 
-// A force plate that starts at a million times the grain's weight on a grain at rest.
-// DISABLED (found 2026-12-16, issue 11): the plate passes into the grain and stays there. The
-// plate touches the resting grain at one off-centre point; the converged first step spins the
-// grain at |w| = 160 rad/t_c (0.16 rad in the step), the second at 750 rad/t_c (0.7 rad).
-// Contacts are found at the start of a step, so vertices that rotate into the plate within it
-// are not constrained, and penetration is never pushed back: by step 3 the plate is 0.3 l_c
-// deep and stops inside. Detecting the plate's contacts over its free travel (tried) does not
-// help. Candidate fixes: cap the rotation per step (sub-steps while h |w| is large), or a
-// bounded penetration correction. Enable with the fix.
-TEST(Stability, DISABLED_AMillionFoldLoadStepNeverPushesThePlateThroughTheGrain) {
+// A force plate that starts at a million times the grain's weight on a grain at rest (found
+// 2026-12-16, issue 11). The plate touches the grain at one off-centre point, and at the paper's
+// step the first converged step spun the grain at |w| = 160 rad/t_c, the second at 750
+// (0.7 rad in the step): vertices turned into the plate within a step, unseen by the detection
+// at its start, and the plate ended 0.9 l_c deep in the grain. The load flips the grain within
+// one step, so a step is halved while its motion would outrun the wall contacts (World::step):
+// the first two steps are. The grain tips a little, and the plate stops on it.
+TEST(Stability, AMillionFoldLoadStepNeverPushesThePlateThroughTheGrain) {
   WorldSettings settings = testing::world_settings();
   settings.time_step = kPaperTimeStep;
   settings.grain_friction = 0.4;
@@ -336,19 +333,25 @@ TEST(Stability, DISABLED_AMillionFoldLoadStepNeverPushesThePlateThroughTheGrain)
   plate.height = world.highest_grain_point() + 1e-3;
   plate.force_at_start = 1e6 * weight;
   ASSERT_TRUE(world.place_top_plate(plate).ok());
-  const double grain_top = world.highest_grain_point();
+  // Penetration within a contact's alert distance, 5% of the grain's bounding radius.
+  const double allowed = 0.05 * world.bodies()[0].shape->bounding_radius;
+  int halved_steps = 0;
   for (int step = 0; step < 1000; ++step) {
     Result<StepReport> report = world.step();
     ASSERT_TRUE(report.ok()) << report.error().message;
     ASSERT_TRUE(finite_state(world)) << "step " << step;
     ASSERT_TRUE(std::isfinite(world.top_plate_height()));
+    // Rigid grain: the plate never passes into it, nor the grain into the bottom plate.
+    ASSERT_LT(world.highest_grain_point() - world.top_plate_height(), allowed) << "step " << step;
+    ASSERT_GT(lowest_vertex(world.bodies()[0]), -allowed) << "step " << step;
+    halved_steps += report->sub_steps > 1;
   }
-  // Rigid grain: the plate stops on it, within a small penetration, and the bottom carries
-  // the load.
-  EXPECT_GT(world.top_plate_height(), grain_top - 0.01);
+  // The plate has stopped on it, and the bottom carries the load.
   EXPECT_LT(std::abs(world.top_plate_velocity()), 1e-3);
   EXPECT_NEAR(bottom_plate_force(world) / (plate.force_at_start + weight + plate.mass), 1.0,
               1e-3);
+  EXPECT_GT(halved_steps, 0);
+  RecordProperty("halved_steps", std::to_string(halved_steps));
 }
 
 // A grain that starts overlapping the cylinder wall by half its size: no velocity is injected to

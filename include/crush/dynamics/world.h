@@ -11,6 +11,8 @@
 //   assemble_problem     local frames, Delassus blocks, gap anticipation, warm start
 //   solve_contacts       NSGS (nsgs.h) for the contact impulses
 //   check_solution       a non-finite impulse or velocity fails the step, the world unchanged
+//   outruns_its_contacts if the solved motion carries a point farther than its contacts were
+//                        looked for, the step is taken again as two halves (advance_in_halves)
 //   integrate_positions  x += h ((1 - theta) v_m + theta v_m+1); R = R_m cay(h w_theta)
 //   fill_report          wall forces, kinetic energy, plate state (timings are taken per stage)
 //
@@ -155,6 +157,9 @@ struct StepReport {
   // (none without a side wall) and bodies given gravity (none without gravity).
   int side_wall_tests = 0;
   int gravity_bodies = 0;
+  // The steps integrated: 1, or more when the step was halved (World::kMaxStepHalvings). The
+  // solver's counts are summed over them, its residual and change are the largest.
+  int sub_steps = 0;
 };
 
 class World {
@@ -173,7 +178,15 @@ class World {
   const WorldSettings& settings() const { return settings_; }
 
   // One Moreau-Jean step. Error (kInternal) if the solver produced a non-finite impulse; the
-  // message names the contact, and the state is left as it was before the step.
+  // message names the contact, and the state is left as it was before the step (or, in a
+  // halved step, before the half that failed).
+  //
+  // A step whose motion would outrun its wall contacts (outruns_its_contacts) is halved, and
+  // each half again, up to kMaxStepHalvings times (2^6 = 64 sub-steps): a load step a million
+  // times a grain's weight flips the grain within one step of the paper's h. The records and
+  // the warm start then hold each contact's impulse summed over the sub-steps, so forces are
+  // the step's mean as in a step not halved. StepReport::sub_steps counts the sub-steps.
+  static constexpr int kMaxStepHalvings = 6;
   Result<StepReport> step();
 
   // Changes the time step and the solver's stop rule from the next step on (a preparation
@@ -238,6 +251,21 @@ class World {
   int assemble_problem();  // returns the number of warm-started contacts
   SolverStats solve_contacts();
   Status check_solution(const SolverStats& solver) const;
+  // One step of the current h, from detection to positions; `depth` halvings deep.
+  Status advance(int depth, StepReport& report);
+  // The step taken again as two steps of h / 2; the world's h is h again after it.
+  Status advance_in_halves(int depth, StepReport& report);
+  // True if the solved velocities would carry a point of a grain near a wall (or a force or
+  // driven plate toward it) farther than kMaxUnseenTravel alert distances in the step
+  // (h (|v| + |w| R), theta-mean velocities). A wall contact farther than the alert distance
+  // at the start of the step was not looked for, so it could close unseen, and penetration is
+  // never pushed back; within the bound it is at most one alert distance deep. Grain pairs are
+  // left to the scheme's own bound (one step of travel): a fragment flung across the bed
+  // halving every step of the whole bed costs 3 times the time of the late paper bed.
+  bool outruns_its_contacts() const;
+  static constexpr double kMaxUnseenTravel = 2.0;
+  void add_solver_stats(StepReport& report, int warm_started, const SolverStats& solver);
+  void scale_warm_start(double ratio);
   void integrate_positions();
   void fill_report(StepReport& report) const;
   // The checkpointed state's one field list (world_checkpoint.cpp), for a Saver or a Loader;
@@ -275,6 +303,7 @@ class World {
   std::vector<ContactKey> keys_;
   ContactProblem problem_;
   std::vector<ContactRecord> records_;
+  std::vector<ContactKey> record_keys_;  // each record's contact, for a halved step's sums
   collision::BroadPhase broad_phase_;
   std::unique_ptr<ThreadTeam> team_;  // settings_.solver.threads > 1 only
   std::unordered_map<ContactKey, Vec3, ContactKeyHash> warm_start_;        // world impulses
