@@ -161,16 +161,21 @@ double contact_work_bound(const World& world) {
   return h * h / 8.0 * sum;
 }
 
+// The energy a run gained: the sum of its steps' gains and the largest of them.
+struct EnergyLedger {
+  double total = 0.0;
+  double largest = 0.0;
+};
+
 // As step_finite_without_energy_gain, for the cases where a grain comes to rest on a contact it
 // pivots or rocks on: no step gains more than contact_work_bound (plus 1e-9 of `scale`), and
-// `total_gain`, if given, receives the sum of the steps' gains. Call it inside
-// ASSERT_NO_FATAL_FAILURE.
+// `ledger`, if given, receives what the steps gained. Call it inside ASSERT_NO_FATAL_FAILURE.
 void step_finite_within_contact_work(World& world, int steps, double scale,
-                                     double* total_gain = nullptr,
+                                     EnergyLedger* ledger = nullptr,
                                      std::vector<StepReport>* reports = nullptr,
                                      double (*energy)(const World&) = mechanical_energy) {
   double previous = energy(world);
-  double gained = 0.0;
+  EnergyLedger gained;
   for (int step = 0; step < steps; ++step) {
     const double bound = contact_work_bound(world);
     Result<StepReport> report = world.step();
@@ -180,13 +185,14 @@ void step_finite_within_contact_work(World& world, int steps, double scale,
     ASSERT_LT(now, previous + bound + 1e-9 * scale)
         << "step " << step << ": gained " << (now - previous) / scale << " of the scale, the bound is "
         << bound / scale;
-    gained += std::max(now - previous, 0.0);
+    gained.total += std::max(now - previous, 0.0);
+    gained.largest = std::max(gained.largest, now - previous);
     previous = now;
     if (reports)
       reports->push_back(*report);
   }
-  if (total_gain)
-    *total_gain = gained;
+  if (ledger)
+    *ledger = gained;
 }
 
 // A paper grain dropped just above the bottom plate and left 2 000 steps to come to rest.
@@ -271,7 +277,7 @@ INSTANTIATE_TEST_SUITE_P(Ratios, MassRatio, ::testing::Values(1e3, 1e6),
 // contact_work_bound, and the sum is a first-order error, halved when the step is halved. A
 // drift or an instability would not converge.
 struct SliverRun {
-  double total_gain = 0.0;
+  EnergyLedger gained;
   double dissipated = 0.0;  // the mechanical energy lost from the drop to rest
   Body rest;
 };
@@ -291,7 +297,7 @@ void drop_the_sliver(double time_step, SliverRun& run) {
   const double start = mechanical_energy(world);
   const int steps = static_cast<int>(std::lround(8000.0 * kPaperTimeStep / time_step));
   ASSERT_NO_FATAL_FAILURE(
-      step_finite_within_contact_work(world, steps, world.bodies()[0].mass, &run.total_gain));
+      step_finite_within_contact_work(world, steps, world.bodies()[0].mass, &run.gained));
   run.dissipated = start - mechanical_energy(world);
   run.rest = world.bodies()[0];
 }
@@ -306,11 +312,11 @@ TEST(Stability, ASliverOneHundredTimesThinnerThanWideSettlesFlatAndFinite) {
   // The energy its pivot gained is first order in the step: it halves with the step.
   SliverRun half;
   ASSERT_NO_FATAL_FAILURE(drop_the_sliver(0.5 * kPaperTimeStep, half));
-  ASSERT_GT(half.total_gain, 0.0);
-  EXPECT_NEAR(paper.total_gain / half.total_gain, 2.0, 0.25);
+  ASSERT_GT(half.gained.total, 0.0);
+  EXPECT_NEAR(paper.gained.total / half.gained.total, 2.0, 0.25);
   // And small beside what the landing dissipates.
-  EXPECT_LT(paper.total_gain, 1e-4 * paper.dissipated);
-  RecordProperty("energy_gained_at_paper_step", std::to_string(paper.total_gain));
+  EXPECT_LT(paper.gained.total, 1e-4 * paper.dissipated);
+  RecordProperty("energy_gained_at_paper_step", std::to_string(paper.gained.total));
 }
 
 // A force plate that starts at a million times the grain's weight on a grain at rest (found
@@ -404,6 +410,24 @@ double energy_with_force_plate(const World& world) {
          (plate.mass + plate.force_at_start) * world.top_plate_height();
 }
 
+// The world of the case below at the step `time_step`: a grain created touching both plates,
+// under a force plate at ten times its weight (returned in `plate`).
+World grain_between_the_plates(double time_step, TopPlate& plate) {
+  WorldSettings settings = testing::world_settings();
+  settings.time_step = time_step;
+  settings.grain_friction = 0.4;
+  World world(settings, Container{});
+  Body grain = placed(paper_grain(1.0, 41), Vec3::Zero());
+  grain.position.z() = -lowest_vertex(grain);  // touching the bottom plate
+  world.add_body(grain);
+  plate.mode = TopPlateMode::kForce;
+  plate.mass = 0.1;
+  plate.height = world.highest_grain_point();  // touching the top of the grain
+  plate.force_at_start = 10.0 * world.bodies()[0].mass;
+  EXPECT_TRUE(world.place_top_plate(plate).ok());
+  return world;
+}
+
 // Issue 11 item 8: a grain created touching both plates (zero gap at the bottom and the top), a
 // force plate at ten times its weight on it. The grain touches each plate at one vertex, so the
 // off-axis load tips it over (rotation from the first step) and the plate follows it down;
@@ -413,39 +437,39 @@ double energy_with_force_plate(const World& world) {
 // scheme's contact_work_bound; at half the step the largest is 5.7e-7, at a quarter 1.5e-7
 // (docs/contact_dynamics.md, "Energy at a touching contact"). It is at rest by step 3 000.
 TEST(Stability, AGrainCreatedTouchingBothPlatesStaysBetweenThemWithinTheSchemesContactWork) {
-  WorldSettings settings = testing::world_settings();
-  settings.time_step = kPaperTimeStep;
-  settings.grain_friction = 0.4;
-  World world(settings, Container{});
-  Body grain = placed(paper_grain(1.0, 41), Vec3::Zero());
-  grain.position.z() = -lowest_vertex(grain);  // touching the bottom plate
-  const int index = world.add_body(grain);
-  const double top = world.highest_grain_point();
   TopPlate plate;
-  plate.mode = TopPlateMode::kForce;
-  plate.mass = 0.1;
-  plate.height = top;  // touching the top of the grain
-  plate.force_at_start = 10.0 * world.bodies()[index].mass;
-  ASSERT_TRUE(world.place_top_plate(plate).ok());
+  World world = grain_between_the_plates(kPaperTimeStep, plate);
+  const double top = plate.height;
   const int steps = 4000;
   std::vector<StepReport> reports;
-  double gained = 0.0;
+  EnergyLedger gained;
   ASSERT_NO_FATAL_FAILURE(step_finite_within_contact_work(
       world, steps, plate.force_at_start, &gained, &reports, energy_with_force_plate));
   // Within bounds: the plate stays above the grain and the grain above the bottom plate (a
   // contact may close within one step of travel), and once it has tipped over the bottom plate
   // carries the plate's force and both weights.
   EXPECT_GT(world.top_plate_height(), world.highest_grain_point() - 1e-2);
-  EXPECT_GT(lowest_vertex(world.bodies()[index]), -1e-2);
+  EXPECT_GT(lowest_vertex(world.bodies()[0]), -1e-2);
   EXPECT_LT(world.top_plate_height(), top);
   EXPECT_NEAR(bottom_plate_force(world) / (plate.force_at_start + plate.mass +
-                                           world.bodies()[index].mass),
+                                           world.bodies()[0].mass),
               1.0, 1e-3);
+  // The largest step's gain is second order in the step: at half the step, a quarter
+  // (measured 0.24; the events differ, so a half is asked).
+  TopPlate half_plate;
+  World half = grain_between_the_plates(0.5 * kPaperTimeStep, half_plate);
+  EnergyLedger half_gained;
+  ASSERT_NO_FATAL_FAILURE(step_finite_within_contact_work(
+      half, 2 * steps, half_plate.force_at_start, &half_gained, nullptr, energy_with_force_plate));
+  ASSERT_GT(gained.largest, 0.0);
+  EXPECT_LT(half_gained.largest, 0.5 * gained.largest);
   std::int64_t sweeps = 0;
   for (const StepReport& report : reports)
     sweeps += report.solver.sweeps;
   RecordProperty("sweeps_per_step", std::to_string(static_cast<double>(sweeps) / steps));
-  RecordProperty("energy_gained_of_F_l_c", std::to_string(gained / plate.force_at_start));
+  RecordProperty("energy_gained_of_F_l_c", std::to_string(gained.total / plate.force_at_start));
+  RecordProperty("largest_gain_at_half_step_over_paper_step",
+                 std::to_string(half_gained.largest / gained.largest));
 }
 
 // How a drop checks the energy: no gain beyond round-off, or none beyond the scheme's contact
